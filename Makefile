@@ -1,0 +1,33 @@
+# The two commands a new user runs: `make demo` and `make test`.
+# Each creates .venv if it is missing and installs the project into it.
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEMO_OUT ?= demo-out
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test,plot]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/gcsplan scenario check
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q tests sitl_tests
+
+lint: $(STAMP)
+	$(BIN)/ruff check gcsplan mission_export tests sitl_tests bench
+	$(BIN)/mypy gcsplan mission_export
+
+bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) $(DEMO_OUT) build *.egg-info

@@ -1,0 +1,1 @@
+"""Planning stages: edges -> assignment (+ fathers) -> timing -> trajectory, tied by pipeline."""

@@ -1,0 +1,300 @@
+"""The result of planning: routes, schedule, trajectories and metrics in one FleetPlan.
+
+A :class:`FleetPlan` is the only thing :mod:`mission_export` reads. It is
+self-contained: besides the per-UAV results it carries a
+:class:`ScenarioSummary` (origin, obstacles, zones, limits) so that an exporter
+can write geofences and checks without the scenario files. All coordinates are
+metres in the scenario's local ENU frame; all times are seconds from the common
+mission start t = 0. JSON I/O lives in :mod:`gcsplan.planning.plan_io`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geodesy import LocalFrame
+
+__all__ = [
+    "FatherRole",
+    "FleetPlan",
+    "ObstacleSummary",
+    "ScenarioSummary",
+    "Trajectory",
+    "UavPlan",
+    "Waypoint",
+    "WaypointKind",
+    "ZonePlan",
+    "ZoneSummary",
+]
+
+Point3 = tuple[float, float, float]
+FloatArray = NDArray[np.float64]
+
+WaypointKind = Literal["slot", "depot", "target", "father", "corner", "entry", "exit", "vertex"]
+"""What a waypoint is:
+
+- ``slot``: the UAV's own launch/landing slot (on the ground, or above it after the climb);
+- ``depot``: the scenario depot;
+- ``target``: a mission target (``id`` is the target id);
+- ``father``: a father point of a zone (``zone`` is the zone id);
+- ``corner``: an obstacle-avoidance corner, flown through;
+- ``entry`` / ``exit``: where the path crosses into / out of a challenging zone (a_h^c, b_h^c);
+- ``vertex``: a point added by trajectory repair (collision or limits), flown through.
+"""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One timed waypoint of a UAV's route.
+
+    ``enu`` metres; ``arrival`` and ``departure`` seconds from mission start
+    (``departure - arrival`` is the hold: service time, or a father's hover);
+    ``stop`` means the trajectory comes to rest here (velocity, acceleration and
+    jerk zero); ``zone`` is the challenging zone this waypoint belongs to, if any.
+    """
+
+    kind: WaypointKind
+    enu: Point3
+    arrival: float
+    departure: float
+    id: str | None = None
+    stop: bool = False
+    zone: str | None = None
+
+    @property
+    def hold(self) -> float:
+        """Seconds spent at this waypoint."""
+        return self.departure - self.arrival
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A piecewise polynomial in ENU, one polynomial per segment and axis.
+
+    Segment ``i`` spans ``[knots[i], knots[i+1]]`` with ``knots = start_time +
+    cumsum([0, *segment_times])``. ``coefficients[axis, i, p]`` multiplies
+    ``tau**p`` where ``tau = t - knots[i]`` is the local time in the segment,
+    powers ascending; axis 0, 1, 2 = x east, y north, z up (metres about the
+    scenario origin). Outside ``[start_time, end_time]`` the UAV is at rest at
+    the first or last point.
+    """
+
+    start_time: float
+    segment_times: FloatArray
+    coefficients: FloatArray
+
+    def __post_init__(self) -> None:
+        st = np.asarray(self.segment_times, dtype=float)
+        co = np.asarray(self.coefficients, dtype=float)
+        if st.ndim != 1 or co.ndim != 3 or co.shape[0] != 3 or co.shape[1] != st.shape[0]:
+            raise ValueError(
+                f"Trajectory: segment_times {st.shape} and coefficients {co.shape} do not match"
+            )
+        if np.any(st <= 0):
+            raise ValueError("Trajectory: segment times must be > 0")
+        object.__setattr__(self, "segment_times", st)
+        object.__setattr__(self, "coefficients", co)
+        object.__setattr__(self, "_knots", self.start_time + np.concatenate([[0.0], np.cumsum(st)]))
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree (7 for minimum snap)."""
+        return int(self.coefficients.shape[2] - 1)
+
+    @property
+    def knots(self) -> FloatArray:
+        """Segment boundary times, seconds from mission start, shape ``(N+1,)``."""
+        return self._knots  # type: ignore[attr-defined,no-any-return]
+
+    @property
+    def end_time(self) -> float:
+        """Time of the last point, seconds from mission start."""
+        return float(self.knots[-1])
+
+    def evaluate(self, t: ArrayLike, derivative: int = 0) -> FloatArray:
+        """Position (0), velocity (1), acceleration (2), jerk (3) or snap (4) at times ``t``.
+
+        Vectorised over ``t`` (seconds from mission start); returns shape ``(len(t), 3)``
+        (or ``(3,)`` for a scalar). Outside the time span, position is clamped and the
+        derivatives are zero.
+        """
+        tt = np.asarray(t, dtype=float)
+        scalar = tt.ndim == 0
+        tt = np.atleast_1d(tt)
+        knots = self.knots
+        n_seg = self.segment_times.shape[0]
+        idx = np.clip(np.searchsorted(knots, tt, side="right") - 1, 0, n_seg - 1)
+        tc = np.clip(tt, knots[0], knots[-1])
+        tau = tc - knots[idx]
+        deg = self.degree
+        powers = np.arange(deg + 1)
+        # d^k/dtau^k tau^p = p!/(p-k)! tau^(p-k)
+        factor = np.ones(deg + 1)
+        for j in range(derivative):
+            factor = factor * (powers - j)
+        expo = np.clip(powers - derivative, 0, None)
+        basis = factor[None, :] * tau[:, None] ** expo[None, :]  # (T, deg+1)
+        coef = self.coefficients[:, idx, :]  # (3, T, deg+1)
+        out = np.einsum("atp,tp->ta", coef, basis)
+        if derivative > 0:
+            outside = (tt < knots[0]) | (tt > knots[-1])
+            out[outside] = 0.0
+        return out[0] if scalar else out
+
+    def sample(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Times every ``dt`` seconds over the span (last point included) and positions there."""
+        n = max(2, int(np.ceil((self.end_time - self.start_time) / dt)) + 1)
+        t = np.linspace(self.start_time, self.end_time, n)
+        return t, self.evaluate(t)
+
+
+@dataclass(frozen=True)
+class FatherRole:
+    """A father of a zone: which UAV, its father point, and how it serves the son.
+
+    ``face`` names the zone face the point lies outside of (``"top"`` or
+    ``"side-<k>"``, k the index of the footprint edge); ``mode`` is ``"hover"``
+    for a side father that holds its point for the son's whole time in the zone,
+    ``"flyover"`` for a top father that flies over the zone through its point.
+    """
+
+    uav: int
+    point: Point3
+    face: str
+    mode: Literal["hover", "flyover"]
+
+
+@dataclass(frozen=True)
+class ZonePlan:
+    """The cooperation at one challenging zone (paper Table 1).
+
+    ``son`` is the UAV that flies inside; ``entry`` and ``exit`` the common times
+    (s) at which son and fathers enter and leave. A zone without targets has no
+    son, no fathers and no times: it is an obstacle for everyone.
+    """
+
+    id: str
+    son: int | None
+    fathers: tuple[FatherRole, ...]
+    entry: float | None
+    exit: float | None
+
+    @property
+    def father_ids(self) -> tuple[int, ...]:
+        """UAV ids of the fathers, in assignment order."""
+        return tuple(f.uav for f in self.fathers)
+
+
+@dataclass(frozen=True)
+class UavPlan:
+    """Everything planned for one UAV.
+
+    ``id`` counts from 1. ``home`` is its launch/landing slot on the ground (ENU m);
+    ``path_length`` metres along the route polyline; ``flight_time`` seconds from
+    mission start to landing; ``max_speed`` (m/s) and ``max_acceleration`` (m/s^2)
+    are the largest values reached on the trajectory.
+    """
+
+    id: int
+    waypoints: tuple[Waypoint, ...]
+    path_length: float
+    flight_time: float
+    home: Point3
+    trajectory: Trajectory | None = None
+    max_speed: float | None = None
+    max_acceleration: float | None = None
+
+    @property
+    def target_ids(self) -> tuple[str, ...]:
+        """Targets served, in order."""
+        return tuple(w.id for w in self.waypoints if w.kind == "target" and w.id is not None)
+
+
+@dataclass(frozen=True)
+class ObstacleSummary:
+    """An obstacle prism as the exporter needs it: footprint ring(s) in ENU m, floor, ceiling.
+
+    ``footprint`` is the exterior ring as ``((x, y), ...)``; ``holes`` the interior rings.
+    """
+
+    id: str
+    kind: Literal["building", "no_fly"]
+    footprint: tuple[tuple[float, float], ...]
+    floor: float
+    ceiling: float
+    holes: tuple[tuple[tuple[float, float], ...], ...] = ()
+
+
+@dataclass(frozen=True)
+class ZoneSummary:
+    """A challenging zone's geometry and needs, as the exporter needs them."""
+
+    id: str
+    footprint: tuple[tuple[float, float], ...]
+    floor: float
+    ceiling: float
+    fathers_needed: int
+    target_ids: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ScenarioSummary:
+    """The parts of the scenario an exporter or checker needs, without the scenario files."""
+
+    name: str
+    origin: Mapping[str, float]
+    """``{"lat", "lon", "alt"}``: degrees, degrees, metres AMSL (the ground)."""
+    ground_alt_amsl: float
+    depot: Point3
+    targets: Mapping[str, Point3]
+    obstacles: tuple[ObstacleSummary, ...]
+    zones: tuple[ZoneSummary, ...]
+    cruise_speed: float
+    challenging_speed: float
+    max_acceleration: float
+    safety_margin: float
+    attribution: str | None = None
+
+    @property
+    def frame(self) -> LocalFrame:
+        """The local ENU frame of every coordinate in the plan."""
+        return LocalFrame(self.origin["lat"], self.origin["lon"], self.origin["alt"])
+
+
+@dataclass(frozen=True)
+class FleetPlan:
+    """The whole plan: scenario summary, one UavPlan per UAV, zone cooperation, metrics.
+
+    ``mission_time`` is the longest flight time (s); ``min_separation`` the
+    smallest distance between any two UAVs over the mission (m), sampled at
+    <= 0.1 s; ``timings`` the compute seconds of each stage (``edges``,
+    ``assignment``, ``timing``, ``trajectory``, ...); ``metrics`` anything else
+    worth keeping (JSON-serialisable).
+    """
+
+    scenario: ScenarioSummary
+    uavs: tuple[UavPlan, ...]
+    zones: tuple[ZonePlan, ...]
+    mission_time: float
+    min_separation: float | None = None
+    timings: Mapping[str, float] = field(default_factory=dict)
+    metrics: Mapping[str, Any] = field(default_factory=dict)
+
+    def uav(self, uav_id: int) -> UavPlan:
+        """The UavPlan with this id (KeyError if there is none)."""
+        for u in self.uavs:
+            if u.id == uav_id:
+                return u
+        raise KeyError(uav_id)
+
+    def zone(self, zone_id: str) -> ZonePlan:
+        """The ZonePlan with this id (KeyError if there is none)."""
+        for z in self.zones:
+            if z.id == zone_id:
+                return z
+        raise KeyError(zone_id)

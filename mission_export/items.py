@@ -11,9 +11,19 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
+import numpy as np
+
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 
-__all__ = ["MavCmd", "MavFrame", "MissionItem", "MissionType", "renumber"]
+__all__ = [
+    "MavCmd",
+    "MavFrame",
+    "MissionItem",
+    "MissionType",
+    "SpeedType",
+    "renumber",
+    "wire_float",
+]
 
 
 class MavFrame(IntEnum):
@@ -46,7 +56,7 @@ class MavCmd(IntEnum):
     NAV_TAKEOFF = 22
     """param1 pitch, param4 yaw; z is the takeoff altitude."""
     NAV_DELAY = 93
-    """param1 delay (s, -1 to use the time of day), param2 hour, param3 minute, param4 second (UTC)."""
+    """param1 delay (s, -1 to use the time of day), param2..4 hour, minute, second (UTC)."""
     DO_CHANGE_SPEED = 178
     """param1 speed type (1 ground speed), param2 speed (m/s), param3 throttle (-1 no change)."""
     FENCE_POLYGON_VERTEX_INCLUSION = 5001
@@ -55,6 +65,15 @@ class MavCmd(IntEnum):
     FENCE_CIRCLE_INCLUSION = 5003
     FENCE_CIRCLE_EXCLUSION = 5004
     NAV_RALLY_POINT = 5100
+
+
+class SpeedType(IntEnum):
+    """DO_CHANGE_SPEED param1: which speed param2 sets."""
+
+    AIRSPEED = 0
+    GROUND_SPEED = 1
+    CLIMB_SPEED = 2
+    DESCENT_SPEED = 3
 
 
 class MissionType(IntEnum):
@@ -165,6 +184,26 @@ class MissionItem:
     def has_position(self) -> bool:
         """Whether x/y/z are a position for this command."""
         return self.command in POSITION_COMMANDS
+
+    def on_wire(self) -> MissionItem:
+        """The item as MISSION_ITEM_INT carries it: params 1-4 and z rounded to float32.
+
+        An item built from float64 values changes on its way through MAVLink; items made with
+        this method survive upload, download and every file format here bit for bit.
+        """
+        return replace(
+            self,
+            param1=wire_float(self.param1),
+            param2=wire_float(self.param2),
+            param3=wire_float(self.param3),
+            param4=wire_float(self.param4),
+            z=wire_float(self.z),
+        )
+
+
+def wire_float(value: float) -> float:
+    """``value`` rounded to the nearest float32, as a MAVLink float field holds it (NaN stays)."""
+    return float(np.float32(value))
 
 
 def renumber(items: list[MissionItem] | tuple[MissionItem, ...]) -> list[MissionItem]:

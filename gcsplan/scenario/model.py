@@ -198,6 +198,8 @@ class Prism:
     footprint: Polygon
     floor: float
     ceiling: float
+    sources: tuple[str, ...] = ()
+    """The buildings merged into it (their ``Building.source``), or the no-fly feature."""
 
 
 @dataclass(frozen=True)
@@ -248,6 +250,9 @@ class Scenario:
     default_building_height: float = 10.0
     attribution: str | None = None
     """"© OpenStreetMap contributors, ODbL 1.0" when OSM data is used; carried to every output."""
+    description: str = ""
+    warnings: tuple[str, ...] = ()
+    """Repairs and doubtful input the loader accepted (one line each), for the user to read."""
 
     def with_uavs(self, uavs: int) -> Scenario:
         """The same scenario with another fleet size."""

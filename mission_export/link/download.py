@@ -1,0 +1,174 @@
+"""Client side of a mission download (mavlink.io mission protocol) as an event-driven state machine.
+
+    GCS  MISSION_REQUEST_LIST ─▶ vehicle
+    GCS ◀─ MISSION_COUNT(n)
+    GCS  MISSION_REQUEST_INT(0) ─▶ vehicle
+    GCS ◀─ MISSION_ITEM_INT(0)
+    ...
+    GCS  MISSION_ACK(ACCEPTED) ─▶ vehicle
+
+Here the ground station drives the requests, so it resends them: MISSION_REQUEST_LIST on the
+default timeout, MISSION_REQUEST_INT on the (shorter) item timeout. An item with another ``seq``
+than the one expected is a duplicate or a late answer to an earlier request: it is dropped and
+not re-requested at once (answering every stale item with a request would keep a doubled stream
+going for the rest of the transfer); the timeout re-requests the expected item. Like the upload
+machine, this class does no I/O and reads no clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from ..items import MissionItem
+from .mav import mavlink
+from .results import MavMissionResult, TransferTimeout, mission_result_error, mission_type_name
+
+__all__ = ["DownloadMachine", "item_from_message"]
+
+
+def item_from_message(msg: Any) -> MissionItem:
+    """A MissionItem from a received MISSION_ITEM_INT."""
+    return MissionItem(
+        seq=int(msg.seq),
+        frame=int(msg.frame),
+        command=int(msg.command),
+        current=int(msg.current),
+        autocontinue=int(msg.autocontinue),
+        param1=float(msg.param1),
+        param2=float(msg.param2),
+        param3=float(msg.param3),
+        param4=float(msg.param4),
+        x=int(msg.x),
+        y=int(msg.y),
+        z=float(msg.z),
+        mission_type=int(getattr(msg, "mission_type", 0)),
+    )
+
+
+class DownloadMachine:
+    """Download the items of one mission type from one vehicle.
+
+    Parameters
+    ----------
+    mission_type : int
+        MAV_MISSION_TYPE: 0 mission, 1 fence, 2 rally.
+    target : (int, int)
+        Vehicle system and component id.
+    vehicle : str
+        Name of the vehicle in errors.
+    timeout : float
+        Seconds to wait for MISSION_COUNT before resending MISSION_REQUEST_LIST.
+    item_timeout : float
+        Seconds to wait for an item before requesting it again.
+    retries : int
+        Resends of one request before giving up.
+    progress : callable, optional
+        ``progress(items_received, count)``.
+
+    Attributes
+    ----------
+    items : list of MissionItem
+        What was received, in order (complete once :attr:`done` without :attr:`error`).
+    """
+
+    def __init__(
+        self,
+        mission_type: int,
+        target: tuple[int, int],
+        vehicle: str,
+        timeout: float,
+        item_timeout: float,
+        retries: int,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> None:
+        self.mission_type = int(mission_type)
+        self.target = target
+        self.vehicle = vehicle
+        self.operation = f"{mission_type_name(mission_type)} download"
+        self.timeout = float(timeout)
+        self.item_timeout = float(item_timeout)
+        self.retries = int(retries)
+        self.progress = progress
+        self.items: list[MissionItem] = []
+        self.count: int | None = None
+        self.deadline = 0.0
+        self.done = False
+        self.error: Exception | None = None
+        self.rerequests = 0
+        self._attempts = 0
+
+    def _request_list(self) -> Any:
+        return mavlink.MAVLink_mission_request_list_message(*self.target, self.mission_type)
+
+    def _request(self, seq: int) -> Any:
+        return mavlink.MAVLink_mission_request_int_message(*self.target, seq, self.mission_type)
+
+    def _ack(self) -> Any:
+        return mavlink.MAVLink_mission_ack_message(
+            *self.target, MavMissionResult.ACCEPTED, self.mission_type
+        )
+
+    def start(self, now: float) -> list[Any]:
+        """Begin: send MISSION_REQUEST_LIST."""
+        self._attempts = 1
+        self.deadline = now + self.timeout
+        return [self._request_list()]
+
+    def on_message(self, msg: Any, now: float) -> list[Any]:
+        """Handle one message from the vehicle; return the messages to send."""
+        if self.done or getattr(msg, "mission_type", 0) != self.mission_type:
+            return []
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT":
+            if self.count is not None:
+                return []  # answer to a resent MISSION_REQUEST_LIST
+            self.count = int(msg.count)
+            if self.progress is not None:
+                self.progress(0, self.count)
+            if self.count == 0:
+                self.done = True
+                return [self._ack()]
+            return self._next(now)
+        if kind == "MISSION_ITEM_INT" and self.count is not None:
+            if int(msg.seq) != len(self.items):
+                return []  # duplicate or late: dropped, the timeout re-requests
+            self.items.append(item_from_message(msg))
+            if self.progress is not None:
+                self.progress(len(self.items), self.count)
+            if len(self.items) == self.count:
+                self.done = True
+                return [self._ack()]
+            return self._next(now)
+        if kind == "MISSION_ACK":
+            result = int(msg.type)
+            if result in (MavMissionResult.ACCEPTED, MavMissionResult.INVALID_SEQUENCE):
+                return []  # stale ACK of an earlier exchange, or a recoverable NACK
+            self.error = mission_result_error(self.vehicle, self.operation, result)
+            self.done = True
+        return []
+
+    def _next(self, now: float) -> list[Any]:
+        self._attempts = 1
+        self.deadline = now + self.item_timeout
+        return [self._request(len(self.items))]
+
+    def on_timeout(self, now: float) -> list[Any]:
+        """Nothing came in time: request again, or give up."""
+        if self.done:
+            return []
+        if self._attempts > self.retries:
+            if self.count is None:
+                waiting = "MISSION_COUNT (answer to MISSION_REQUEST_LIST)"
+            else:
+                waiting = f"MISSION_ITEM_INT for item {len(self.items)} of {self.count}"
+            self.error = TransferTimeout(self.vehicle, self.operation, waiting, self._attempts)
+            self.done = True
+            return []
+        self._attempts += 1
+        if self.count is None:
+            self.deadline = now + self.timeout
+            return [self._request_list()]
+        self.rerequests += 1
+        self.deadline = now + self.item_timeout
+        return [self._request(len(self.items))]

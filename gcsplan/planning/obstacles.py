@@ -1,0 +1,407 @@
+"""Inflated obstacle geometry shared by planning, trajectory repair and simulation checks.
+
+An :class:`ObstacleField` holds every volume a UAV must stay out of, as vertical
+prisms in the local ENU frame (metres):
+
+- buildings and no-fly zones, with footprints buffered by the safety margin
+  (mitred corners, so the inflated footprint contains the round buffer), the
+  ceiling raised by the margin and the floor lowered by it (clipped at 0);
+- GNSS-challenging zones, *not* inflated: they are navigation volumes, not
+  physical ones, and the paper's father points sit 3 m outside their faces.
+
+A prism blocks a point where the point is strictly inside the footprint and
+strictly between floor and ceiling; touching the inflated boundary is allowed
+(a path that grazes an inflated corner keeps exactly the safety margin). The
+zone rules of the paper (Section 2) are applied per query: a zone without
+targets blocks every UAV, a zone with targets blocks every UAV but its son,
+given as ``sons: Mapping[zone_id, uav_id]``. ``uav=None`` asks for a UAV that is
+nobody's son, so every zone blocks it.
+
+Every query is vectorised over points or segments (shapely 2 / GEOS predicates
+behind an STRtree), so that a trajectory sampled every few centimetres can be
+checked at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.polygon import orient
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario.model import Scenario
+    from .model import ScenarioSummary
+
+__all__ = ["TOL", "InflatedPrism", "ObstacleField", "inflate_footprint"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+TOL = 1e-6
+"""Metres: points closer than this to an inflated boundary count as outside (touching)."""
+
+_SIMPLIFY = 0.05
+"""Metres: footprints are simplified by this much before inflation (and the margin grows
+by the same amount, so the inflated footprint still contains the exact buffer)."""
+
+
+def inflate_footprint(footprint: Polygon | MultiPolygon, margin: float) -> list[Polygon]:
+    """Footprint buffered by ``margin`` metres with mitred corners, as a list of polygons.
+
+    The result contains the exact (round) buffer of the footprint: a footprint
+    with near-collinear vertices is simplified by 5 cm first and the margin grown
+    by as much, and a corner
+    whose mitre would be cut by GEOS' mitre limit falls back to a circumscribed
+    round buffer. ``margin = 0`` returns the (repaired) footprint itself.
+    """
+    geom = footprint if footprint.is_valid else shapely.make_valid(footprint)
+    if not isinstance(geom, Polygon | MultiPolygon):  # a collection from make_valid
+        polys = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon | MultiPolygon)]
+        geom = shapely.union_all(polys) if polys else Polygon()
+    if margin > 0:
+        simple = shapely.simplify(geom, _SIMPLIFY, preserve_topology=True)
+        changed = shapely.get_num_coordinates(simple) != shapely.get_num_coordinates(geom)
+        grow = margin + (_SIMPLIFY if changed else 0.0)
+        grown = shapely.buffer(simple, grow, join_style="mitre", mitre_limit=5.0)
+        exact = shapely.buffer(geom, margin, quad_segs=8)
+        if shapely.area(shapely.difference(exact, grown)) > 1e-9:
+            # A very sharp corner was bevelled: circumscribe the round buffer instead.
+            grown = shapely.buffer(geom, margin / np.cos(np.pi / 16.0), quad_segs=4)
+        geom = grown
+    parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
+    out: list[Polygon] = []
+    for p in parts:
+        if isinstance(p, Polygon) and not p.is_empty and p.area > 0:
+            out.append(orient(p, 1.0))
+    return out
+
+
+@dataclass(frozen=True)
+class InflatedPrism:
+    """One blocking volume: inflated footprint (ENU m), floor and ceiling (m above ground).
+
+    ``kind`` is ``"building"``, ``"no_fly"`` or ``"zone"``; for a zone, ``zone`` is its id
+    and ``has_targets`` says whether a son may enter it. ``source`` is the id of the
+    scenario obstacle or zone it comes from (``id`` may carry a ``#k`` suffix when an
+    inflated footprint falls apart into several polygons).
+    """
+
+    id: str
+    kind: Literal["building", "no_fly", "zone"]
+    footprint: Polygon
+    floor: float
+    ceiling: float
+    source: str
+    zone: str | None = None
+    has_targets: bool = False
+
+
+class ObstacleField:
+    """The inflated obstacles and challenging zones of a scenario, with vectorised queries.
+
+    Build it with :meth:`from_scenario` or :meth:`from_summary` (the latter is what
+    exporters and the simulator use: they only have the :class:`FleetPlan`).
+
+    Parameters
+    ----------
+    prisms : sequence of InflatedPrism
+        The blocking volumes, already inflated.
+    margin : float
+        The safety margin they were inflated by, metres (kept for reference).
+    """
+
+    def __init__(self, prisms: Sequence[InflatedPrism], margin: float) -> None:
+        self.prisms: tuple[InflatedPrism, ...] = tuple(prisms)
+        self.margin = float(margin)
+        self.footprints = np.array([p.footprint for p in self.prisms], dtype=object)
+        # Strict-interior tests run against footprints shrunk by TOL.
+        self.shrunk = np.array(
+            [shapely.buffer(p.footprint, -TOL, join_style="mitre") for p in self.prisms],
+            dtype=object,
+        )
+        # A prism standing on the ground reaches below it: ground points inside count.
+        floors = np.array([p.floor for p in self.prisms], dtype=float)
+        self.floors = np.where(floors <= 0.0, -np.inf, floors)
+        self.ceilings = np.array([p.ceiling for p in self.prisms], dtype=float)
+        self.is_zone = np.array([p.kind == "zone" for p in self.prisms], dtype=bool)
+        self.zone_ids: tuple[str | None, ...] = tuple(p.zone for p in self.prisms)
+        self.ids: tuple[str, ...] = tuple(p.id for p in self.prisms)
+        self.tree = shapely.STRtree(self.footprints)
+        for p in self.prisms:
+            shapely.prepare(p.footprint)
+        for g in self.shrunk:
+            shapely.prepare(g)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> ObstacleField:
+        """Inflate the scenario's merged obstacles by its safety margin; add its zones."""
+        margin = float(scenario.planning.safety_margin)
+        prisms: list[InflatedPrism] = []
+        for ob in scenario.obstacles:
+            prisms += _inflated(ob.id, ob.kind, ob.footprint, ob.floor, ob.ceiling, margin)
+        for z in scenario.zones:
+            targets = bool(z.target_ids) or any(t.zone == z.id for t in scenario.targets)
+            prisms += _zone(z.id, z.footprint, z.floor, z.ceiling, targets)
+        return cls(prisms, margin)
+
+    @classmethod
+    def from_summary(cls, summary: ScenarioSummary) -> ObstacleField:
+        """The same field from a plan's :class:`ScenarioSummary` (no scenario files needed)."""
+        margin = float(summary.safety_margin)
+        prisms: list[InflatedPrism] = []
+        for ob in summary.obstacles:
+            poly = Polygon(ob.footprint, [list(h) for h in ob.holes])
+            prisms += _inflated(ob.id, ob.kind, poly, ob.floor, ob.ceiling, margin)
+        for z in summary.zones:
+            prisms += _zone(z.id, Polygon(z.footprint), z.floor, z.ceiling, bool(z.target_ids))
+        return cls(prisms, margin)
+
+    def __len__(self) -> int:
+        return len(self.prisms)
+
+    # ------------------------------------------------------------------ zone rules
+    def active(self, uav: int | None = None, sons: Mapping[str, int] | None = None) -> BoolArray:
+        """Which prisms block ``uav``: all obstacles, and every zone it is not the son of."""
+        mask = np.ones(len(self.prisms), dtype=bool)
+        if uav is not None and sons:
+            for k, p in enumerate(self.prisms):
+                if p.kind == "zone" and p.has_targets and sons.get(p.zone or "") == uav:
+                    mask[k] = False
+        return mask
+
+    # ------------------------------------------------------------------ point queries
+    def _point_hits(self, pts: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(point index, prism index) of every strict containment, ignoring zone rules."""
+        if len(self.prisms) == 0 or pts.shape[0] == 0:
+            empty = np.zeros(0, dtype=np.intp)
+            return empty, empty
+        geoms = shapely.points(pts[:, 0], pts[:, 1])
+        pi, ki = self.tree.query(geoms, predicate="intersects")
+        if pi.size == 0:
+            return pi, ki
+        z = pts[pi, 2]
+        vert = (z > self.floors[ki] + TOL) & (z < self.ceilings[ki] - TOL)
+        pi, ki = pi[vert], ki[vert]
+        if pi.size == 0:
+            return pi, ki
+        inside = shapely.contains_xy(self.shrunk[ki], pts[pi, 0], pts[pi, 1])
+        return pi[inside], ki[inside]
+
+    def inside(
+        self,
+        points: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+    ) -> BoolArray:
+        """True where a point (N, 3) ENU m is strictly inside a prism that blocks ``uav``."""
+        pts = _as_points(points)
+        pi, ki = self._point_hits(pts)
+        act = self.active(uav, sons)
+        out = np.zeros(pts.shape[0], dtype=bool)
+        out[pi[act[ki]]] = True
+        return out
+
+    def which(
+        self,
+        points: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+    ) -> list[str | None]:
+        """For each point, the id of a blocking prism containing it (lowest index), or None."""
+        pts = _as_points(points)
+        pi, ki = self._point_hits(pts)
+        act = self.active(uav, sons)
+        keep = act[ki]
+        first = np.full(pts.shape[0], -1, dtype=np.intp)
+        for p, k in zip(pi[keep][::-1], ki[keep][::-1], strict=True):
+            first[p] = k
+        return [self.ids[k] if k >= 0 else None for k in first]
+
+    # ------------------------------------------------------------------ segment queries
+    def segment_hits(
+        self, a: ArrayLike, b: ArrayLike
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(segment index, prism index) of every prism a 3D segment enters, ignoring zone rules.
+
+        Segment ``i`` runs from ``a[i]`` to ``b[i]`` (ENU m). A prism is entered when some
+        point of the segment is strictly inside its footprint while strictly between its
+        floor and ceiling (altitude varies linearly along the segment).
+        """
+        pa, pb = _as_points(a), _as_points(b)
+        if pa.shape != pb.shape:
+            raise ValueError(f"segment ends differ in shape: {pa.shape} and {pb.shape}")
+        empty = np.zeros(0, dtype=np.intp)
+        if len(self.prisms) == 0 or pa.shape[0] == 0:
+            return empty, empty
+        lines = shapely.linestrings(np.stack([pa[:, :2], pb[:, :2]], axis=1))
+        si, ki = self.tree.query(lines, predicate="intersects")
+        if si.size == 0:
+            return si, ki
+        za, zb = pa[si, 2], pb[si, 2]
+        lo, hi = self.floors[ki] + TOL, self.ceilings[ki] - TOL
+        dz = zb - za
+        flat = np.abs(dz) < 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_lo = np.where(flat, 0.0, (lo - za) / np.where(flat, 1.0, dz))
+            t_hi = np.where(flat, 1.0, (hi - za) / np.where(flat, 1.0, dz))
+        t0 = np.clip(np.minimum(t_lo, t_hi), 0.0, 1.0)
+        t1 = np.clip(np.maximum(t_lo, t_hi), 0.0, 1.0)
+        in_band = flat & (za > lo) & (za < hi)
+        overlap = np.where(flat, in_band, t1 > t0)
+        si, ki, t0, t1 = si[overlap], ki[overlap], t0[overlap], t1[overlap]
+        if si.size == 0:
+            return si, ki
+        d2 = pb[si, :2] - pa[si, :2]
+        p0 = pa[si, :2] + t0[:, None] * d2
+        p1 = pa[si, :2] + t1[:, None] * d2
+        short = np.hypot(*(p1 - p0).T) < 1e-9
+        hit = np.zeros(si.size, dtype=bool)
+        if np.any(short):
+            hit[short] = shapely.contains_xy(self.shrunk[ki[short]], p0[short, 0], p0[short, 1])
+        longer = ~short
+        if np.any(longer):
+            sub = shapely.linestrings(np.stack([p0[longer], p1[longer]], axis=1))
+            hit[longer] = shapely.intersects(self.shrunk[ki[longer]], sub)
+        return si[hit], ki[hit]
+
+    def segments_clear(
+        self,
+        a: ArrayLike,
+        b: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+    ) -> BoolArray:
+        """True where the straight 3D segment ``a[i] -> b[i]`` enters no prism blocking ``uav``."""
+        pa = _as_points(a)
+        si, ki = self.segment_hits(pa, b)
+        act = self.active(uav, sons)
+        out = np.ones(pa.shape[0], dtype=bool)
+        out[si[act[ki]]] = False
+        return out
+
+    def blocking(
+        self,
+        a: ArrayLike,
+        b: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+    ) -> list[str | None]:
+        """For each segment, the id of a prism blocking it (lowest index), or None."""
+        pa = _as_points(a)
+        si, ki = self.segment_hits(pa, b)
+        act = self.active(uav, sons)
+        keep = act[ki]
+        first = np.full(pa.shape[0], -1, dtype=np.intp)
+        for s, k in zip(si[keep][::-1], ki[keep][::-1], strict=True):
+            first[s] = k
+        return [self.ids[k] if k >= 0 else None for k in first]
+
+    def polyline_clear(
+        self,
+        polyline: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+    ) -> bool:
+        """True if no leg of the (K, 3) polyline enters a prism blocking ``uav``."""
+        p = _as_points(polyline)
+        if p.shape[0] < 2:
+            return not bool(self.inside(p, uav, sons).any())
+        return bool(self.segments_clear(p[:-1], p[1:], uav, sons).all())
+
+    # ------------------------------------------------------------------ distances
+    def clearance(
+        self,
+        points: ArrayLike,
+        uav: int | None = None,
+        sons: Mapping[str, int] | None = None,
+        max_distance: float = 50.0,
+    ) -> FloatArray:
+        """Signed 3D distance (m) from each point to the nearest prism blocking ``uav``.
+
+        Positive outside (distance to the inflated prism), negative inside (minus the
+        depth of penetration), capped at ``max_distance`` for points with no prism
+        within that horizontal range.
+        """
+        pts = _as_points(points)
+        out = np.full(pts.shape[0], float(max_distance))
+        if len(self.prisms) == 0 or pts.shape[0] == 0:
+            return out
+        act = self.active(uav, sons)
+        geoms = shapely.points(pts[:, 0], pts[:, 1])
+        pi, ki = self.tree.query(geoms, predicate="dwithin", distance=max_distance)
+        keep = act[ki]
+        pi, ki = pi[keep], ki[keep]
+        if pi.size == 0:
+            return out
+        x, y, z = pts[pi, 0], pts[pi, 1], pts[pi, 2]
+        fp = self.footprints[ki]
+        dh = shapely.distance(fp, geoms[pi])
+        inside2d = shapely.contains_xy(fp, x, y)
+        lo, hi = self.floors[ki], self.ceilings[ki]
+        dv = np.maximum.reduce([np.zeros_like(z), lo - z, z - hi])
+        outside = np.hypot(np.where(inside2d, 0.0, dh), dv)
+        depth_h = shapely.distance(shapely.boundary(fp), geoms[pi])
+        depth = np.minimum.reduce([depth_h, z - lo, hi - z])
+        signed = np.where(inside2d & (dv <= 0), -depth, outside)
+        np.minimum.at(out, pi, signed)
+        return out
+
+
+def _as_points(points: ArrayLike) -> FloatArray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 1:
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"expected points of shape (N, 3), got {p.shape}")
+    return p
+
+
+def _inflated(
+    ident: str,
+    kind: str,
+    footprint: Polygon,
+    floor: float,
+    ceiling: float,
+    margin: float,
+) -> list[InflatedPrism]:
+    parts = inflate_footprint(footprint, margin)
+    lo = max(0.0, float(floor) - margin)
+    hi = float(ceiling) + margin
+    k = "no_fly" if kind == "no_fly" else "building"
+    return [
+        InflatedPrism(
+            id=ident if len(parts) == 1 else f"{ident}#{i}",
+            kind=k,  # type: ignore[arg-type]
+            footprint=p,
+            floor=lo,
+            ceiling=hi,
+            source=ident,
+        )
+        for i, p in enumerate(parts)
+    ]
+
+
+def _zone(
+    ident: str, footprint: Polygon, floor: float, ceiling: float, has_targets: bool
+) -> list[InflatedPrism]:
+    parts = inflate_footprint(footprint, 0.0)
+    return [
+        InflatedPrism(
+            id=ident if len(parts) == 1 else f"{ident}#{i}",
+            kind="zone",
+            footprint=p,
+            floor=float(floor),
+            ceiling=float(ceiling),
+            source=ident,
+            zone=ident,
+            has_targets=has_targets,
+        )
+        for i, p in enumerate(parts)
+    ]

@@ -59,7 +59,7 @@ def shipped_scenarios() -> dict[str, Path]:
     root = Path(str(importlib.resources.files("gcsplan") / "_shipped"))
     if not root.is_dir():
         return {}
-    return {p.name: p for p in sorted(root.iterdir()) if (p / "scenario.toml").is_file()}
+    return {p.name: p.resolve() for p in sorted(root.iterdir()) if (p / "scenario.toml").is_file()}
 
 
 def default_scenario_dir() -> Path:

@@ -306,6 +306,8 @@ class MissionState(Enum):
     """Read back and identical to what was sent."""
     UNKNOWN = "unknown"
     """An upload failed: the vehicle may hold the old mission, part of the new one, or a mix."""
+    UNTOUCHED = "untouched"
+    """Nothing was sent (no heartbeat, or an earlier step failed): it holds what it held."""
 
 
 @dataclass(frozen=True)
@@ -389,7 +391,7 @@ class MissionClient:
             progress=(lambda done, total: progress(phase, done, total)) if progress else None,
         )
         run_exchange(machine, self.link)
-        return UploadResult(mission_type, len(items), machine.acked, machine.resent_items)
+        return UploadResult(int(mission_type), len(items), machine.acked, machine.resent_items)
 
     def _download(
         self, mission_type: int, progress: Progress | None, phase: str
@@ -513,7 +515,7 @@ class MissionClient:
                     if diff is not None:
                         raise MissionMismatch(self.link.name, mission_type, diff)
                     return VerifiedUpload(
-                        mission_type,
+                        int(mission_type),
                         len(items),
                         attempt,
                         sent.acked,

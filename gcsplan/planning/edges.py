@@ -1,0 +1,342 @@
+"""Edge costs: the shortest obstacle-free path between every pair of mission points (Section 3).
+
+The paper grows detours around corners; here the paths come from an exact
+visibility graph over the inflated obstacle corners (:mod:`.visibility`) searched
+with :func:`scipy.sparse.csgraph.dijkstra`, so they are the shortest paths of
+the model below, not a heuristic.
+
+Model of a path between points ``i`` and ``j`` (ENU m), the shortest of:
+
+1. the straight 3D segment, if it enters no blocking prism (a prism blocks only
+   where the segment is below its raised ceiling);
+2. a *gradient* path: a 2D path around every prism whose altitude band meets
+   ``[min(z_i, z_j), max(z_i, z_j)]``, climbing linearly with horizontal distance;
+   length ``hypot(L, dz)``;
+3. a *climb-first* path: a vertical leg at the lower point up to
+   ``z* = max(z_i, z_j)``, then a 2D path at ``z*`` around the prisms that reach it;
+   length ``L + dz`` (how rooftop targets are reached);
+4. a concatenation of such paths through other mission points outside zones
+   (metric closure), so lengths obey the triangle inequality there.
+
+Zone rules (Sections 2, 3): a zone is an obstacle for a pair unless ``i`` or
+``j`` lies in it; for a pair inside the same non-convex zone, the outside of the
+zone is an obstacle (the son stays inside). Corner points of a path become
+pass-through waypoints. New points (fathers, Section 4.2(c)) are added with
+:meth:`EdgeTable.add_points`, which reuses the corner graph.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .obstacles import ObstacleField
+from .visibility import BLOCK_COMPLEMENT, BLOCK_ZONE, EdgeSet, Visibility
+
+__all__ = ["EdgeTable"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+
+_DIRECT, _GRADIENT, _CLIMB, _VIA = 0, 1, 2, 3
+
+
+@dataclass
+class _Group:
+    """One graph search: a set of active blockers, its sources and predecessor rows."""
+
+    sources: dict[int, int]
+    pred: IntArray
+
+
+class EdgeTable:
+    """Obstacle-free path lengths (m) and polylines between mission points.
+
+    Parameters
+    ----------
+    field : ObstacleField
+        Inflated obstacles and zones.
+    points : (N, 3) array
+        Mission points, ENU m (the depot first, then targets, by convention).
+    zones : sequence of str or None
+        The challenging zone each point lies in (targets of a zone), else None.
+
+    Attributes
+    ----------
+    points : (N, 3) array
+    lengths : (N, N) array
+        Path lengths, metres; ``inf`` where no path exists; symmetric, zero diagonal.
+    """
+
+    def __init__(
+        self, field: ObstacleField, points: FloatArray, zones: Sequence[str | None]
+    ) -> None:
+        self.field = field
+        self.zone_ids: tuple[str, ...] = tuple(
+            dict.fromkeys(z for z in field.zone_ids if z is not None)
+        )
+        self._zone_index = {z: i for i, z in enumerate(self.zone_ids)}
+        self.vis = Visibility(field, self.zone_ids)
+        b = self.vis.blockers
+        self._solid_or_zone = b.kind != BLOCK_COMPLEMENT
+        self._is_zone = b.kind == BLOCK_ZONE
+        self._is_comp = b.kind == BLOCK_COMPLEMENT
+        self.points = np.zeros((0, 3))
+        self.zone_of = np.zeros(0, dtype=np.intp)
+        self.lengths = np.zeros((0, 0))
+        self._recipe: dict[tuple[int, int], tuple[int, int, int]] = {}
+        self._groups: list[_Group] = []
+        self._point_edges: list[EdgeSet] = []
+        self._cache: dict[tuple[int, int], FloatArray] = {}
+        self.add_points(points, zones)
+
+    # ------------------------------------------------------------------ public
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def path(self, i: int, j: int) -> FloatArray:
+        """The polyline from point ``i`` to point ``j``, (K, 3) ENU m, endpoints included."""
+        if i == j:
+            return self.points[i][None, :].copy()
+        a, b = (i, j) if i < j else (j, i)
+        poly = self._cache.get((a, b))
+        if poly is None:
+            poly = self._build(a, b)
+            self._cache[(a, b)] = poly
+        return poly if i < j else poly[::-1]
+
+    def add_points(self, points: FloatArray, zones: Sequence[str | None] | None = None) -> IntArray:
+        """Append mission points and compute their paths to every point; returns their indices."""
+        new = np.asarray(points, dtype=float).reshape(-1, 3)
+        n_old, n_new = len(self), new.shape[0]
+        zlist = list(zones) if zones is not None else [None] * n_new
+        zcode = np.array(
+            [self._zone_index.get(z, -1) if z is not None else -1 for z in zlist], dtype=np.intp
+        )
+        idx = np.arange(n_old, n_old + n_new)
+        if n_new == 0:
+            return idx
+        c = self.vis.n_corners
+        self._point_edges.append(
+            self.vis.point_edges(new[:, :2], c + n_old, self.points[:, :2], c)
+        )
+        self.points = np.vstack([self.points, new])
+        self.zone_of = np.concatenate([self.zone_of, zcode])
+        grown = np.full((n_old + n_new, n_old + n_new), np.inf)
+        grown[:n_old, :n_old] = self.lengths
+        np.fill_diagonal(grown, 0.0)
+        self.lengths = grown
+        # pairs (i new, j any earlier or new with j < i)
+        ii, jj = np.meshgrid(idx, np.arange(n_old + n_new), indexing="ij")
+        keep = jj < ii
+        self._solve_pairs(ii[keep].astype(np.intp), jj[keep].astype(np.intp))
+        self._close(idx)
+        return idx
+
+    # ------------------------------------------------------------------ pair solving
+    def _rule_hits(self, i: IntArray, j: IntArray, seg: IntArray, blk: IntArray) -> BoolArray:
+        """Which (segment, field prism) hits count for pairs (i, j) under the zone rules."""
+        zi, zj = self.zone_of[i[seg]], self.zone_of[j[seg]]
+        bz = self.vis.blockers.zone[blk]
+        return np.asarray(~self._is_zone[blk] | ((bz != zi) & (bz != zj)))
+
+    def _blocked_3d(self, i: IntArray, j: IntArray, a: FloatArray, b: FloatArray) -> BoolArray:
+        seg, blk = self.field.segment_hits(a, b)
+        out = np.zeros(i.shape[0], dtype=bool)
+        if seg.size:
+            out[seg[self._rule_hits(i, j, seg, blk)]] = True
+        return out
+
+    def _complement_hit(self, i: IntArray, j: IntArray) -> BoolArray:
+        """Same-zone pairs whose straight 2D segment leaves the (non-convex) zone."""
+        out = np.zeros(i.shape[0], dtype=bool)
+        same = (self.zone_of[i] == self.zone_of[j]) & (self.zone_of[i] >= 0)
+        if not np.any(same) or not np.any(self._is_comp):
+            return out
+        k = np.flatnonzero(same)
+        seg, blk = self.vis.blockers.hits(self.points[i[k], :2], self.points[j[k], :2])
+        hit = self._is_comp[blk] & (self.vis.blockers.zone[blk] == self.zone_of[i[k[seg]]])
+        out[k[seg[hit]]] = True
+        return out
+
+    def _active(self, i: IntArray, j: IntArray, zlo: FloatArray, zhi: FloatArray) -> BoolArray:
+        """(pairs, blockers) mask of the blockers active for each pair's altitude band."""
+        b = self.vis.blockers
+        band = (zlo[:, None] < b.hi[None, :]) & (zhi[:, None] > b.lo[None, :])
+        zi, zj = self.zone_of[i][:, None], self.zone_of[j][:, None]
+        bz = b.zone[None, :]
+        own = (bz == zi) | (bz == zj)
+        act = band & self._solid_or_zone[None, :] & ~(self._is_zone[None, :] & own)
+        inside = (bz == zi) & (bz == zj)
+        return np.asarray(act | (self._is_comp[None, :] & inside))
+
+    def _solve_pairs(self, i: IntArray, j: IntArray) -> None:
+        p = self.points
+        direct_ok = ~self._blocked_3d(i, j, p[i], p[j]) & ~self._complement_hit(i, j)
+        d3 = np.linalg.norm(p[i] - p[j], axis=1)
+        best = np.where(direct_ok, d3, np.inf)
+        method = np.full(i.shape[0], _DIRECT)
+        group_of = np.full(i.shape[0], -1)
+        rest = np.flatnonzero(~direct_ok)
+        if rest.size:
+            ri, rj = i[rest], j[rest]
+            zi, zj = p[ri, 2], p[rj, 2]
+            zlo, zhi = np.minimum(zi, zj), np.maximum(zi, zj)
+            dz = zhi - zlo
+            # gradient paths
+            lg, gg = self._graph_lengths(ri, rj, self._active(ri, rj, zlo, zhi))
+            cand_g = np.hypot(lg, dz)
+            # climb-first paths, only where the endpoints differ in altitude
+            cand_c = np.full(rest.size, np.inf)
+            gc = np.full(rest.size, -1)
+            climb = np.flatnonzero(dz > 1e-9)
+            if climb.size:
+                ci, cj = ri[climb], rj[climb]
+                low = np.where(zi[climb] < zj[climb], ci, cj)
+                top = zhi[climb]
+                leg_a = p[low]
+                leg_b = np.c_[p[low, :2], top]
+                leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b)
+                act = self._active(ci, cj, top, top)
+                lc, gcc = self._graph_lengths(ci, cj, act)
+                cand_c[climb] = np.where(leg_ok, lc + dz[climb], np.inf)
+                gc[climb] = gcc
+            use_c = cand_c < cand_g
+            best[rest] = np.where(use_c, cand_c, cand_g)
+            method[rest] = np.where(use_c, _CLIMB, _GRADIENT)
+            group_of[rest] = np.where(use_c, gc, gg)
+        self.lengths[i, j] = best
+        self.lengths[j, i] = best
+        for a, b_, m, g in zip(i.tolist(), j.tolist(), method.tolist(), group_of.tolist(),
+                               strict=True):
+            self._recipe[(b_, a)] = (m, g, a)  # stored as (low, high); source is ``a``
+
+    def _graph_lengths(
+        self, i: IntArray, j: IntArray, active: BoolArray
+    ) -> tuple[FloatArray, IntArray]:
+        """2D shortest path lengths for pairs (source ``i``, target ``j``) per active set."""
+        out = np.full(i.shape[0], np.inf)
+        gid = np.full(i.shape[0], -1)
+        if i.shape[0] == 0:
+            return out, gid
+        packed = np.packbits(active, axis=1)
+        keys, first, inverse = np.unique(packed, axis=0, return_index=True, return_inverse=True)
+        inverse = inverse.ravel()
+        c = self.vis.n_corners
+        n_nodes = c + len(self)
+        u, v, w, ptr, blk = self._all_edges()
+        n_e = u.shape[0]
+        # one CSR structure (both directions) whose weights are masked per group
+        rows = np.concatenate([u, v])
+        cols = np.concatenate([v, u])
+        order = np.lexsort((cols, rows))
+        rows, cols = rows[order], cols[order]
+        edge_of = np.concatenate([np.arange(n_e), np.arange(n_e)])[order]
+        indptr = np.zeros(n_nodes + 1, dtype=np.int32)
+        np.add.at(indptr, rows + 1, 1)
+        indptr = np.cumsum(indptr).astype(np.int32)
+        indices = cols.astype(np.int32)
+        owner = np.repeat(np.arange(n_e), np.diff(ptr))
+        acts = active[first]  # (groups, blockers)
+        for g in range(keys.shape[0]):
+            members = np.flatnonzero(inverse == g)
+            hit = acts[g][blk]
+            blocked = np.bincount(owner[hit], minlength=n_e) > 0
+            data = np.where(blocked, np.inf, w)[edge_of]
+            graph = csr_matrix((data, indices, indptr), shape=(n_nodes, n_nodes))
+            src = np.unique(i[members])
+            dist, pred = dijkstra(graph, directed=True, indices=src + c, return_predecessors=True)
+            rowmap = {int(s_): r for r, s_ in enumerate(src)}
+            self._groups.append(_Group(rowmap, pred))
+            r = np.searchsorted(src, i[members])
+            out[members] = dist[r, j[members] + c]
+            gid[members] = len(self._groups) - 1
+        return out, gid
+
+    def _all_edges(self) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray]:
+        """Every candidate edge (corner and point edges) with one CSR blocker list."""
+        sets = [self.vis.corner_edges, *self._point_edges]
+        u = np.concatenate([e.u for e in sets])
+        v = np.concatenate([e.v for e in sets])
+        w = np.maximum(np.concatenate([e.length for e in sets]), 1e-12)
+        counts = np.concatenate([np.diff(e.block_ptr) for e in sets])
+        ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+        blk = np.concatenate([e.block_idx for e in sets])
+        return u, v, w, ptr, blk
+
+    def _close(self, new: IntArray) -> None:
+        """Metric closure through points outside zones, for pairs involving a new point."""
+        n = len(self)
+        d = self.lengths
+        allowed = np.zeros((n, n), dtype=bool)
+        allowed[new, :] = True
+        allowed[:, new] = True
+        same = (self.zone_of[:, None] == self.zone_of[None, :]) & (self.zone_of[:, None] >= 0)
+        allowed &= ~same
+        for k in np.flatnonzero(self.zone_of < 0):
+            cand = d[:, k, None] + d[None, k, :]
+            better = allowed & (cand < d - 1e-9)
+            if not better.any():
+                continue
+            d[better] = cand[better]
+            for a, b in zip(*np.nonzero(np.triu(better, 1)), strict=True):
+                self._recipe[(int(a), int(b))] = (_VIA, int(k), -1)
+                self._cache.pop((int(a), int(b)), None)
+
+    # ------------------------------------------------------------------ polylines
+    def _build(self, a: int, b: int) -> FloatArray:
+        method, g, src = self._recipe[(a, b)]
+        p = self.points
+        if not np.isfinite(self.lengths[a, b]):
+            raise ValueError(f"no path between points {a} and {b}")
+        if method == _DIRECT:
+            return np.array([p[a], p[b]])
+        if method == _VIA:
+            first, second = self.path(a, g), self.path(g, b)
+            return _dedupe(np.vstack([first, second[1:]]))
+        dst = b if src == a else a
+        grp = self._groups[g]
+        c = self.vis.n_corners
+        row = grp.pred[grp.sources[src]]
+        nodes = [dst + c]
+        while nodes[-1] != src + c:
+            nxt = int(row[nodes[-1]])
+            if nxt < 0:
+                raise ValueError(f"broken predecessor chain between {a} and {b}")
+            nodes.append(nxt)
+        nodes.reverse()
+        xy = np.array([self._node_xy(k) for k in nodes])
+        za, zb = p[src, 2], p[dst, 2]
+        if method == _GRADIENT:
+            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            frac = s / s[-1] if s[-1] > 0 else np.zeros_like(s)
+            poly = np.c_[xy, za + (zb - za) * frac]
+        else:
+            top = max(za, zb)
+            poly = np.c_[xy, np.full(xy.shape[0], top)]
+            poly = np.vstack([p[src], poly, p[dst]])
+        poly[0], poly[-1] = p[src], p[dst]
+        poly = _dedupe(poly)
+        return poly if src == a else poly[::-1]
+
+    def _node_xy(self, node: int) -> FloatArray:
+        c = self.vis.n_corners
+        return self.vis.corners[node] if node < c else self.points[node - c, :2]
+
+
+def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
+    """Drop consecutive duplicate points (zero-length legs)."""
+    if poly.shape[0] < 2:
+        return poly
+    keep = np.ones(poly.shape[0], dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(poly, axis=0), axis=1) > tol
+    out = poly[keep]
+    if not keep[-1]:
+        out[-1] = poly[-1]
+    return out

@@ -1,0 +1,263 @@
+"""The 2D visibility structure behind the edge costs: corners, candidate edges, blockers.
+
+Shortest obstacle-free paths in the plane bend only at convex corners of the
+obstacles, and only along edges that are tangent to the obstacle at each corner
+they touch (bitangents). This module collects those corners from the inflated
+footprints, enumerates the tangent candidate edges between corners and mission
+points with numpy, and records for every candidate edge *which* blockers it
+crosses (GEOS predicates behind an STRtree). A blocker is a footprint shrunk by
+:data:`~gcsplan.planning.obstacles.TOL` so that an edge grazing an inflated
+boundary stays visible.
+
+Which blockers are active depends on the pair of mission points (their
+altitudes and zones), so edges are never dropped here: :meth:`Visibility.usable`
+masks them per set of active blockers, and the graph search runs once per set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import Polygon
+
+from .obstacles import TOL, ObstacleField
+
+__all__ = ["BLOCK_COMPLEMENT", "BLOCK_SOLID", "BLOCK_ZONE", "Blockers", "EdgeSet", "Visibility"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+
+BLOCK_SOLID, BLOCK_ZONE, BLOCK_COMPLEMENT = 0, 1, 2
+"""Blocker kinds: a building or no-fly prism, a challenging zone, or the outside of a zone
+(which keeps a son's path between two targets of the same zone inside that zone)."""
+
+
+@dataclass
+class Blockers:
+    """Blocking footprints for the 2D tests, with their vertical extents.
+
+    ``lo``/``hi`` are the strict altitude band (m) in which each blocks; ``kind`` one of
+    the ``BLOCK_*`` codes; ``zone`` the index of the zone (in ``zone_ids``) for zones and
+    complements, -1 otherwise.
+    """
+
+    polygons: NDArray[np.object_]
+    lo: FloatArray
+    hi: FloatArray
+    kind: NDArray[np.int8]
+    zone: IntArray
+    zone_ids: tuple[str, ...]
+    tree: shapely.STRtree
+
+    @classmethod
+    def from_field(cls, field: ObstacleField, zone_ids: tuple[str, ...]) -> Blockers:
+        """Blockers of every prism of ``field``, plus the outside of each non-convex zone."""
+        polys = list(field.shrunk)
+        lo = list(field.floors + TOL)
+        hi = list(field.ceilings - TOL)
+        kind = [BLOCK_ZONE if z else BLOCK_SOLID for z in field.is_zone]
+        zindex = {z: i for i, z in enumerate(zone_ids)}
+        zone = [zindex.get(z, -1) if z is not None else -1 for z in field.zone_ids]
+        for p, zid in zip(field.prisms, field.zone_ids, strict=True):
+            if zid is None or not p.has_targets:
+                continue
+            fp = p.footprint
+            if fp.convex_hull.area - fp.area <= 1e-9 * max(fp.area, 1.0):
+                continue  # a straight path between two points of a convex zone stays inside
+            minx, miny, maxx, maxy = fp.bounds
+            pad = 10.0 + max(maxx - minx, maxy - miny)
+            outer = shapely.geometry.box(minx - pad, miny - pad, maxx + pad, maxy + pad)
+            polys.append(outer.difference(fp.buffer(TOL, join_style="mitre")))
+            lo.append(-np.inf)
+            hi.append(np.inf)
+            kind.append(BLOCK_COMPLEMENT)
+            zone.append(zindex[zid])
+        arr = np.array(polys, dtype=object)
+        for g in arr:
+            shapely.prepare(g)
+        return cls(
+            polygons=arr,
+            lo=np.array(lo, dtype=float),
+            hi=np.array(hi, dtype=float),
+            kind=np.array(kind, dtype=np.int8),
+            zone=np.array(zone, dtype=np.intp),
+            zone_ids=zone_ids,
+            tree=shapely.STRtree(arr),
+        )
+
+    def __len__(self) -> int:
+        return int(self.lo.shape[0])
+
+    def hits(self, a: FloatArray, b: FloatArray) -> tuple[IntArray, IntArray]:
+        """(segment, blocker) pairs where the 2D segment ``a[i] -> b[i]`` meets a blocker."""
+        if len(self) == 0 or a.shape[0] == 0:
+            e = np.zeros(0, dtype=np.intp)
+            return e, e
+        same = np.all(np.abs(a - b) < 1e-12, axis=1)
+        b = np.where(same[:, None], b + np.array([1e-9, 0.0]), b)
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        si, ki = self.tree.query(lines, predicate="intersects")
+        return si.astype(np.intp), ki.astype(np.intp)
+
+
+@dataclass
+class EdgeSet:
+    """Candidate 2D edges ``(u, v)`` between graph nodes with lengths and blocker lists.
+
+    ``block_ptr``/``block_idx`` is a CSR list: the blockers of edge ``e`` are
+    ``block_idx[block_ptr[e]:block_ptr[e+1]]``.
+    """
+
+    u: IntArray
+    v: IntArray
+    length: FloatArray
+    block_ptr: IntArray
+    block_idx: IntArray
+
+    @classmethod
+    def empty(cls) -> EdgeSet:
+        """No edges."""
+        z = np.zeros(0, dtype=np.intp)
+        return cls(z, z, np.zeros(0), np.zeros(1, dtype=np.intp), z)
+
+    def usable(self, active: BoolArray) -> BoolArray:
+        """Edges none of whose blockers is active."""
+        if self.u.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        owner = np.repeat(np.arange(self.u.shape[0]), np.diff(self.block_ptr))
+        hit = active[self.block_idx]
+        count = np.bincount(owner[hit], minlength=self.u.shape[0])
+        return np.asarray(count == 0)
+
+
+def _csr(n_edges: int, seg: IntArray, blk: IntArray) -> tuple[IntArray, IntArray]:
+    order = np.lexsort((blk, seg))
+    seg, blk = seg[order], blk[order]
+    ptr = np.zeros(n_edges + 1, dtype=np.intp)
+    np.add.at(ptr, seg + 1, 1)
+    return np.cumsum(ptr), blk
+
+
+def _ring_corners(ring: FloatArray, convex: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Corners of a closed ring (no repeated last point), with their neighbours.
+
+    With ``convex`` the left turns of a ring that has the obstacle on its left;
+    otherwise the right turns (reflex corners of a counter-clockwise zone ring).
+    """
+    prev = np.roll(ring, 1, axis=0)
+    nxt = np.roll(ring, -1, axis=0)
+    d1 = ring - prev
+    d2 = nxt - ring
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    scale = np.hypot(*d1.T) * np.hypot(*d2.T)
+    keep = cross > 1e-9 * scale if convex else cross < -1e-9 * scale
+    return ring[keep], prev[keep], nxt[keep]
+
+
+def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, FloatArray, FloatArray]:
+    pts, prv, nxt = [], [], []
+    for k, p in enumerate(field.prisms):
+        poly: Polygon = p.footprint  # oriented: exterior CCW, holes CW (obstacle on the left)
+        for ring in [poly.exterior, *poly.interiors]:
+            r = np.asarray(ring.coords, dtype=float)[:-1, :2]
+            if r.shape[0] < 3:
+                continue
+            c, a, b = _ring_corners(r, convex=True)
+            pts.append(c)
+            prv.append(a)
+            nxt.append(b)
+        if blockers.kind[k] == BLOCK_ZONE and np.any(
+            (blockers.kind == BLOCK_COMPLEMENT) & (blockers.zone == blockers.zone[k])
+        ):
+            r = np.asarray(poly.exterior.coords, dtype=float)[:-1, :2]
+            c, a, b = _ring_corners(r, convex=False)
+            pts.append(c)
+            prv.append(a)
+            nxt.append(b)
+    if not pts:
+        e = np.zeros((0, 2))
+        return e, e, e
+    return np.concatenate(pts), np.concatenate(prv), np.concatenate(nxt)
+
+
+def _tangent(c: FloatArray, a: FloatArray, b: FloatArray, d: FloatArray) -> BoolArray:
+    """True where the line through corner ``c`` along ``d`` keeps both neighbours on one side."""
+    s1 = d[:, 0] * (a[:, 1] - c[:, 1]) - d[:, 1] * (a[:, 0] - c[:, 0])
+    s2 = d[:, 0] * (b[:, 1] - c[:, 1]) - d[:, 1] * (b[:, 0] - c[:, 0])
+    scale = np.hypot(*d.T) * 1e-9
+    return np.asarray((s1 * s2 >= 0) | (np.abs(s1) <= scale) | (np.abs(s2) <= scale))
+
+
+class Visibility:
+    """Corners and corner-to-corner candidate edges of a field, built once.
+
+    Graph node ``k < n_corners`` is a corner; mission points are numbered after
+    them by the caller. :meth:`point_edges` adds the candidate edges of new points.
+    """
+
+    def __init__(self, field: ObstacleField, zone_ids: tuple[str, ...]) -> None:
+        self.blockers = Blockers.from_field(field, zone_ids)
+        self.corners, self._prev, self._next = _corners(self.blockers, field)
+        self.n_corners = int(self.corners.shape[0])
+        self.corner_edges = self._corner_corner()
+
+    def _corner_corner(self) -> EdgeSet:
+        c = self.n_corners
+        if c < 2:
+            return EdgeSet.empty()
+        iu, ju = np.triu_indices(c, k=1)
+        d = self.corners[ju] - self.corners[iu]
+        ok = _tangent(self.corners[iu], self._prev[iu], self._next[iu], d)
+        ok &= _tangent(self.corners[ju], self._prev[ju], self._next[ju], d)
+        iu, ju = iu[ok], ju[ok]
+        return self._edge_set(iu, ju, self.corners[iu], self.corners[ju])
+
+    def _edge_set(self, u: IntArray, v: IntArray, a: FloatArray, b: FloatArray) -> EdgeSet:
+        seg, blk = self.blockers.hits(a, b)
+        ptr, idx = _csr(u.shape[0], seg, blk)
+        return EdgeSet(u.astype(np.intp), v.astype(np.intp), np.hypot(*(b - a).T), ptr, idx)
+
+    def point_edges(self, xy: FloatArray, first_node: int, others: FloatArray | None = None,
+                    others_first: int = 0) -> EdgeSet:
+        """Candidate edges of the points ``xy`` (nodes ``first_node, ...``).
+
+        Edges go to every corner (tangent at the corner), among the new points, and
+        to the earlier points ``others`` (nodes ``others_first, ...``) if given.
+        """
+        n = xy.shape[0]
+        parts_u, parts_v, parts_a, parts_b = [], [], [], []
+        if self.n_corners and n:
+            pi, ci = np.meshgrid(np.arange(n), np.arange(self.n_corners), indexing="ij")
+            pi, ci = pi.ravel(), ci.ravel()
+            d = xy[pi] - self.corners[ci]
+            ok = _tangent(self.corners[ci], self._prev[ci], self._next[ci], d)
+            pi, ci = pi[ok], ci[ok]
+            parts_u.append(pi + first_node)
+            parts_v.append(ci)
+            parts_a.append(xy[pi])
+            parts_b.append(self.corners[ci])
+        if n > 1:
+            i, j = np.triu_indices(n, k=1)
+            parts_u.append(i + first_node)
+            parts_v.append(j + first_node)
+            parts_a.append(xy[i])
+            parts_b.append(xy[j])
+        if others is not None and others.shape[0] and n:
+            i, j = np.meshgrid(np.arange(n), np.arange(others.shape[0]), indexing="ij")
+            i, j = i.ravel(), j.ravel()
+            parts_u.append(i + first_node)
+            parts_v.append(j + others_first)
+            parts_a.append(xy[i])
+            parts_b.append(others[j])
+        if not parts_u:
+            return EdgeSet.empty()
+        return self._edge_set(
+            np.concatenate(parts_u),
+            np.concatenate(parts_v),
+            np.concatenate(parts_a),
+            np.concatenate(parts_b),
+        )

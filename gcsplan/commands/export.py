@@ -1,18 +1,175 @@
-"""``gcsplan export``: not built yet (see the issue that adds it)."""
+"""``gcsplan export``: a plan (or a scenario, planned first) -> an export folder for autopilots."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+from typing import Any
 
-from ..errors import GcsplanError
+__all__ = ["register", "run"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Declare the subcommand and its arguments."""
-    p = sub.add_parser("export", help="(not built yet)")
+    p = sub.add_parser(
+        "export",
+        help="write QGroundControl, Mission Planner, setpoint and manifest files for a fleet",
+        description="Export a plan into one folder: per UAV a QGroundControl .plan, a Mission "
+        "Planner .waypoints and a setpoints CSV; fleet.json (manifest with planned times) and "
+        "routes.geojson. The folder is written under a temporary name and renamed at the end.",
+    )
+    p.add_argument(
+        "source",
+        nargs="?",
+        default=None,
+        metavar="DIR | PLAN.json",
+        help="a plan JSON (gcsplan plan --json), or a scenario folder or shipped scenario name "
+        "to plan first; default: the shipped default scenario",
+    )
+    p.add_argument("--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--uavs", type=int, metavar="M", help="fleet size when planning a scenario")
+    p.add_argument("--force", action="store_true", help="replace OUT if it is not empty")
+    p.add_argument(
+        "--firmware",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="firmwareType and home handling (ArduPilot missions hold home as item 0); default px4",
+    )
+    p.add_argument(
+        "--sync",
+        choices=("speeds", "delays"),
+        default="speeds",
+        help="speeds: timing by DO_CHANGE_SPEED only; delays: also a NAV_DELAY "
+        "until each zone entry's UTC time (needs --start-utc); default speeds",
+    )
+    p.add_argument(
+        "--start-utc",
+        metavar="TIME",
+        help="UTC instant of mission time 0, ISO 8601 with a zone, e.g. 2025-06-01T10:00:00Z",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=1.0,
+        metavar="M",
+        help="largest distance between a straight leg and the trajectory (m); default 1",
+    )
+    p.add_argument(
+        "--rate", type=float, default=20.0, metavar="HZ", help="setpoint rate (Hz); default 20"
+    )
+    p.add_argument(
+        "--alt-frame",
+        choices=("relative", "amsl"),
+        default="relative",
+        help="mission altitudes relative to each UAV's home (default) or AMSL",
+    )
+    p.add_argument(
+        "--accel",
+        type=float,
+        metavar="M/S2",
+        help="acceleration the commanded speeds assume; default the plan's limit",
+    )
+    p.add_argument(
+        "--sync-margin",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="with --sync delays: planned arrival this long before each release; default 1 s",
+    )
     p.set_defaults(run=run)
+
+
+def _start_time(text: str | None) -> Any:
+    from datetime import datetime
+
+    from ..errors import ParameterError
+
+    if text is None:
+        return None
+    try:
+        t = datetime.fromisoformat(text)
+    except ValueError:
+        raise ParameterError(
+            f"--start-utc: {text!r} is not an ISO 8601 time (e.g. 2025-06-01T10:00:00Z)"
+        ) from None
+    if t.utcoffset() is None:
+        raise ParameterError(f"--start-utc: {text!r} has no time zone (add Z for UTC)")
+    return t
+
+
+def _plan_from(source: str | None, uavs: int | None) -> Any:
+    from ..errors import ExportError
+
+    path = Path(source) if source is not None else None
+    if path is not None and path.is_file() and path.suffix.lower() == ".json":
+        from ..planning.plan_io import load_plan
+
+        plan = load_plan(path)
+        if uavs is not None and uavs != len(plan.uavs):
+            raise ExportError(
+                f"--uavs {uavs}: {path} is a plan for {len(plan.uavs)} UAVs; --uavs applies "
+                "when planning a scenario folder"
+            )
+        return plan
+    try:
+        from ..planning.pipeline import plan_mission
+    except ModuleNotFoundError as exc:
+        if exc.name != "gcsplan.planning.pipeline":
+            raise
+        raise ExportError(
+            "planning a scenario from 'gcsplan export' is not available in this build; plan it "
+            "with 'gcsplan plan DIR --json PLAN.json', then run 'gcsplan export PLAN.json'"
+        ) from None
+    from ..scenario.load import load_scenario, shipped_scenarios
+
+    target: Any = source
+    if source is not None and not Path(source).exists():
+        target = shipped_scenarios().get(source, source)
+    scenario = load_scenario(target)
+    if uavs is not None:
+        scenario = scenario.with_uavs(uavs)
+    return plan_mission(scenario)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    raise GcsplanError("'gcsplan export' is not built yet")
+    from mission_export.export import ExportParams, export_fleet
+    from mission_export.sampling import SamplingParams
+
+    sampling = SamplingParams(
+        tolerance=args.tolerance,
+        firmware=args.firmware,
+        alt_frame=args.alt_frame,
+        sync=args.sync,
+        start_utc=_start_time(args.start_utc),
+        acceleration=args.accel,
+        sync_margin=args.sync_margin,
+    )
+    params = ExportParams(sampling=sampling, rate=args.rate)
+    plan = _plan_from(args.source, args.uavs)
+    result = export_fleet(plan, args.out, params, force=args.force)
+    roles: dict[int, list[str]] = {}
+    for z in plan.zones:
+        if z.son is not None:
+            roles.setdefault(z.son, []).append(f"{z.id} son")
+        for f in z.fathers:
+            roles.setdefault(f.uav, []).append(f"{z.id} father ({f.mode})")
+    s = sampling
+    print(
+        f"exported {len(result.missions)} UAVs of {plan.scenario.name!r} to {result.out}/ "
+        f"({s.firmware}, {s.alt_frame} altitudes, sync by {s.sync}, tolerance {s.tolerance:g} m)"
+    )
+    print(f"{'UAV':>4} {'items':>6} {'flight s':>9} {'climb m/s':>10} {'max cmd m/s':>12}  roles")
+    for m in result.missions:
+        fast = m.extra.get("max_commanded_speed", 0.0)
+        print(
+            f"{m.uav:>4} {len(m.items):>6} {m.flight_time:>9.1f} {m.climb_rate:>10.2f} "
+            f"{fast:>12.2f}  {', '.join(roles.get(m.uav, [])) or '-'}"
+        )
+    print("wrote: " + " ".join(result.files))
+    if plan.scenario.attribution:
+        print(f"data: {plan.scenario.attribution}")
+    for w in result.warnings:
+        print(f"gcsplan: warning: {w}", file=sys.stderr)
+    return 0

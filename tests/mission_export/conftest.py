@@ -1,0 +1,262 @@
+"""Hand-made FleetPlans for the export tests: three UAVs meeting at one challenging zone.
+
+UAV 1 is the son of zone Z1 (it serves T1 inside it), UAV 2 serves T2 and then hovers at its
+father point beside the zone, UAV 3 flies over the zone as a top father. Every UAV climbs
+vertically from its own slot, flies quintic Hermite legs (curved where a pass-through velocity
+is not along the chord), and descends back to its slot. Zone entry is one common time for the
+three; the son's exit is the common exit time. ``make_hand_plan(seed)`` perturbs corner
+positions, service times and speeds with a seeded generator; seed 0 is the unperturbed plan.
+Limits (cruise speed, acceleration, the son's zone speed) are checked while building.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from gcsplan.planning.model import (
+    FatherRole,
+    FleetPlan,
+    ObstacleSummary,
+    ScenarioSummary,
+    Trajectory,
+    UavPlan,
+    Waypoint,
+    ZonePlan,
+    ZoneSummary,
+)
+
+CRUISE = 5.0
+CHALL = 2.0
+ACCEL = 2.5
+ZONE = ((50.0, 50.0), (70.0, 50.0), (70.0, 70.0), (50.0, 70.0))
+
+
+def _quintic(p0, v0, p1, v1, T):
+    """Coefficients (3, 6), powers ascending, from position and velocity at both ends (a = 0)."""
+    m = np.array(
+        [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
+    )
+    out = np.zeros((3, 6))
+    for ax in range(3):
+        rhs = np.array([p1[ax] - p0[ax] - v0[ax] * T, v1[ax] - v0[ax], 0.0])
+        c3, c4, c5 = np.linalg.solve(m, rhs)
+        out[ax] = [p0[ax], v0[ax], 0.0, c3, c4, c5]
+    return out
+
+
+def _natural_time(d, mean):
+    return max(d / mean, float(np.sqrt(5.8 * d / (0.8 * ACCEL))), 0.5)
+
+
+class _Route:
+    """A UAV's route: points with kind, hold, pass-through flag and the mean speed into it."""
+
+    def __init__(self, uav, home):
+        self.uav = uav
+        self.home = np.array(home, float)
+        self.pts = []
+
+    def add(self, kind, enu, hold=0.0, through=False, mean=CRUISE / 2, ident=None, zone=None):
+        self.pts.append(
+            dict(
+                kind=kind,
+                enu=np.array(enu, float),
+                hold=hold,
+                through=through,
+                mean=mean,
+                id=ident,
+                zone=zone,
+                T=None,
+            )
+        )
+        return len(self.pts) - 1
+
+    def times(self):
+        for i in range(1, len(self.pts)):
+            p = self.pts[i]
+            d = float(np.linalg.norm(p["enu"] - self.pts[i - 1]["enu"]))
+            p["T"] = _natural_time(d, p["mean"])
+
+    def arrival(self, k):
+        t = 0.0
+        for i in range(1, k + 1):
+            t += self.pts[i - 1]["hold"] + self.pts[i]["T"]
+        return t
+
+    def stretch_to(self, k, t_target, legs):
+        """Scale the ``legs`` segment times ending at point ``k`` so that it is reached at t."""
+        now = self.arrival(k)
+        span = sum(self.pts[i]["T"] for i in range(k - legs + 1, k + 1))
+        f = (span + t_target - now) / span
+        assert f > 0.3, "fixture: cannot stretch"
+        for i in range(k - legs + 1, k + 1):
+            self.pts[i]["T"] *= f
+
+    def build(self, in_zone_limit=None):
+        pts = self.pts
+        n = len(pts)
+        vel = [np.zeros(3) for _ in range(n)]
+        for i in range(1, n - 1):
+            if pts[i]["through"]:
+                a, b = pts[i - 1]["enu"], pts[i + 1]["enu"]
+                tangent = (b - a) / np.linalg.norm(b - a)
+                d0 = np.linalg.norm(pts[i]["enu"] - a) / pts[i]["T"]
+                d1 = np.linalg.norm(b - pts[i]["enu"]) / pts[i + 1]["T"]
+                vel[i] = tangent * min(d0, d1)
+        seg_t, coefs = [], []
+        waypoints = []
+        t = 0.0
+        for i in range(n):
+            p = pts[i]
+            if i:
+                T = p["T"]
+                seg_t.append(T)
+                coefs.append(_quintic(pts[i - 1]["enu"], vel[i - 1], p["enu"], vel[i], T))
+                t += T
+            arr = t
+            if p["hold"] > 0:
+                seg_t.append(p["hold"])
+                c = np.zeros((3, 6))
+                c[:, 0] = p["enu"]
+                coefs.append(c)
+                t += p["hold"]
+            waypoints.append(
+                Waypoint(
+                    kind=p["kind"],
+                    enu=tuple(p["enu"]),
+                    arrival=arr,
+                    departure=t,
+                    id=p["id"],
+                    stop=not p["through"],
+                    zone=p["zone"],
+                )
+            )
+        tr = Trajectory(0.0, np.array(seg_t), np.transpose(np.array(coefs), (1, 0, 2)))
+        ts = np.linspace(0, tr.end_time, int(tr.end_time * 50) + 2)
+        v = np.linalg.norm(tr.evaluate(ts, 1), axis=1)
+        a = np.linalg.norm(tr.evaluate(ts, 2), axis=1)
+        assert v.max() <= CRUISE and a.max() <= ACCEL, (self.uav, v.max(), a.max())
+        if in_zone_limit is not None:
+            t0, t1 = in_zone_limit
+            inside = (ts >= t0) & (ts <= t1)
+            assert v[inside].max() <= CHALL, (self.uav, v[inside].max())
+        length = float(sum(np.linalg.norm(pts[i]["enu"] - pts[i - 1]["enu"]) for i in range(1, n)))
+        return UavPlan(
+            id=self.uav,
+            waypoints=tuple(waypoints),
+            path_length=length,
+            flight_time=tr.end_time,
+            home=tuple(self.home),
+            trajectory=tr,
+            max_speed=float(v.max()),
+            max_acceleration=float(a.max()),
+        )
+
+
+def build_hand_plan(
+    seed: int = 0, attribution: str | None = "© OpenStreetMap contributors"
+) -> FleetPlan:
+    """The three-UAV plan of the module docstring, perturbed by ``seed`` (0: none)."""
+    rng = np.random.default_rng(seed)
+    j = (lambda s: rng.uniform(-s, s)) if seed else (lambda s: 0.0)
+    service1, service2 = 5.0 + abs(j(3.0)), 8.0 + abs(j(4.0))
+    r1 = _Route(1, (0.0, 0.0, 0.0))
+    r1.add("slot", (0, 0, 0))
+    r1.add("slot", (0, 0, 10))
+    r1.add("corner", (30 + j(5), 42 + j(5), 10 + j(2)), through=True)
+    e1 = r1.add("entry", (50, 60, 10), through=True, mean=1.0, zone="Z1")
+    r1.add("target", (60, 60 + j(4), 10), hold=service1, mean=0.9, ident="T1", zone="Z1")
+    x1 = r1.add("exit", (70, 60, 10), through=True, mean=0.9, zone="Z1")
+    r1.add("corner", (75 + j(4), 30 + j(5), 12), through=True)
+    r1.add("slot", (0, 0, 10))
+    r1.add("slot", (0, 0, 0))
+
+    r2 = _Route(2, (5.0, 0.0, 0.0))
+    r2.add("slot", (5, 0, 0))
+    r2.add("slot", (5, 0, 10))
+    r2.add("target", (20 + j(5), 80 + j(5), 15), hold=service2, ident="T2")
+    f2 = r2.add("father", (47, 60, 10), hold=1.0, zone="Z1")
+    r2.add("slot", (5, 0, 10))
+    r2.add("slot", (5, 0, 0))
+
+    r3 = _Route(3, (10.0, 0.0, 0.0))
+    r3.add("slot", (10, 0, 0))
+    r3.add("slot", (10, 0, 30))
+    r3.add("corner", (30 + j(5), 58 + j(3), 30), through=True)
+    e3 = r3.add("entry", (50, 60, 30), through=True, zone="Z1")
+    r3.add("father", (60, 60, 30), through=True, zone="Z1")
+    x3 = r3.add("exit", (70, 60, 30), through=True, zone="Z1")
+    r3.add("corner", (90 + j(4), 40 + j(4), 30), through=True)
+    r3.add("slot", (10, 0, 30))
+    r3.add("slot", (10, 0, 0))
+
+    for r in (r1, r2, r3):
+        r.times()
+    entry = max(r1.arrival(e1), r2.arrival(f2), r3.arrival(e3)) + 2.0 + abs(j(3.0))
+    r1.stretch_to(e1, entry, 2)
+    r2.stretch_to(f2, entry, 1)
+    r3.stretch_to(e3, entry, 2)
+    exit_ = r1.arrival(x1)
+    r2.pts[f2]["hold"] = exit_ - entry
+    r3.stretch_to(x3, exit_, 2)
+    u1 = r1.build(in_zone_limit=(entry, exit_))
+    uavs = (u1, r2.build(), r3.build())
+    zones = (
+        ZonePlan(
+            "Z1",
+            1,
+            (
+                FatherRole(2, (47.0, 60.0, 10.0), "side-3", "hover"),
+                FatherRole(3, (60.0, 60.0, 30.0), "top", "flyover"),
+            ),
+            entry,
+            exit_,
+        ),
+        ZonePlan("Z2", None, (), None, None),
+    )
+    square = lambda x0, y0, x1, y1: ((x0, y0), (x1, y0), (x1, y1), (x0, y1))  # noqa: E731
+    scenario = ScenarioSummary(
+        name="hand-made",
+        origin={"lat": 40.857, "lon": 14.283, "alt": 20.0},
+        ground_alt_amsl=20.0,
+        depot=(5.0, -5.0, 0.0),
+        targets={"T1": u1.waypoints[4].enu, "T2": uavs[1].waypoints[2].enu},
+        obstacles=(
+            ObstacleSummary(
+                "B1",
+                "building",
+                square(100, 0, 120, 20),
+                0.0,
+                25.0,
+                holes=(square(105, 5, 110, 10),),
+            ),
+            ObstacleSummary("N1", "no_fly", square(-40, 40, -20, 60), 0.0, 50.0),
+            ObstacleSummary("N2", "no_fly", square(77, 46, 84, 53), 0.0, 15.0),
+        ),
+        zones=(
+            ZoneSummary("Z1", ZONE, 0.0, 20.0, 2, ("T1",)),
+            ZoneSummary("Z2", square(-30, -30, -10, -10), 0.0, 20.0, 1, ()),
+        ),
+        cruise_speed=CRUISE,
+        challenging_speed=CHALL,
+        max_acceleration=ACCEL,
+        safety_margin=3.0,
+        attribution=attribution,
+    )
+    mission_time = max(u.flight_time for u in uavs)
+    return FleetPlan(scenario=scenario, uavs=uavs, zones=zones, mission_time=mission_time)
+
+
+@pytest.fixture(scope="session")
+def hand_plan() -> FleetPlan:
+    """The unperturbed hand-made plan."""
+    return build_hand_plan(0)
+
+
+@pytest.fixture(scope="session")
+def make_hand_plan() -> Callable[..., FleetPlan]:
+    """A factory: ``make_hand_plan(seed)`` gives a perturbed variant."""
+    return build_hand_plan

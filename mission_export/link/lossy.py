@@ -24,6 +24,7 @@ import selectors
 import socket
 import threading
 from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -35,6 +36,8 @@ __all__ = ["LossParams", "LossStats", "LossyChannel", "LossyLink", "LossyUdpProx
 
 #: Largest UDP datagram read from a socket.
 MAX_DATAGRAM = 65535
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -116,12 +119,12 @@ class LossStats:
 
 
 @dataclass
-class _Held:
+class _Held(Generic[T]):
     release_at: float
-    copies: list[bytes] = field(default_factory=list)
+    copies: list[T] = field(default_factory=list)
 
 
-class LossyChannel:
+class LossyChannel(Generic[T]):
     """One direction of a lossy link.
 
     Parameters
@@ -133,16 +136,18 @@ class LossyChannel:
 
     Notes
     -----
-    Not thread-safe; one owner calls :meth:`push` and :meth:`due`.
+    A datagram is any object (bytes, or ``(bytes, address)`` for a socket serving several
+    peers); it is passed through untouched. Not thread-safe: one owner calls :meth:`push` and
+    :meth:`due`.
     """
 
     def __init__(self, params: LossParams, rng: np.random.Generator) -> None:
         self.params = params
         self._rng = rng
-        self._held: list[_Held] = []
+        self._held: list[_Held[T]] = []
         self.stats = LossStats()
 
-    def push(self, datagram: bytes, now: float) -> list[bytes]:
+    def push(self, datagram: T, now: float) -> list[T]:
         """Submit one datagram at time ``now``; return the datagrams to send now, in order."""
         p = self.params
         self.stats.pushed += 1
@@ -169,12 +174,12 @@ class LossyChannel:
         self.stats.delivered += len(out)
         return out
 
-    def due(self, now: float) -> list[bytes]:
+    def due(self, now: float) -> list[T]:
         """Held datagrams whose waiting time is over, in the order they were pushed."""
         if not self._held:
             return []
-        out: list[bytes] = []
-        keep: list[_Held] = []
+        out: list[T] = []
+        keep: list[_Held[T]] = []
         for held in self._held:
             if held.release_at <= now:
                 out.extend(held.copies)
@@ -202,8 +207,8 @@ class LossyLink:
 
     def __init__(self, uplink: LossParams, downlink: LossParams, seed: int = 0) -> None:
         up_seq, down_seq = np.random.SeedSequence(seed).spawn(2)
-        self.uplink = LossyChannel(uplink, np.random.default_rng(up_seq))
-        self.downlink = LossyChannel(downlink, np.random.default_rng(down_seq))
+        self.uplink: LossyChannel[Any] = LossyChannel(uplink, np.random.default_rng(up_seq))
+        self.downlink: LossyChannel[Any] = LossyChannel(downlink, np.random.default_rng(down_seq))
 
     @classmethod
     def symmetric(cls, params: LossParams, seed: int = 0) -> LossyLink:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -118,6 +119,18 @@ def _check_rings(where: str, rings: Any) -> None:
             )
 
 
+def _reason(g: shapely.Geometry) -> str:
+    """shapely's validity reason, e.g. ``"self-intersection at lon 25.002, lat 60.0005"``."""
+    text = explain_validity(g)
+    m = re.match(r"^(.*)\[([-0-9.e]+) ([-0-9.e]+)\]$", text)
+    if not m:
+        return text
+    return f"{m.group(1).lower()} at lon {float(m.group(2)):g}, lat {float(m.group(3)):g}"
+
+
+_NAMES = {"challenging": "challenging zone", "no_fly": "no-fly zone"}
+
+
 def _geometry(where: str, kind: str, geom: Any) -> Point | Polygon | shapely.MultiPolygon:
     allowed = KINDS[kind].geometry
     if not isinstance(geom, dict) or "type" not in geom:
@@ -125,7 +138,8 @@ def _geometry(where: str, kind: str, geom: Any) -> Point | Polygon | shapely.Mul
     gtype = geom["type"]
     if gtype not in allowed:
         raise ScenarioError(
-            f"{where}: a {kind} needs a {' or '.join(allowed)} geometry, got {gtype!r}"
+            f"{where}: a {_NAMES.get(kind, kind)} needs a {' or '.join(allowed)} geometry, "
+            f"got {gtype!r}"
         )
     coords = geom.get("coordinates")
     if gtype == "Point":
@@ -141,8 +155,7 @@ def _geometry(where: str, kind: str, geom: Any) -> Point | Polygon | shapely.Mul
     if gtype != "Point":
         g = shapely.force_2d(g)
         if not g.is_valid:
-            reason = explain_validity(g)
-            raise ScenarioError(f"{where}: polygon is not valid ({reason}; lon lat); fix the ring")
+            raise ScenarioError(f"{where}: polygon is not valid: {_reason(g)}; fix the ring")
         if g.area <= 0:
             raise ScenarioError(f"{where}: polygon has zero area")
     return g  # type: ignore[return-value]
@@ -249,6 +262,10 @@ def read_features(path: Path) -> FeatureSet:
     raw = data.get("features")
     if not isinstance(raw, list):
         raise ScenarioError(f"{path}: 'features' must be a list")
+    if not raw:
+        raise ScenarioError(
+            f"{path}: no features; a scenario needs at least a depot and one target"
+        )
     features = tuple(_feature(path, i, f) for i, f in enumerate(raw))
     by_kind: dict[str, list[Feature]] = {}
     for f in features:

@@ -30,6 +30,7 @@ from .validate import (
     check_extent,
     check_point_clear,
     check_zones,
+    check_zones_disjoint,
     targets_near_obstacles,
     zone_of_targets,
 )
@@ -251,6 +252,8 @@ def load_with_timings(path: str | Path | None = None) -> tuple[Scenario, dict[st
         Target(f.id, tuple(float(v) for v in p), f.props["service_time"])  # type: ignore[arg-type]
         for f, p in zip(target_fs, points[1:], strict=True)
     ]
+    zone_labels = {z.id: f.label for z, f in zip(zones0, zone_fs, strict=True)}
+    check_zones_disjoint(fs.path, zone_labels, zones0)
     labels = [f.label for f in target_fs]
     for label, t in zip(labels, targets0, strict=True):
         check_point_clear(fs.path, label, t.position, obstacles)
@@ -263,7 +266,6 @@ def load_with_timings(path: str | Path | None = None) -> tuple[Scenario, dict[st
         ChallengingZone(z.id, z.footprint, z.ceiling, z.fathers, z.floor, per_zone[z.id])
         for z in zones0
     )
-    zone_labels = {z.id: f.label for z, f in zip(zones, zone_fs, strict=True)}
     warnings += check_zones(fs.path, zone_labels, zones, building_prisms, cfg.fleet.uavs)
     warnings += targets_near_obstacles(
         fs.path, labels, targets, obstacles, cfg.planning.safety_margin

@@ -24,16 +24,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import osmium
 import shapely
 from numpy.typing import NDArray
-from osmium.geom import WKBFactory
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from ..errors import ScenarioError
 from ..geodesy import LocalFrame
 from .model import Building, HeightSource
+from .osm_read import OsmAreas, _Area, read_osm_areas
 
 __all__ = [
     "LEVEL_HEIGHT",
@@ -62,18 +60,6 @@ _NUMBER = r"[0-9]+(?:[.,][0-9]+)?"
 _METRES_RE = re.compile(rf"^({_NUMBER})\s*(m|metres?|meters?)?$", re.IGNORECASE)
 _FEET_RE = re.compile(rf"^({_NUMBER})\s*(?:ft|feet|foot|')$", re.IGNORECASE)
 _FEET_INCH_RE = re.compile(r"^([0-9]+)\s*'\s*([0-9]+(?:\.[0-9]+)?)\s*(?:\"|in)?$")
-
-_TAGS = (
-    "building",
-    "building:part",
-    "height",
-    "min_height",
-    "building:levels",
-    "building:min_level",
-    "roof:levels",
-    "roof:height",
-    "location",
-)
 
 
 def _number(text: str) -> float:
@@ -180,59 +166,6 @@ class OsmBuildings:
     """Building and part areas read from the file before clipping."""
 
 
-@dataclass
-class _Area:
-    source: str
-    tags: dict[str, str]
-    geom: BaseGeometry  # lon/lat until converted
-    is_part: bool
-
-
-def _is_on(tags: Mapping[str, str], key: str) -> bool:
-    return tags.get(key, "no") not in ("no", "")
-
-
-def _read_areas(path: Path) -> tuple[list[_Area], list[str]]:
-    """Building/part areas (lon/lat geometry) and the building ways that gave no area."""
-    factory = WKBFactory()
-    areas: list[_Area] = []
-    ways: dict[int, bool] = {}
-    relations: dict[int, bool] = {}
-    try:
-        processor = osmium.FileProcessor(str(path)).with_areas()
-        for obj in processor:
-            if obj.is_area():
-                tags = {k: obj.tags[k] for k in _TAGS if k in obj.tags}
-                is_part = _is_on(tags, "building:part")
-                if not (is_part or _is_on(tags, "building")):
-                    continue
-                if tags.get("location") == "underground" or tags.get("building") == "underground":
-                    continue
-                kind = "way" if obj.from_way() else "relation"
-                (ways if obj.from_way() else relations)[obj.orig_id()] = True
-                wkb = factory.create_multipolygon(obj)
-                areas.append(
-                    _Area(f"osm:{kind}/{obj.orig_id()}", tags, shapely.from_wkb(wkb), is_part)
-                )
-            elif obj.is_way() and (
-                _is_on(obj.tags, "building") or _is_on(obj.tags, "building:part")
-            ):
-                ways.setdefault(obj.id, False)
-            elif (
-                obj.is_relation()
-                and obj.tags.get("type") == "multipolygon"
-                and (_is_on(obj.tags, "building") or _is_on(obj.tags, "building:part"))
-            ):
-                relations.setdefault(obj.id, False)
-    except RuntimeError as exc:
-        raise ScenarioError(f"{path}: cannot read OSM data: {exc}") from None
-    except (ValueError, shapely.errors.ShapelyError) as exc:
-        raise ScenarioError(f"{path}: malformed OSM geometry: {exc}") from None
-    missing = [f"way/{i}" for i, ok in ways.items() if not ok]
-    missing += [f"relation/{i}" for i, ok in relations.items() if not ok]
-    return areas, missing
-
-
 def _to_enu(geoms: list[BaseGeometry], frame: LocalFrame) -> NDArray[np.object_]:
     """Convert lon/lat geometries to ENU metres in one vectorised call."""
 
@@ -261,31 +194,6 @@ def _short(items: list[str], limit: int = 5) -> str:
     return shown + (f" and {len(items) - limit} more" if len(items) > limit else "")
 
 
-@dataclass(frozen=True)
-class OsmAreas:
-    """Building and part areas as read from an OSM file, lon/lat geometry."""
-
-    path: Path
-    areas: tuple[_Area, ...]
-    unassembled: tuple[str, ...]
-    """Building ways/relations that gave no area (unclosed ring or missing nodes)."""
-
-
-def read_osm_areas(path: str | Path) -> OsmAreas:
-    """Parse an OSM XML or PBF file and assemble its building and part areas.
-
-    Raises
-    ------
-    ScenarioError
-        The file is missing or is not readable OSM data.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: OSM file not found")
-    areas, missing = _read_areas(path)
-    return OsmAreas(path, tuple(areas), tuple(missing))
-
-
 def osm_buildings(
     raw: OsmAreas,
     frame: LocalFrame,
@@ -300,8 +208,9 @@ def osm_buildings(
     warnings: list[str] = []
     if raw.unassembled:
         warnings.append(
-            f"{path}: {len(raw.unassembled)} building object(s) have no closed ring "
-            f"(unclosed way or missing nodes) and were skipped: {_short(list(raw.unassembled))}"
+            f"{path}: {len(raw.unassembled)} building object(s) could not be fully assembled "
+            f"(unclosed way, missing nodes or members) and were skipped or cut short: "
+            f"{_short(list(raw.unassembled))}"
         )
     if not raw.areas:
         return OsmBuildings((), tuple(warnings), 0)

@@ -23,6 +23,7 @@ __all__ = [
     "check_extent",
     "check_point_clear",
     "check_zones",
+    "check_zones_disjoint",
     "targets_near_obstacles",
     "zone_of_targets",
 ]
@@ -83,16 +84,10 @@ def zone_of_targets(
     return per_target, {k: tuple(v) for k, v in per_zone.items()}
 
 
-def check_zones(
-    path: Path,
-    labels: dict[str, str],
-    zones: Sequence[ChallengingZone],
-    buildings: Sequence[Prism],
-    uavs: int,
-) -> list[str]:
-    """Refuse overlapping zones, zones mostly inside buildings and zones needing too many
-    fathers; return warnings for zones partly inside buildings."""
-    warnings: list[str] = []
+def check_zones_disjoint(
+    path: Path, labels: dict[str, str], zones: Sequence[ChallengingZone]
+) -> None:
+    """Refuse challenging zones that overlap (in footprint and height)."""
     for i, a in enumerate(zones):
         for b in zones[i + 1 :]:
             if a.footprint.intersection(b.footprint).area > 1e-6 and (
@@ -102,6 +97,18 @@ def check_zones(
                     f"{path}: {labels[a.id]} overlaps challenging zone {b.id!r}; zones must not "
                     "overlap (merge them or split the area)"
                 )
+
+
+def check_zones(
+    path: Path,
+    labels: dict[str, str],
+    zones: Sequence[ChallengingZone],
+    buildings: Sequence[Prism],
+    uavs: int,
+) -> list[str]:
+    """Refuse zones mostly inside buildings and zones needing too many fathers; return
+    warnings for zones partly inside buildings."""
+    warnings: list[str] = []
     blocks = shapely.union_all([ob.footprint for ob in buildings]) if buildings else None
     for z in zones:
         if blocks is not None:

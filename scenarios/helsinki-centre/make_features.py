@@ -46,13 +46,13 @@ TARGETS = [
 ZONES = [
     ("a", [(-120.0, 144.0), (-106.0, 145.7), (-92.0, 147.5), (-81.0, 149.1), (-81.0, 163.0),
            (-120.0, 158.0)], 15.0, 1, "canyon between Sanomatalo and Postitalo"),
-    ("b", [(-110.0, 13.5), (-45.0, 21.5), (-47.0, 48.0), (-110.0, 39.5)], 12.0, 1,
+    ("b", [(-110.0, 11.8), (-90.6, 14.0), (-43.0, 20.3), (-49.0, 49.3), (-111.0, 41.0)], 12.0, 1,
      "street between Postitalo and the block south of it"),
     ("c", [(159.5, -120.0), (177.5, -120.0), (179.0, -149.0), (181.5, -195.0), (161.8, -195.0),
            (159.5, -150.0)], 16.0, 2, "Keskuskatu between Citycenter and World Trade Center"),
     ("d", [(-5.5, 93.0), (31.5, 93.0), (28.0, 119.0), (27.5, 160.0), (-10.0, 160.0)], 12.0, 1,
      "bus platforms between the railway station west wing and the platform canopy"),
-    ("e", [(-148.5, 97.0), (-131.5, 97.0), (-133.5, 138.0), (-153.0, 138.0)], 12.0, 1,
+    ("e", [(-148.4, 97.0), (-131.6, 97.0), (-136.7, 138.0), (-153.0, 138.0)], 12.0, 1,
      "street between Kiasma and Postitalo"),
 ]  # fmt: skip
 
@@ -67,18 +67,42 @@ def features() -> dict:
     """The FeatureCollection."""
     out = []
     _, xy, alt, what = DEPOT
-    out.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": _lonlat([xy])[0]},
-                "properties": {"kind": "depot", "alt": alt, "description": what}})
+    out.append(
+        {
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": _lonlat([xy])[0]},
+            "properties": {"kind": "depot", "alt": alt, "description": what},
+        }
+    )
     for tid, xy, alt, service, what in TARGETS:
-        out.append({"type": "Feature",
-                    "geometry": {"type": "Point", "coordinates": _lonlat([xy])[0]},
-                    "properties": {"kind": "target", "id": tid, "alt": alt,
-                                   "service_time": service, "description": what}})
+        out.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": _lonlat([xy])[0]},
+                "properties": {
+                    "kind": "target",
+                    "id": tid,
+                    "alt": alt,
+                    "service_time": service,
+                    "description": what,
+                },
+            }
+        )
     for zid, ring, ceiling, fathers, what in ZONES:
         coords = _lonlat([*ring, ring[0]])
-        out.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [coords]},
-                    "properties": {"kind": "challenging", "id": zid, "ceiling": ceiling,
-                                   "fathers": fathers, "description": what}})
+        out.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [coords]},
+                "properties": {
+                    "kind": "challenging",
+                    "id": zid,
+                    "ceiling": ceiling,
+                    "fathers": fathers,
+                    "description": what,
+                },
+            }
+        )
     return {"type": "FeatureCollection", "features": out}  # fmt: skip
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "scenario",
@@ -39,8 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    from pathlib import Path
-
     from ..scenario.describe import describe_scenario
     from ..scenario.load import DEFAULT_SCENARIO, load_scenario, shipped_scenarios
 
@@ -49,8 +47,5 @@ def run(args: argparse.Namespace) -> int:
             mark = " (default)" if name == DEFAULT_SCENARIO else ""
             print(f"{name:<20} {path}{mark}")
         return 0
-    target = args.dir
-    if target is not None and not Path(target).exists():
-        target = shipped_scenarios().get(target, target)
-    print(describe_scenario(load_scenario(target)))
+    print(describe_scenario(load_scenario(args.dir)))
     return 0

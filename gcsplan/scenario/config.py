@@ -118,6 +118,8 @@ def read_config(path: Path) -> ScenarioConfig:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not UTF-8 text") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise ScenarioError(f"{path}: unknown key {key!r}{suggest(key, TOP_LEVEL_KEYS)}")

@@ -158,7 +158,7 @@ def _geometry(where: str, kind: str, geom: Any) -> Point | Polygon | shapely.Mul
             raise ScenarioError(f"{where}: polygon is not valid: {_reason(g)}; fix the ring")
         if g.area <= 0:
             raise ScenarioError(f"{where}: polygon has zero area")
-    return g  # type: ignore[return-value]
+    return g
 
 
 def _feature(path: Path, index: int, raw: Any) -> Feature:
@@ -238,6 +238,21 @@ def _check_values(where: str, kind: str, p: dict[str, Any]) -> None:
             )
 
 
+_WGS84_NAMES = ("CRS84", "EPSG::4326", "EPSG:4326", "4326")
+
+
+def _check_crs(path: Path, crs: Any) -> None:
+    """Refuse the old GeoJSON ``crs`` member when it names anything but WGS84 lon/lat."""
+    if crs is None:
+        return
+    name = crs.get("properties", {}).get("name", "") if isinstance(crs, dict) else str(crs)
+    if not any(str(name).upper().endswith(w) for w in _WGS84_NAMES):
+        raise ScenarioError(
+            f"{path}: coordinates are in {name!r}; GeoJSON features must be WGS84 lon/lat "
+            "(export again as EPSG:4326)"
+        )
+
+
 def read_features(path: Path) -> FeatureSet:
     """Read and check a GeoJSON FeatureCollection of scenario features.
 
@@ -257,8 +272,11 @@ def read_features(path: Path) -> FeatureSet:
         ) from None
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not UTF-8 text") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise ScenarioError(f"{path}: expected a GeoJSON FeatureCollection at the top level")
+    _check_crs(path, data.get("crs"))
     raw = data.get("features")
     if not isinstance(raw, list):
         raise ScenarioError(f"{path}: 'features' must be a list")

@@ -74,7 +74,8 @@ def default_scenario_dir() -> Path:
 
 
 def _locate(path: str | Path | None) -> Path:
-    """The scenario.toml for a folder, a scenario.toml path, or None (the default)."""
+    """The scenario.toml for a folder, a scenario.toml path, a shipped scenario's name
+    (when no such path exists), or None (the default)."""
     if path is None:
         return default_scenario_dir() / "scenario.toml"
     p = Path(path)
@@ -85,6 +86,8 @@ def _locate(path: str | Path | None) -> Path:
         return toml
     if not p.exists():
         shipped = shipped_scenarios()
+        if str(path) in shipped:
+            return shipped[str(path)] / "scenario.toml"
         hint = f" (shipped scenarios: {', '.join(shipped)})" if shipped else ""
         raise ScenarioError(f"{p}: no such scenario folder or file{hint}")
     return p
@@ -150,8 +153,9 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     Parameters
     ----------
     path : str or Path, optional
-        A scenario folder, or its ``scenario.toml``. None loads the shipped default
-        (:func:`default_scenario_dir`).
+        A scenario folder, its ``scenario.toml``, or the name of a shipped scenario
+        (``"paper-synthetic"``) when no such path exists. None loads the shipped
+        default (:func:`default_scenario_dir`).
 
     Returns
     -------

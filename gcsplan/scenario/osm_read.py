@@ -73,7 +73,7 @@ def _relations(path: Path) -> dict[int, tuple[dict[str, str], list[tuple[int, st
     """Building multipolygon relations: id -> (tags, [(member way id, role)])."""
     out: dict[int, tuple[dict[str, str], list[tuple[int, str]]]] = {}
     for rel in osmium.FileProcessor(str(path), osmium.osm.RELATION):
-        if rel.tags.get("type") != "multipolygon":
+        if not isinstance(rel, osmium.osm.Relation) or rel.tags.get("type") != "multipolygon":
             continue
         tags = _wanted(rel.tags)
         if tags is not None:
@@ -108,7 +108,7 @@ def read_osm_areas(path: str | Path) -> OsmAreas:
         member_lines: dict[int, LineString] = {}
         entities = osmium.osm.NODE | osmium.osm.WAY
         for obj in osmium.FileProcessor(str(path), entities).with_locations():
-            if not obj.is_way():
+            if not isinstance(obj, osmium.osm.Way):
                 continue
             tags = _wanted(obj.tags)
             if tags is None and obj.id not in members:

@@ -23,6 +23,7 @@ CASES = [
     ("malformed_toml", "scenario.toml", ["malformed TOML", "line 2"]),
     ("malformed_json", "features.geojson", ["not valid JSON", "line 2"]),
     ("not_feature_collection", "features.geojson", ["FeatureCollection"]),
+    ("projected_crs", "features.geojson", ["EPSG::3067", "WGS84 lon/lat"]),
     ("features_not_list", "features.geojson", ["'features' must be a list"]),
     ("malformed_osm", "buildings.osm", ["cannot read OSM data"]),
     ("garbage_pbf", "buildings.osm.pbf", ["cannot read OSM data"]),

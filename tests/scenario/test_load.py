@@ -214,3 +214,12 @@ def test_area_includes_all_features(tmp_path):
     area = box(*s.area.enu_bounds)
     assert area.buffer(-49.9).covers(box(-80, 0, 100, 90).buffer(-0.01))
     assert s.area.enu_bounds == pytest.approx((-130, -50, 150, 140), abs=1e-3)
+
+
+def test_wgs84_crs_member_is_accepted(tmp_path):
+    """An old-style GeoJSON crs member naming CRS84 is accepted."""
+    folder = _write(tmp_path, BASE)
+    data = json.loads((folder / "features.geojson").read_text())
+    data["crs"] = {"type": "name", "properties": {"name": "urn:ogc:def:crs:OGC:1.3:CRS84"}}
+    (folder / "features.geojson").write_text(json.dumps(data))
+    assert load_scenario(folder).target("t1").position[0] == pytest.approx(100.0, abs=1e-3)

@@ -34,6 +34,7 @@ def test_shipped_scenarios_are_found():
     assert default_scenario_dir() == shipped[DEFAULT_SCENARIO]
     assert DEFAULT_SCENARIO == "helsinki-centre"
     assert load_scenario().name == "helsinki-centre"
+    assert load_scenario("paper-synthetic").directory == shipped["paper-synthetic"]
 
 
 def _inside_prism(footprint, floor, ceiling, p):

@@ -93,9 +93,9 @@ def set_mode(v: Vehicle, c: CommandRequest) -> Outcome:
 
 def mission_start(v: Vehicle, c: CommandRequest) -> Outcome:
     """MAV_CMD_MISSION_START: switch to mission mode and run from item param1."""
-    if not v.store.items():
+    if not v.executor.has_mission():
         return _denied("no mission")
-    if not v.armed and v.flavour.name == "ardupilot":
+    if not v.armed and v.flavour.mission_start_needs_armed:
         return (M.MAV_RESULT_FAILED, "mission start: not armed")
     first = int(c.param(1)) if math.isfinite(c.param(1)) and c.param(1) >= 0 else None
     reason = v.set_mode(FlightMode.MISSION, first_item=first)

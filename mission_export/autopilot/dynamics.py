@@ -207,7 +207,13 @@ def leg_velocity(leg: Leg, position: Vec3, p: DynamicsParams) -> Vec3:
     else:
         s = -min(vcmd, math.sqrt(2.0 * amax * -d), -d / p.dt)
     ex, ey, ez = rx - d * u[0], ry - d * u[1], rz - d * u[2]  # from position to the line
-    k = p.cross_track_gain
+    e = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if e < 1e-9:
+        return (s * u[0], s * u[1], s * u[2])
+    # Proportional, but never faster than a braking curve on half the acceleration budget (the
+    # other half is the along-track's), so the vehicle joins the line without crossing it.
+    _, a_lat = _limits_along((ex / e, ey / e, ez / e), p)
+    k = min(p.cross_track_gain, math.sqrt(a_lat / e))
     return (s * u[0] + k * ex, s * u[1] + k * ey, s * u[2] + k * ez)
 
 

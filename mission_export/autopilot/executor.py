@@ -135,6 +135,8 @@ class MissionExecutor:
         Called with a seq when the current item changes / an item is reached.
     on_finished : callable
         Called with ``landed`` when the mission has run out of items.
+    first_index : int
+        Index of the first item to fly: 1 where item 0 is the home position (ArduPilot).
     """
 
     MAX_ITEMS_PER_STEP = 64
@@ -149,7 +151,9 @@ class MissionExecutor:
         on_current: Callable[[int], None] = lambda seq: None,
         on_reached: Callable[[int], None] = lambda seq: None,
         on_finished: Callable[[bool], None] = lambda landed: None,
+        first_index: int = 0,
     ) -> None:
+        self.first_index = int(first_index)
         self._items = items
         self.frame = frame
         self.clock = clock
@@ -158,7 +162,7 @@ class MissionExecutor:
         self._on_current = on_current
         self._on_reached = on_reached
         self._on_finished = on_finished
-        self.seq = 0
+        self.seq = self.first_index
         self.state = MissionState.NOT_STARTED
         self.speed = params.default_speed
         self.task: Task | None = None
@@ -171,9 +175,13 @@ class MissionExecutor:
     @property
     def mission_state(self) -> MissionState:
         """MISSION_STATE for MISSION_CURRENT."""
-        if not self._items():
+        if not self.has_mission():
             return MissionState.NO_MISSION
         return self.state
+
+    def has_mission(self) -> bool:
+        """Whether there is at least one item to fly (beyond a home item 0)."""
+        return len(self._items()) > self.first_index
 
     def mission_changed(self, pm: PointMass) -> None:
         """The stored mission was replaced as a whole: go on from its item 0.
@@ -181,12 +189,12 @@ class MissionExecutor:
         A running mission keeps running (the new one, from where the vehicle is); a complete
         one becomes not started.
         """
-        self.seq = 0
+        self.seq = self.first_index
         self._phase = "begin"
         self._anchor = pm.position
         if self.state == MissionState.COMPLETE:
             self.state = MissionState.NOT_STARTED
-        self._on_current(0)
+        self._on_current(self.seq)
 
     def start(self, pm: PointMass, first: int | None = None) -> None:
         """Run the mission from item ``first``, or resume the current item (None).
@@ -195,9 +203,9 @@ class MissionExecutor:
         """
         items = self._items()
         if first is not None:
-            self.seq = min(max(first, 0), max(len(items) - 1, 0))
+            self.seq = min(max(first, self.first_index), max(len(items) - 1, 0))
         elif self.state == MissionState.COMPLETE:
-            self.seq = 0
+            self.seq = self.first_index
         self.speed = self._speed_before(items, self.seq)
         self.state = MissionState.ACTIVE
         self.landed = False
@@ -217,7 +225,7 @@ class MissionExecutor:
         items = self._items()
         if not 0 <= seq < len(items):
             return False
-        self.seq = seq
+        self.seq = max(seq, self.first_index)
         self._phase = "begin"
         self._anchor = pm.position
         if self.state == MissionState.COMPLETE:
@@ -343,7 +351,7 @@ class MissionExecutor:
             self._on_current(self.seq)
 
     def _finish(self, pm: PointMass, items: Sequence[MissionItem]) -> Vec3:
-        self.seq = max(len(items) - 1, 0)  # MISSION_CURRENT stays on the last item
+        self.seq = max(len(items) - 1, self.first_index)  # MISSION_CURRENT stays on the last
         self.state = MissionState.COMPLETE
         self.log.info("mission complete (%s)", "landed" if self.landed else "hovering")
         self._on_finished(self.landed)

@@ -9,7 +9,8 @@ autopilot does, and carries its mission-protocol quirks (:class:`~.mission_store
   DO_SET_MODE carries main and sub mode in param2 and param3.
 - ArduPilot (Copter): ``custom_mode`` is the mode number (STABILIZE 0, ALT_HOLD 2, AUTO 3,
   GUIDED 4, LOITER 5, RTL 6, LAND 9, POSHOLD 16, BRAKE 17); DO_SET_MODE carries it in param2.
-  Copter takes off in GUIDED and cannot arm in AUTO, RTL or LAND.
+  Copter takes off in GUIDED and cannot arm in AUTO, RTL or LAND. Mission item 0 is the home
+  position (Mission Planner writes it, ArduPilot keeps it there); the mission flies from item 1.
 
 New flavours register with :func:`register_flavour`; :func:`get_flavour` finds one by name.
 """
@@ -88,6 +89,11 @@ class Flavour:
         Mode entered by a takeoff command (PX4 AUTO.TAKEOFF; ArduPilot stays in GUIDED).
     after_takeoff : FlightMode
         Mode after a commanded takeoff completes.
+    mission_start_needs_armed : bool
+        Whether MAV_CMD_MISSION_START fails on a disarmed vehicle (ArduPilot) instead of only
+        selecting mission mode (PX4).
+    home_item : bool
+        Whether mission item 0 is the home position and flying starts at item 1 (ArduPilot).
     store : StoreParams
         Mission protocol behaviour.
     """
@@ -102,6 +108,8 @@ class Flavour:
     takeoff_alt_amsl: bool
     takeoff_mode: FlightMode
     after_takeoff: FlightMode
+    mission_start_needs_armed: bool = False
+    home_item: bool = False
     store: StoreParams = field(default_factory=StoreParams)
 
     def custom_mode(self, mode: FlightMode) -> int:
@@ -217,6 +225,8 @@ ARDUPILOT = Flavour(
     takeoff_alt_amsl=False,
     takeoff_mode=FlightMode.GUIDED,
     after_takeoff=FlightMode.GUIDED,
+    mission_start_needs_armed=True,
+    home_item=True,
     store=StoreParams(
         storage="in-place",
         request_timeout=1.0,

@@ -127,6 +127,7 @@ class Vehicle:
             on_current=self._on_current,
             on_reached=self._on_reached,
             on_finished=self._on_finished,
+            first_index=1 if self.flavour.home_item else 0,
         )
         self.mode = self.flavour.initial_mode
         self.armed = False
@@ -154,7 +155,7 @@ class Vehicle:
         self.commands: dict[int, CommandHandler] = dict(DEFAULT_COMMANDS)
         self.inbound_filters: list[Callable[[Any], str | None]] = []
         self.mode_guards: dict[FlightMode, Callable[[Vehicle], str | None]] = {
-            FlightMode.MISSION: lambda v: None if v.store.items() else "no mission",
+            FlightMode.MISSION: lambda v: None if v.executor.has_mission() else "no mission",
             FlightMode.OFFBOARD: lambda v: "no offboard setpoints",
         }
         self.mode_entry: dict[FlightMode, Callable[[Vehicle], Task]] = {}
@@ -439,7 +440,7 @@ class Vehicle:
                 return f"arming denied: cannot arm in {self.mode.name}"
             if self.in_air:
                 return "arming denied: not landed"
-            if self.mode == FlightMode.MISSION and not self.store.items():
+            if self.mode == FlightMode.MISSION and not self.executor.has_mission():
                 return "arming denied: no mission"
             if self.store.upload is not None:
                 return "arming denied: mission upload in progress"
@@ -651,7 +652,7 @@ class Vehicle:
             return
         # An in-place store changes item by item while the executor reads it as it goes; an
         # atomic store (or a clear) replaces the whole mission, which starts over.
-        if self.store.params.storage == "atomic" or not self.store.items():
+        if self.store.params.storage == "atomic" or not self.executor.has_mission():
             self.executor.mission_changed(self.pm)
 
     def _statustext(self, severity: int, text: str) -> None:

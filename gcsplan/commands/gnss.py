@@ -11,7 +11,7 @@ from ..errors import GnssError
 _COOP = ("rf-ranging", "camera")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "gnss",
@@ -154,7 +154,7 @@ def _table(analysis: Any) -> str:
                      str(s.fathers), targets))  # fmt: skip
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(h.ljust(w) if i in (0, 6) else h.rjust(w)
-                       for i, (h, w) in enumerate(zip(r, widths, strict=True)))
+                       for i, (h, w) in enumerate(zip(r, widths, strict=True))).rstrip()
              for r in [header, *rows]]  # fmt: skip
     return "\n".join(lines)
 
@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from ..gnss.timeutil import j2000_seconds, parse_utc
     from ..gnss.visibility import VisibilityParams
     from ..gnss.zones import analyse
-    from ..scenario.load import load_scenario
+    from ..scenario.load import load_scenario, shipped_scenarios
 
     when = parse_utc(args.time)
     vis = VisibilityParams(spacing=args.spacing, levels=_levels(args.levels), mask_deg=args.mask)
@@ -177,6 +177,12 @@ def run(args: argparse.Namespace) -> int:
                     min_area=args.min_area)  # fmt: skip
     sources = _sources(args, float(j2000_seconds(when)[0]))
     scenario = load_scenario(args.dir)
+    shipped = {p.resolve() for p in shipped_scenarios().values()}
+    if args.write and scenario.directory.resolve() in shipped:
+        raise GnssError(
+            f"--write: {scenario.directory} is a scenario shipped with gcsplan; copy the folder "
+            "and run on the copy"
+        )
     path = features_path(scenario)
     analysis = analyse(scenario, when, vis, zp, sources, ProgressBar("gnss"), derived_ids(path))
 

@@ -129,7 +129,7 @@ class CircularConstellation:
         cn, sn = np.cos(node), np.sin(node)
         ci, si = np.cos(self.inclination), np.sin(self.inclination)
         pos = np.stack([cu * cn - su * ci * sn, cu * sn + su * ci * cn, su * si], axis=-1)
-        return pos * self.semi_major_axis  # type: ignore[no-any-return]
+        return pos * self.semi_major_axis
 
 
 def gps_nominal() -> CircularConstellation:

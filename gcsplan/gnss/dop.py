@@ -56,6 +56,10 @@ def dop(los: FloatArray, systems: Sequence[str], visible: NDArray[np.bool_]) -> 
     vis = np.asarray(visible, dtype=bool)
     lead = vis.shape[:-1]
     n_sat = vis.shape[-1]
+    if n_sat == 0 or vis.size == 0:
+        inf = np.full(lead, np.inf)
+        zero = np.zeros(lead, dtype=np.int64)
+        return DopResult(pdop=inf, hdop=inf.copy(), vdop=inf.copy(), n_visible=zero, clocks=zero)
     flat = vis.reshape(-1, n_sat)
     names = sorted(set(systems))
     sys_idx = np.array([names.index(s) for s in systems], dtype=np.int64)

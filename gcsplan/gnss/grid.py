@@ -105,8 +105,8 @@ def make_grid(
             f"spacing {spacing:g} m gives {nx} x {ny} x {lv.size} cells; use a coarser spacing"
         )
     return Grid(
-        x=(i0 + np.arange(nx) + 0.5) * spacing,
-        y=(j0 + np.arange(ny) + 0.5) * spacing,
+        x=np.asarray((i0 + np.arange(nx) + 0.5) * spacing, dtype=np.float64),
+        y=np.asarray((j0 + np.arange(ny) + 0.5) * spacing, dtype=np.float64),
         levels=lv,
         spacing=float(spacing),
     )

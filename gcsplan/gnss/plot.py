@@ -67,7 +67,8 @@ def _path(matplotlib: Any, geom: Any) -> Any:
 
 def _draw_buildings(matplotlib: Any, ax: Any, analysis: GnssAnalysis, z: float) -> None:
     """Buildings reaching level ``z`` filled grey; lower ones (open air at ``z``) outlined."""
-    solid, low = [], []
+    solid: list[Any] = []
+    low: list[Any] = []
     for b in analysis.scenario.buildings:
         path = _path(matplotlib, b.footprint)
         if path is not None:
@@ -182,8 +183,7 @@ def plot_analysis(analysis: GnssAnalysis, path: str | os.PathLike[str], dpi: int
     top = max(int(vm.n_visible.max()), 4) if vm.n_visible.size else 4
     sat_cmap = matplotlib.colormaps["viridis"].resampled(top + 1)
     sat_norm = colors.BoundaryNorm(np.arange(-0.5, top + 1.5), top + 1)
-    pdop_cmap = matplotlib.colormaps["magma_r"].copy()
-    pdop_cmap.set_over("black")
+    pdop_cmap = matplotlib.colormaps["magma_r"].with_extremes(over="black")
     pdop_norm = colors.LogNorm(vmin=1.0, vmax=_PDOP_TOP)
     for row, li in enumerate(rows, start=1):
         z = float(vm.grid.levels[li])

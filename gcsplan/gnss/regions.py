@@ -173,7 +173,7 @@ def extract_zones(
     The user's zones win: a derived region is clipped to what lies outside them.
     """
     grid = vmap.grid
-    labels, _ = label_regions(failing.any(axis=0))
+    labels, _ = label_regions(np.asarray(failing.any(axis=0), dtype=bool))
     keep_user = [z.footprint for z in user_zones]
     user_union = shapely.union_all(keep_user) if keep_user else None
     min_cells = params.min_area / grid.spacing**2

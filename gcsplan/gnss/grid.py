@@ -11,7 +11,11 @@ from numpy.typing import NDArray
 from ..errors import GnssError, ParameterError
 from ..scenario.model import Scenario
 
-__all__ = ["Grid", "default_levels", "make_grid", "scenario_bounds"]
+__all__ = ["MAX_CELLS", "Grid", "default_levels", "make_grid", "scenario_bounds"]
+
+MAX_CELLS = 4_000_000
+"""Most grid points (all levels) one analysis takes: the visibility array holds one byte per
+point and satellite (about 80 MB at 20 satellites)."""
 
 FloatArray = NDArray[np.float64]
 
@@ -100,9 +104,10 @@ def make_grid(
     nx, ny = i1 - i0, j1 - j0
     if nx < 1 or ny < 1:
         raise ParameterError(f"area {bounds!r} is smaller than one {spacing:g} m cell")
-    if nx * ny * lv.size > 20_000_000:
+    if nx * ny * lv.size > MAX_CELLS:
         raise ParameterError(
-            f"spacing {spacing:g} m gives {nx} x {ny} x {lv.size} cells; use a coarser spacing"
+            f"spacing {spacing:g} m gives {nx} x {ny} cells on {lv.size} levels, more than "
+            f"{MAX_CELLS:,}; use a coarser spacing or fewer levels"
         )
     return Grid(
         x=np.asarray((i0 + np.arange(nx) + 0.5) * spacing, dtype=np.float64),

@@ -167,6 +167,11 @@ def derive_zones(
     zones: ZoneParams | None = None,
     sources: Sequence[SatelliteSource] | None = None,
     progress: ProgressCallback | None = None,
+    replace_ids: Iterable[str] = (),
 ) -> Scenario:
-    """``scenario`` with the zones derived at ``time`` merged in (see :func:`analyse`)."""
-    return analyse(scenario, time, visibility, zones, sources, progress).scenario
+    """``scenario`` with the zones derived at ``time`` merged in (see :func:`analyse`).
+
+    For a scenario loaded from a folder, pass ``replace_ids=derived_ids(features_path(s))``
+    (:mod:`gcsplan.gnss.geojson`) so that zones an earlier run wrote are re-derived.
+    """
+    return analyse(scenario, time, visibility, zones, sources, progress, replace_ids).scenario

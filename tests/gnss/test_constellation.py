@@ -127,8 +127,9 @@ def test_open_sky_at_45n_through_a_day(lon):
     assert np.mean(good) >= 0.75
 
 
-def test_sanity_figure_of_the_constellation_notes():
-    """40.86 N 14.28 E, 5 deg mask, one day: 6-10 GPS in view (99 % of epochs), median PDOP ~1.8."""
+def test_naples_5deg_mask_over_a_day():
+    """40.86 N 14.28 E, 5 deg mask, one day: 6-10 GPS in view at 99 % of epochs (never below 5
+    or above 10) and median PDOP about 1.8, the expected figure for the 24-slot baseline."""
     frame = LocalFrame(40.86, 14.28, 0.0)
     times = _day(datetime(2026, 3, 10, tzinfo=UTC), 5.0)
     los, el, _ = look_angles(frame, gps_nominal().ecef(j2000_seconds(times)))

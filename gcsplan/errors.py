@@ -67,5 +67,7 @@ def check_option(name: str, value: str, valid: Iterable[str]) -> str:
     options = list(valid)
     if value not in options:
         listed = ", ".join(repr(v) for v in options)
-        raise ParameterError(f"{name}: expected one of {listed}, got {value!r}{suggest(value, options)}")
+        raise ParameterError(
+            f"{name}: expected one of {listed}, got {value!r}{suggest(value, options)}"
+        )
     return value

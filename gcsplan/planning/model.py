@@ -109,7 +109,7 @@ class Trajectory:
     @property
     def knots(self) -> FloatArray:
         """Segment boundary times, seconds from mission start, shape ``(N+1,)``."""
-        return self._knots  # type: ignore[attr-defined,no-any-return]
+        return self._knots  # type: ignore[attr-defined]
 
     @property
     def end_time(self) -> float:

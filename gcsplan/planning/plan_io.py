@@ -30,7 +30,14 @@ from .model import (
     ZoneSummary,
 )
 
-__all__ = ["PLAN_FORMAT_VERSION", "atomic_write_text", "load_plan", "plan_from_dict", "plan_to_dict", "save_plan"]
+__all__ = [
+    "PLAN_FORMAT_VERSION",
+    "atomic_write_text",
+    "load_plan",
+    "plan_from_dict",
+    "plan_to_dict",
+    "save_plan",
+]
 
 PLAN_FORMAT_VERSION = 1
 _AXES = ("x", "y", "z")
@@ -203,7 +210,7 @@ def _trajectory_from(d: Mapping[str, Any], where: str) -> Trajectory:
 def plan_from_dict(d: Mapping[str, Any], source: str = "plan") -> FleetPlan:
     """Rebuild a FleetPlan from :func:`plan_to_dict` output; FormatError names what is wrong."""
     if not isinstance(d, Mapping) or d.get("format") != "gcsplan-plan":
-        raise FormatError(f"{source}: not a gcsplan plan (no \"format\": \"gcsplan-plan\")")
+        raise FormatError(f'{source}: not a gcsplan plan (no "format": "gcsplan-plan")')
     if d.get("version") != PLAN_FORMAT_VERSION:
         raise FormatError(
             f"{source}: plan format version {d.get('version')!r} is not supported "
@@ -213,7 +220,9 @@ def plan_from_dict(d: Mapping[str, Any], source: str = "plan") -> FleetPlan:
     w = f"{source}: scenario"
     scenario = ScenarioSummary(
         name=str(_req(sd, "name", w)),
-        origin={k: float(_req(_req(sd, "origin", w), k, f"{w}.origin")) for k in ("lat", "lon", "alt")},
+        origin={
+            k: float(_req(_req(sd, "origin", w), k, f"{w}.origin")) for k in ("lat", "lon", "alt")
+        },
         ground_alt_amsl=float(_req(sd, "ground_alt_amsl", w)),
         depot=_point(_req(sd, "depot", w), f"{w}.depot"),
         targets={str(k): _point(v, f"{w}.targets.{k}") for k, v in _req(sd, "targets", w).items()},
@@ -221,7 +230,9 @@ def plan_from_dict(d: Mapping[str, Any], source: str = "plan") -> FleetPlan:
             ObstacleSummary(
                 id=str(_req(o, "id", f"{w}.obstacles[{i}]")),
                 kind=_req(o, "kind", f"{w}.obstacles[{i}]"),
-                footprint=_ring_in(_req(o, "footprint", f"{w}.obstacles[{i}]"), f"{w}.obstacles[{i}]"),
+                footprint=_ring_in(
+                    _req(o, "footprint", f"{w}.obstacles[{i}]"), f"{w}.obstacles[{i}]"
+                ),
                 holes=tuple(_ring_in(h, f"{w}.obstacles[{i}].holes") for h in o.get("holes", [])),
                 floor=float(_req(o, "floor", f"{w}.obstacles[{i}]")),
                 ceiling=float(_req(o, "ceiling", f"{w}.obstacles[{i}]")),
@@ -316,5 +327,7 @@ def load_plan(path: str | os.PathLike[str]) -> FleetPlan:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise FormatError(f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+        raise FormatError(
+            f"{p}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None
     return plan_from_dict(data, str(p))

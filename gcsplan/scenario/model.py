@@ -67,7 +67,10 @@ def params_from_dict(cls: type, table: Mapping[str, Any], where: str) -> Any:
         missing = [
             f.name
             for f in fields(cls)
-            if f.init and f.name not in table and f.default is MISSING and f.default_factory is MISSING
+            if f.init
+            and f.name not in table
+            and f.default is MISSING
+            and f.default_factory is MISSING
         ]
         message = f"{where}: missing key {missing[0]!r}" if missing else f"{where}: {exc}"
         raise ParameterError(message) from None
@@ -111,7 +114,7 @@ class FleetParams:
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], where: str = "[fleet]") -> FleetParams:
         """Build from a TOML table; unknown keys are errors."""
-        return params_from_dict(cls, table, where)  # type: ignore[no-any-return]
+        return params_from_dict(cls, table, where)
 
 
 @dataclass(frozen=True)
@@ -138,8 +141,15 @@ class PlanningParams:
     improve: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.safety_margin, int | float) or self.safety_margin < 0:
-            raise ParameterError(f"safety_margin: expected a value >= 0, got {self.safety_margin!r}")
+        if (
+            isinstance(self.safety_margin, bool)
+            or not isinstance(self.safety_margin, int | float)
+            or not math.isfinite(self.safety_margin)
+            or self.safety_margin < 0
+        ):
+            raise ParameterError(
+                f"safety_margin: expected a value >= 0, got {self.safety_margin!r}"
+            )
         _positive("alpha_min", self.alpha_min)
         _positive("alpha_max", self.alpha_max)
         if self.alpha_min > self.alpha_max:
@@ -153,7 +163,7 @@ class PlanningParams:
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], where: str = "[planning]") -> PlanningParams:
         """Build from a TOML table; unknown keys are errors."""
-        return params_from_dict(cls, table, where)  # type: ignore[no-any-return]
+        return params_from_dict(cls, table, where)
 
 
 @dataclass(frozen=True)

@@ -100,6 +100,8 @@ def _feature(scenario: Scenario, zone: ChallengingZone, when: str, extra: str) -
             "floor": zone.floor,
             "ceiling": zone.ceiling,
             "fathers": zone.fathers,
+            "origin": "derived",
+            "derived_at": when,
         },
         "geometry": {"type": "Polygon", "coordinates": rings},
     }

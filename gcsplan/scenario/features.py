@@ -38,7 +38,11 @@ KINDS: dict[str, _Schema] = {
     "target": _Schema(("Point",), ("id", "alt"), {"service_time": 0.0}),
     "depot": _Schema(("Point",), (), {"alt": 0.0, "id": "depot"}),
     "no_fly": _Schema(("Polygon", "MultiPolygon"), ("ceiling",), {"floor": 0.0, "id": None}),
-    "challenging": _Schema(("Polygon",), ("id", "ceiling", "fathers"), {"floor": 0.0}),
+    "challenging": _Schema(
+        ("Polygon",),
+        ("id", "ceiling", "fathers"),
+        {"floor": 0.0, "origin": "user", "derived_at": None},
+    ),
     "building": _Schema(("Polygon", "MultiPolygon"), ("height",), {"min_height": 0.0, "id": None}),
 }
 """Feature kinds: geometry types, required properties, optional properties with defaults."""
@@ -228,6 +232,12 @@ def _check_values(where: str, kind: str, p: dict[str, Any]) -> None:
         f = p["fathers"]
         if isinstance(f, bool) or not isinstance(f, int) or f < 1:
             raise ScenarioError(f"{where}: property 'fathers' must be an integer >= 1, got {f!r}")
+        if p["origin"] not in ("user", "derived"):
+            raise ScenarioError(
+                f"{where}: property 'origin' must be 'user' or 'derived', got {p['origin']!r}"
+            )
+        if p["derived_at"] is not None and not isinstance(p["derived_at"], str):
+            raise ScenarioError(f"{where}: property 'derived_at' must be a UTC time string")
     if kind == "building":
         p["height"] = _number(where, "height", p["height"], minimum=0.0, strict=True)
         p["min_height"] = _number(where, "min_height", p["min_height"], minimum=0.0)

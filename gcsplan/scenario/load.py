@@ -199,7 +199,16 @@ def load_with_timings(path: str | Path | None = None) -> tuple[Scenario, dict[st
     zone_shapes = shapes[: len(zone_fs)]
     nofly_shapes = shapes[len(zone_fs) : len(zone_fs) + len(nofly_fs)]
     bldg_shapes = shapes[len(zone_fs) + len(nofly_fs) :]
-    area, area_box = _area(frame, [*shapely.points(points[:, :2]), *shapes], cfg.area_margin)
+    # Derived zones do not widen the area of interest: they come from it, and letting them grow it
+    # would move the OSM clip (and so the zones) on every re-derivation.
+    user_shapes = [
+        shp for f, shp in zip(zone_fs, zone_shapes, strict=True) if f.props["origin"] == "user"
+    ]
+    area, area_box = _area(
+        frame,
+        [*shapely.points(points[:, :2]), *user_shapes, *nofly_shapes, *bldg_shapes],
+        cfg.area_margin,
+    )
     check_extent(fs.path, area.enu_bounds)
 
     warnings: list[str] = []
@@ -241,7 +250,14 @@ def load_with_timings(path: str | Path | None = None) -> tuple[Scenario, dict[st
     depot = Depot(tuple(float(v) for v in points[0]))  # type: ignore[arg-type]
     check_point_clear(fs.path, depot_f.label, depot.position, obstacles)
     zones0 = [
-        ChallengingZone(f.id, shp, f.props["ceiling"], f.props["fathers"], f.props["floor"])  # type: ignore[arg-type]
+        ChallengingZone(
+            f.id,  # type: ignore[arg-type]
+            shp,
+            f.props["ceiling"],
+            f.props["fathers"],
+            f.props["floor"],
+            origin=f.props["origin"],
+        )
         for f, shp in zip(zone_fs, zone_shapes, strict=True)
     ]
     for z, f in zip(zones0, zone_fs, strict=True):
@@ -267,7 +283,9 @@ def load_with_timings(path: str | Path | None = None) -> tuple[Scenario, dict[st
         for t, z in zip(targets0, per_target, strict=True)
     )
     zones = tuple(
-        ChallengingZone(z.id, z.footprint, z.ceiling, z.fathers, z.floor, per_zone[z.id])
+        ChallengingZone(
+            z.id, z.footprint, z.ceiling, z.fathers, z.floor, per_zone[z.id], origin=z.origin
+        )
         for z in zones0
     )
     warnings += check_zones(fs.path, zone_labels, zones, building_prisms, cfg.fleet.uavs)

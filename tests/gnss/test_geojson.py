@@ -36,6 +36,9 @@ def test_written_zones_load_back_with_targets(canyon_dir):
         assert (back.ceiling, back.fathers, back.floor) == (z.ceiling, z.fathers, z.floor)
         assert back.target_ids == z.target_ids
         assert back.footprint.hausdorff_distance(z.footprint) < 1e-3  # metres
+        assert back.origin == "derived"
+    assert all(z.origin == "user" for z in reloaded.zones if z.id not in {d.id for d in a.derived})
+    assert reloaded.area == scenario.area  # derived zones do not widen the area of interest
     assert reloaded.target("t1").zone == a.scenario.target("t1").zone is not None
     assert derived_ids(features_path(reloaded)) == {z.id for z in a.derived}
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action.action import Action
 from mavsdk.plugins.mission_raw.mission_raw import MissionItem as RawItem
 from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
 
@@ -62,11 +63,12 @@ def from_raw(raw: Any) -> MissionItem:
 
 @dataclass
 class MavsdkGround:
-    """A MAVSDK ground station connected to one vehicle, with its ``mission_raw`` plugin."""
+    """A MAVSDK ground station connected to one vehicle, with ``mission_raw`` and ``action``."""
 
     mavsdk: Any
     system: Any
     mission_raw: Any
+    action: Any
 
     def upload(self, items: Sequence[MissionItem]) -> None:
         """Upload a mission with MAVSDK (raises MissionRawError on failure)."""
@@ -99,7 +101,7 @@ def mavsdk_ground(port: int, timeout: float = 10.0) -> Iterator[MavsdkGround]:
         system = sdk.first_autopilot(timeout)
         if system is None:
             raise TimeoutError(f"MAVSDK saw no autopilot on 127.0.0.1:{port} within {timeout} s")
-        yield MavsdkGround(sdk, system, MissionRaw(system))
+        yield MavsdkGround(sdk, system, MissionRaw(system), Action(system))
     finally:
         sdk.destroy()
         config.destroy()

@@ -67,6 +67,12 @@ class CommandRequest:
         """param``i`` (1..7)."""
         return self.params[i - 1]
 
+    def int_param(self, i: int, default: int = -1) -> int:
+        """param``i`` as an integer; ``default`` when NaN or infinite (ground stations send NaN
+        for "unused")."""
+        value = self.params[i - 1]
+        return int(value) if math.isfinite(value) else default
+
 
 CommandHandler = Callable[["Vehicle", CommandRequest], Outcome]
 
@@ -77,7 +83,7 @@ def _denied(reason: str) -> Outcome:
 
 def arm_disarm(v: Vehicle, c: CommandRequest) -> Outcome:
     """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm / 0 disarm, param2 21196 forces."""
-    force = int(c.param(2)) == FORCE_MAGIC
+    force = c.int_param(2) == FORCE_MAGIC
     reason = v.arm(force) if c.param(1) >= 0.5 else v.disarm(force)
     return OK if reason is None else _denied(reason)
 
@@ -147,13 +153,13 @@ def change_speed(v: Vehicle, c: CommandRequest) -> Outcome:
 
 def set_mission_current(v: Vehicle, c: CommandRequest) -> Outcome:
     """MAV_CMD_DO_SET_MISSION_CURRENT: param1 the item to continue from."""
-    reason = v.set_mission_current(int(c.param(1)))
+    reason = v.set_mission_current(c.int_param(1))
     return OK if reason is None else _denied(reason)
 
 
 def request_message(v: Vehicle, c: CommandRequest) -> Outcome:
     """MAV_CMD_REQUEST_MESSAGE: param1 the message id; it is sent right after the ACK."""
-    msg_id = int(c.param(1))
+    msg_id = c.int_param(1)
     if msg_id not in BUILDERS:
         return (M.MAV_RESULT_UNSUPPORTED, f"message {msg_id} not available")
     v.after_ack(lambda: v.send(BUILDERS[msg_id](v)))
@@ -168,9 +174,11 @@ def request_autopilot_capabilities(v: Vehicle, c: CommandRequest) -> Outcome:
 
 def set_message_interval(v: Vehicle, c: CommandRequest) -> Outcome:
     """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval µs (-1 off, 0 default)."""
-    msg_id, interval_us = int(c.param(1)), c.param(2)
+    msg_id, interval_us = c.int_param(1), c.param(2)
     if msg_id not in STREAMABLE:
         return (M.MAV_RESULT_UNSUPPORTED, f"message {msg_id} cannot be streamed")
+    if not math.isfinite(interval_us):
+        return (M.MAV_RESULT_DENIED, f"interval {interval_us} us")
     if interval_us == 0:
         hz = v.default_rates().get(msg_id, 0.0)
     elif interval_us < 0:

@@ -17,6 +17,7 @@ New flavours register with :func:`register_flavour`; :func:`get_flavour` finds o
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
@@ -128,10 +129,13 @@ class Flavour:
 
     def mode_from_command(self, param1: float, param2: float, param3: float) -> FlightMode | None:
         """Internal mode for MAV_CMD_DO_SET_MODE params, or None if not a known custom mode."""
+        if not all(math.isfinite(p) for p in (param1, param2)):
+            return None
         if not int(param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return None
         if self.set_mode_uses_sub_mode:
-            return self.mode_from_custom(px4_custom_mode(int(param2), int(param3)))
+            sub = int(param3) if math.isfinite(param3) else 0
+            return self.mode_from_custom(px4_custom_mode(int(param2), sub))
         return self.decode.get(int(param2))
 
     def mode_name(self, mode: FlightMode) -> str:

@@ -307,8 +307,17 @@ class Vehicle:
             if comp not in (0, self.compid, _MISSION_PLANNER_COMPID):
                 continue
             handler = self.handlers.get(mtype)
-            if handler is not None:
+            if handler is None:
+                continue
+            try:
                 handler(msg)
+            except Exception:  # a malformed message must never stop the vehicle
+                self.log.exception(
+                    "%s from %d/%d could not be handled",
+                    mtype,
+                    msg.get_srcSystem(),
+                    msg.get_srcComponent(),
+                )
 
     def _add_peer(self, addr: tuple[str, int]) -> None:
         if addr in self.peers:
@@ -593,7 +602,11 @@ class Vehicle:
         if handler is None:
             result, reason = M.MAV_RESULT_UNSUPPORTED, f"command {req.command} not supported"
         else:
-            result, reason = handler(self, req)
+            try:
+                result, reason = handler(self, req)
+            except Exception as exc:  # answer FAILED rather than leave the sender waiting
+                self.log.exception("command %d failed", req.command)
+                result, reason = M.MAV_RESULT_FAILED, f"command {req.command} failed: {exc}"
         name = (
             M.enums["MAV_CMD"][req.command].name
             if req.command in M.enums["MAV_CMD"]

@@ -91,8 +91,8 @@ def fence_polygons(plan: FleetPlan, uav: UavPlan) -> tuple[FencePolygon, ...]:
 def fence_items(polygons: tuple[FencePolygon, ...]) -> tuple[MissionItem, ...]:
     """FENCE_POLYGON_VERTEX_EXCLUSION items (mission_type 1) of the kept polygons.
 
-    One item per vertex, frame MAV_FRAME_GLOBAL, param1 = the polygon's vertex count, z = 0:
-    what QGroundControl and MAVSDK produce from a ``.plan`` geoFence.
+    One item per vertex, frame MAV_FRAME_GLOBAL, param1 = the polygon's vertex count, z = 0,
+    autocontinue 0: what QGroundControl and MAVSDK produce from a ``.plan`` geoFence.
     """
     items = []
     for poly in polygons:
@@ -104,6 +104,7 @@ def fence_items(polygons: tuple[FencePolygon, ...]) -> tuple[MissionItem, ...]:
                     seq=len(items),
                     frame=int(MavFrame.GLOBAL),
                     command=int(MavCmd.FENCE_POLYGON_VERTEX_EXCLUSION),
+                    autocontinue=0,
                     param1=float(len(poly.ring_e7)),
                     x=lat,
                     y=lon,

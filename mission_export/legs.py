@@ -156,9 +156,9 @@ def speed_for_time(
 ) -> float:
     """The commanded speed (m/s) that makes :func:`leg_time` equal ``duration``.
 
-    Solves the model in closed form (a quadratic in the speed on each side of the entry speed).
-    When no commanded speed gives the planned time (a leg too short to change speed as much as
-    needed), returns ``length / duration``, the mean speed.
+    Solves the model in closed form (a quadratic in the speed on each side of the entry speed;
+    for a leg too short for the speed profile to complete, the speed it reaches). When no
+    commanded speed gives the planned time, returns ``length / duration``, the mean speed.
     """
     d, tt, u, a = length, duration, entry_speed, accel
     mean = d / tt
@@ -183,6 +183,13 @@ def speed_for_time(
         if disc >= 0.0:
             root = math.sqrt(disc)
             candidates.extend(((-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)))
+    # Legs too short for the profile to complete: the time no longer depends on the command
+    # beyond the speed actually reached, which is then the natural command.
+    if stop:
+        candidates.append(math.sqrt(max(0.5 * (2.0 * a * d + u * u), 0.0)))
+    else:
+        candidates.append(math.sqrt(u * u + 2.0 * a * d))
+        candidates.append(math.sqrt(max(u * u - 2.0 * a * d, 0.0)))
     best = mean
     err = math.inf
     for v in candidates:

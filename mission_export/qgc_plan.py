@@ -46,7 +46,6 @@ __all__ = ["QgcPlan", "plan_document", "read_qgc_plan", "write_qgc_plan"]
 VEHICLE_QUADROTOR = 2
 _ALT_MODE = {int(MavFrame.GLOBAL_RELATIVE_ALT): 1, int(MavFrame.GLOBAL): 2}
 _FIRMWARE_NAME = {v: k for k, v in FIRMWARE_TYPE.items()}
-_NAV_WITHOUT_POSITION = frozenset({int(MavCmd.NAV_DELAY), int(MavCmd.NAV_RETURN_TO_LAUNCH)})
 
 
 @dataclass(frozen=True)
@@ -255,6 +254,7 @@ def _read_fence(geo: Any, src: str) -> tuple[MissionItem, ...]:
                     seq=len(out),
                     frame=int(MavFrame.GLOBAL),
                     command=int(cmd),
+                    autocontinue=0,
                     param1=float(len(ring)),
                     x=int(deg_to_e7(v[0])),
                     y=int(deg_to_e7(v[1])),
@@ -273,6 +273,7 @@ def _read_fence(geo: Any, src: str) -> tuple[MissionItem, ...]:
                 seq=len(out),
                 frame=int(MavFrame.GLOBAL),
                 command=int(cmd),
+                autocontinue=0,
                 param1=wire_float(radius),
                 x=int(deg_to_e7(center[0])),
                 y=int(deg_to_e7(center[1])),
@@ -294,6 +295,7 @@ def _read_rally(rally: Any, src: str) -> tuple[MissionItem, ...]:
                 seq=i,
                 frame=int(MavFrame.GLOBAL_RELATIVE_ALT),
                 command=int(MavCmd.NAV_RALLY_POINT),
+                autocontinue=0,
                 x=int(deg_to_e7(pt[0])),
                 y=int(deg_to_e7(pt[1])),
                 z=wire_float(pt[2]),

@@ -260,3 +260,101 @@ def hand_plan() -> FleetPlan:
 def make_hand_plan() -> Callable[..., FleetPlan]:
     """A factory: ``make_hand_plan(seed)`` gives a perturbed variant."""
     return build_hand_plan
+
+
+# ----------------------------------------------------------------------------------------------
+# An independent point-mass flight of mission items, for the kinematic checks.
+
+
+def _fly_leg(p0, p1, speed, vmax, accel, stop, dt, t, trace):
+    """Fly the straight leg p0 -> p1 by time steps; returns (time, speed) at its end."""
+    length = float(np.linalg.norm(p1 - p0))
+    if length < 1e-9:
+        return t, (0.0 if stop else speed)
+    u = (p1 - p0) / length
+    s = 0.0
+    while True:
+        rem = length - s
+        if stop and speed > 0 and rem <= speed * speed / (2 * accel) + speed * dt:
+            tb = 2 * rem / speed  # brake at the constant rate that ends at rest on the point
+            for f in (0.25, 0.5, 0.75, 1.0):
+                trace.append((t + f * tb, *(p0 + u * (length - rem * (1 - f) ** 2))))
+            return t + tb, 0.0
+        if speed < vmax:
+            new = min(speed + accel * dt, vmax)
+        else:
+            new = max(speed - accel * dt, vmax)
+        ds = 0.5 * (speed + new) * dt
+        if s + ds >= length:
+            step = dt * (length - s) / ds
+            trace.append((t + step, *p1))
+            return t + step, new
+        s += ds
+        t += dt
+        speed = new
+        trace.append((t, *(p0 + u * s)))
+
+
+def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=None):
+    """Fly mission items as a point mass: returns arrival, departure (by seq) and the trace.
+
+    ``enu`` maps item index to its ENU position (from the file's lat/lon/alt); the vehicle
+    starts at rest on ``home``; DO_CHANGE_SPEED sets the cruise speed, which it reaches at
+    ``accel``; it stops at a NAV_WAYPOINT with a hold or before a NAV_DELAY or NAV_LAND, holds
+    param1 seconds, and waits on a NAV_DELAY until its UTC time of day (the next one, as
+    ArduPilot does); NAV_TAKEOFF climbs at ``climb`` and NAV_LAND descends at ``descent``.
+    """
+    from datetime import timedelta
+
+    arrival, departure, trace = {}, {}, []
+    cur = np.asarray(home, float)
+    t, speed, vmax = 0.0, 0.0, None
+    navs = (16, 21, 22, 93)
+    for k, it in enumerate(items):
+        c = it.command
+        if k == 0 and c == 16 and it.frame == 0:
+            continue  # ArduPilot home
+        if c == 22:
+            top = np.asarray(enu[k], float)
+            t, speed = _fly_leg(cur, top, 0.0, climb, accel, True, dt, t, trace)
+            cur = top
+        elif c == 178:
+            vmax = it.param2
+        elif c == 16:
+            nxt = next(
+                (items[j] for j in range(k + 1, len(items)) if items[j].command in navs), None
+            )
+            stop = it.param1 > 0 or nxt is None or nxt.command != 16
+            target = np.asarray(enu[k], float)
+            t, speed = _fly_leg(cur, target, speed, vmax, accel, stop, dt, t, trace)
+            cur = target
+            arrival[k] = t
+            t += it.param1
+            departure[k] = t
+            continue
+        elif c == 93:
+            arrival[k] = t
+            day = start_utc + timedelta(seconds=t)
+            want = day.replace(
+                hour=int(it.param2), minute=int(it.param3), second=int(it.param4), microsecond=0
+            )
+            if want < day:
+                want += timedelta(days=1)
+            t = (want - start_utc).total_seconds()
+            departure[k] = t
+            speed = 0.0
+            continue
+        elif c == 21:
+            ground = np.asarray(enu[k], float)
+            above = np.array([ground[0], ground[1], cur[2]])
+            t, speed = _fly_leg(cur, above, speed, vmax or descent, accel, True, dt, t, trace)
+            t, speed = _fly_leg(above, ground, 0.0, descent, accel, True, dt, t, trace)
+            cur = ground
+        arrival[k] = departure[k] = t
+    return arrival, departure, np.array(trace)
+
+
+@pytest.fixture(scope="session")
+def point_mass_flight() -> Callable[..., tuple[dict, dict, np.ndarray]]:
+    """The independent point-mass flight of mission items (see :func:`fly_items`)."""
+    return fly_items

@@ -1,0 +1,175 @@
+"""Timed mission items from a plan: structure, kept points, holds, timing, sync delays, refusals."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+import pytest
+
+from gcsplan.errors import ExportError, ParameterError
+from mission_export.sampling import SamplingParams, fleet_missions, uav_mission
+
+NAV = (16, 21, 22)
+
+
+def _enu_of(plan, item):
+    lat, lon = item.x / 1e7, item.y / 1e7
+    return plan.scenario.frame.to_enu(lat, lon, plan.scenario.origin["alt"])
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("firmware", ["px4", "ardupilot"])
+def test_item_sequence(make_hand_plan, seed, firmware):
+    """[home], takeoff, then a DO_CHANGE_SPEED before each waypoint leg, landing at the slot."""
+    plan = make_hand_plan(seed)
+    for m in fleet_missions(plan, SamplingParams(firmware=firmware)):
+        items = list(m.items)
+        assert [i.seq for i in items] == list(range(len(items)))
+        if firmware == "ardupilot":
+            home = items.pop(0)
+            assert (home.command, home.frame) == (16, 0)
+        assert items[0].command == 22 and items[-1].command == 21
+        assert (items[0].x, items[0].y) == (items[-1].x, items[-1].y) == m.home_e7
+        for prev, it in itertools.pairwise(items):
+            if it.command == 16 and prev.command != 16:
+                assert prev.command in (178, 22), it.seq
+        for it in items:
+            if it.command == 178:
+                assert it.param1 == 1.0 and it.param2 > 0 and it.param3 == -1.0
+        yaw = {it.param4 for it in items if it.command in NAV}
+        assert (all(math.isnan(y) for y in yaw)) if firmware == "px4" else yaw == {0.0}
+        assert all(b >= a for a, b in zip(m.arrival, m.departure, strict=True))
+        assert all(b >= a - 1e-9 for a, b in zip(m.departure, m.arrival[1:], strict=False))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_kept_points_at_their_times(make_hand_plan, seed):
+    """Every slot, target, father, entry and exit is an item at its position and time."""
+    plan = make_hand_plan(seed)
+    for m, u in zip(fleet_missions(plan, SamplingParams()), plan.uavs, strict=True):
+        wps = [(k, it) for k, it in enumerate(m.items) if it.command in (16, 22)]
+        for w in u.waypoints[1:-1]:
+            if w.kind not in ("slot", "target", "father", "entry", "exit"):
+                continue
+            hits = [k for k, it in wps if np.linalg.norm(_enu_of(plan, it)[:2] - w.enu[:2]) < 0.02]
+            assert hits, (u.id, w.kind, w.enu)
+            assert any(abs(m.arrival[k] - w.arrival) < 1e-6 for k in hits), (u.id, w.kind)
+
+
+def test_holds_for_service_and_hover(hand_plan):
+    """param1 holds the service time at a target and the son's whole zone time for a side father."""
+    zone = hand_plan.zone("Z1")
+    m1, m2, _ = fleet_missions(hand_plan, SamplingParams())
+    target = next(w for w in hand_plan.uav(1).waypoints if w.kind == "target")
+    served = [it for it, lab in zip(m1.items, m1.labels, strict=True) if lab == "target T1"]
+    assert [it.param1 for it in served] == [pytest.approx(target.hold, abs=1e-5)]
+    assert served[0].param2 == 1.0  # acceptance radius at a stop
+    father = next(it for it, lab in zip(m2.items, m2.labels, strict=True) if lab == "father Z1")
+    f_wp = next(w for w in hand_plan.uav(2).waypoints if w.kind == "father")
+    assert father.param1 == pytest.approx(f_wp.departure - f_wp.arrival, abs=1e-5)
+    assert f_wp.departure == pytest.approx(zone.exit)
+
+
+def test_altitude_frames(hand_plan):
+    """Relative: z - home z in frame 3; AMSL: ground altitude + z in frame 0."""
+    target = next(w for w in hand_plan.uav(1).waypoints if w.kind == "target")
+    ground = hand_plan.scenario.ground_alt_amsl
+    for frame_name, frame, alt in (
+        ("relative", 3, target.enu[2]),
+        ("amsl", 0, ground + target.enu[2]),
+    ):
+        m = uav_mission(hand_plan, hand_plan.uav(1), SamplingParams(alt_frame=frame_name))
+        it = next(i for i, lab in zip(m.items, m.labels, strict=True) if lab == "target T1")
+        assert it.frame == frame and it.z == pytest.approx(alt, abs=1e-4)
+        land = m.items[-1]
+        assert land.z == pytest.approx(0.0 if frame_name == "relative" else ground, abs=1e-4)
+
+
+@pytest.mark.parametrize("start", [
+    datetime(2025, 6, 1, 10, 0, 0, 250000, tzinfo=UTC),
+    datetime(2025, 12, 31, 23, 59, 30, tzinfo=UTC),  # the entry falls after midnight
+    datetime.fromisoformat("2025-06-01T12:00:00.9+02:00"),
+])  # fmt: skip
+def test_nav_delay_time_of_day(hand_plan, start):
+    """NAV_DELAY: param1 -1 and the UTC hour, minute, second of the entry, rounded down."""
+    zone = hand_plan.zone("Z1")
+    entry_utc = (start + timedelta(seconds=zone.entry)).astimezone(UTC)
+    missions = fleet_missions(hand_plan, SamplingParams(sync="delays", start_utc=start))
+    delays = []
+    for m in missions:
+        for k, it in enumerate(m.items):
+            if it.command == 93:
+                delays.append(it)
+                assert m.items[k - 1].command == 16 and m.items[k - 1].param1 == 0.0
+                release = m.departure[k]
+                assert release <= zone.entry and zone.entry - release < 1.0
+    assert len(delays) == 3  # son and both fathers
+    for it in delays:
+        assert it.frame == 2 and it.param1 == -1.0
+        assert (it.param2, it.param3, it.param4) == (
+            entry_utc.hour,
+            entry_utc.minute,
+            entry_utc.second,
+        )
+
+
+def test_tolerance_controls_the_waypoints(hand_plan):
+    """A tighter tolerance never gives fewer waypoints, and 0.25 m gives more than 2 m."""
+    counts = []
+    for tol in (0.25, 0.5, 1.0, 2.0):
+        m = uav_mission(hand_plan, hand_plan.uav(3), SamplingParams(tolerance=tol))
+        counts.append(sum(1 for it in m.items if it.command == 16))
+    assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
+
+
+def _without_trajectory(plan, uav_id):
+    uavs = tuple(
+        dataclasses.replace(u, trajectory=None) if u.id == uav_id else u for u in plan.uavs
+    )
+    return dataclasses.replace(plan, uavs=uavs)
+
+
+def _shift_waypoint(plan, uav_id, index, dx):
+    u = plan.uav(uav_id)
+    w = u.waypoints[index]
+    moved = dataclasses.replace(w, enu=(w.enu[0] + dx, w.enu[1], w.enu[2]))
+    wps = (*u.waypoints[:index], moved, *u.waypoints[index + 1 :])
+    uavs = tuple(dataclasses.replace(x, waypoints=wps) if x.id == uav_id else x for x in plan.uavs)
+    return dataclasses.replace(plan, uavs=uavs)
+
+
+def test_refusals(hand_plan):
+    """A plan the items cannot follow is an ExportError naming the UAV and the reason."""
+    with pytest.raises(ExportError, match="UAV 2: the plan has no trajectory"):
+        fleet_missions(_without_trajectory(hand_plan, 2), SamplingParams())
+    with pytest.raises(
+        ExportError, match=r"UAV 1: waypoint 4 \(target T1\) is 0.50 m from the trajectory"
+    ):
+        fleet_missions(_shift_waypoint(hand_plan, 1, 4, 0.5), SamplingParams())
+    with pytest.raises(ExportError, match="must be below the plan's safety margin"):
+        fleet_missions(hand_plan, SamplingParams(tolerance=3.0))
+
+
+def test_sync_margin_that_cannot_be_met(hand_plan):
+    """Asking to arrive far ahead of the release refuses with the zone named."""
+    start = datetime(2025, 6, 1, 10, 0, 0, tzinfo=UTC)
+    with pytest.raises(ExportError, match="sync point of zone 'Z1'"):
+        fleet_missions(hand_plan, SamplingParams(sync="delays", start_utc=start, sync_margin=40.0))
+
+
+@pytest.mark.parametrize(("kwargs", "pattern"), [
+    ({"tolerance": 0.0}, "tolerance"),
+    ({"firmware": "px5"}, "did you mean 'px4'"),
+    ({"alt_frame": "agl"}, "alt_frame"),
+    ({"sync": "delays"}, "--start-utc"),
+    ({"start_utc": datetime(2025, 6, 1)}, "time zone"),
+    ({"acceleration": -1.0}, "acceleration"),
+])  # fmt: skip
+def test_bad_parameters(kwargs, pattern):
+    """SamplingParams validates itself with a message naming the option."""
+    with pytest.raises(ParameterError, match=pattern):
+        SamplingParams(**kwargs)

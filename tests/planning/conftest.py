@@ -146,13 +146,13 @@ def two_boxes() -> Scenario:
     )
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def scenario_factory():
     """The :func:`make_scenario` factory (tests cannot import conftest in importlib mode)."""
     return make_scenario
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def city_factory():
     """The :func:`random_city` factory."""
     return random_city

@@ -1,0 +1,454 @@
+"""Improvement phase after insertion (not in the paper): local search on the routes.
+
+Moves, all evaluated with numpy over every candidate at once from the edge-cost
+matrix:
+
+- **relocate** a unit (a target, a father point, or a son's whole block of zone
+  targets, either way round) to any open position of any route;
+- **swap** two units of different routes;
+- **2-opt** inside a route (reverse a stretch);
+- **2-opt\\*** between two routes (exchange their tails).
+
+A move is taken only if it lowers the longest route, or the total length at
+an equal longest route, and the result still keeps the rules: a son's block
+stays whole and with one UAV, no UAV is son and father of one zone, the zone
+visits stay synchronisable (acyclic order), and the moved routes cross the
+others no more often than before. Best-improvement first; candidates are tried
+in order of their objective until one passes the checks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .routes import FatherSlot, Routes, _interleave, crossing_mask, zone_order_acyclic
+
+__all__ = ["ImproveParams", "improve_routes", "untangle_routes"]
+
+FloatArray = NDArray[np.float64]
+_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class ImproveParams:
+    """Limits of the local search: iterations, candidates tried per iteration, seconds."""
+
+    max_iterations: int = 400
+    tries_per_iteration: int = 40
+    time_limit: float | None = None
+    """Seconds; None (the default) keeps the result independent of the machine's speed."""
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 0 or self.tries_per_iteration < 1:
+            raise ValueError("ImproveParams: max_iterations >= 0 and tries_per_iteration >= 1")
+        if self.time_limit is not None and self.time_limit < 0:
+            raise ValueError("ImproveParams: time_limit must be >= 0 seconds")
+
+
+@dataclass(frozen=True)
+class _Unit:
+    uav: int
+    start: int
+    end: int
+    zone: str | None  # a son block of this zone (targets), or a father point's zone
+    father: bool
+
+
+def _units(routes: Routes) -> list[_Unit]:
+    out = []
+    for h, r in enumerate(routes.routes):
+        i = 1
+        while i < len(r) - 1:
+            inf = routes.info[r[i]]
+            if inf.kind == "target" and inf.zone is not None:
+                j = i
+                while j + 1 < len(r) - 1 and routes.block_zone(r[j + 1]) == inf.zone:
+                    j += 1
+                out.append(_Unit(h, i, j, inf.zone, False))
+                i = j + 1
+                continue
+            out.append(_Unit(h, i, i, inf.zone if inf.kind == "father" else None,
+                             inf.kind == "father"))
+            i += 1
+    return out
+
+
+def _allowed(routes: Routes, u: _Unit) -> NDArray[np.bool_]:
+    """Which UAVs may own unit ``u`` (role rules)."""
+    ok = np.ones(routes.m, dtype=bool)
+    if u.zone is None:
+        return ok
+    sons, fathers = routes.summary_roles()
+    if u.father:
+        if u.zone in sons:
+            ok[sons[u.zone]] = False
+        for h, _ in fathers.get(u.zone, []):
+            if h != u.uav:
+                ok[h] = False
+    else:
+        for h, _ in fathers.get(u.zone, []):
+            ok[h] = False
+    return ok
+
+
+class _Search:
+    def __init__(self, routes: Routes, params: ImproveParams) -> None:
+        self.r = routes
+        self.p = params
+        self.d = routes.table.lengths
+
+    # -------------------------------------------------------------- objective
+    def _key(self, lengths: FloatArray) -> tuple[float, float]:
+        return float(lengths.max()), float(lengths.sum())
+
+    def _better(self, new_max: FloatArray, new_sum: FloatArray, cur: tuple[float, float]
+                ) -> NDArray[np.bool_]:
+        return (new_max < cur[0] - _EPS) | ((np.abs(new_max - cur[0]) <= _EPS)
+                                            & (new_sum < cur[1] - _EPS))
+
+    def _max_except(self, a: NDArray[np.intp], b: NDArray[np.intp]) -> FloatArray:
+        L = self.r.lengths
+        order = np.argsort(-L, kind="stable")[:3]
+        vals = np.full(a.shape, 0.0)
+        done = np.zeros(a.shape, dtype=bool)
+        for k in order:
+            take = ~done & (a != k) & (b != k)
+            vals[take] = L[k]
+            done |= take
+        return vals
+
+    # -------------------------------------------------------------- candidates
+    def candidates(self, improving: bool = True, limit: int | None = None
+                   ) -> list[tuple[float, float, dict[int, list[int]]]]:
+        r, L = self.r, self.r.lengths
+        out: list[tuple[FloatArray, FloatArray, list]] = []
+        units = _units(r)
+        gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
+        if units and gaps:
+            out.append(self._relocate(units, gaps))
+            out.append(self._swap(units))
+        out.append(self._two_opt())
+        out.append(self._two_opt_star())
+        cur = self._key(L)
+        flat: list[tuple[float, float, dict[int, list[int]]]] = []
+        for new_max, new_sum, makers in out:
+            if new_max.size == 0:
+                continue
+            good = (np.flatnonzero(self._better(new_max, new_sum, cur)) if improving
+                    else np.arange(new_max.size))
+            for k in good:
+                flat.append((float(new_max[k]), float(new_sum[k]), makers[k]))
+        flat.sort(key=lambda c: (c[0], c[1]))
+        return flat[: limit if limit is not None else self.p.tries_per_iteration * 4]
+
+    def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):  # type: ignore[no-untyped-def]
+        r, d, L = self.r, self.d, self.r.lengths
+        uh = np.array([u.uav for u in units])
+        f = np.array([r.routes[u.uav][u.start] for u in units])
+        last = np.array([r.routes[u.uav][u.end] for u in units])
+        prv = np.array([r.routes[u.uav][u.start - 1] for u in units])
+        nxt = np.array([r.routes[u.uav][u.end + 1] for u in units])
+        gain = d[prv, f] + d[last, nxt] - d[prv, nxt]
+        gh = np.array([g[0] for g in gaps])
+        gk = np.array([g[1] for g in gaps])
+        b0 = np.array([r.routes[h][k - 1] for h, k in gaps])
+        b1 = np.array([r.routes[h][k] for h, k in gaps])
+        base = d[b0, b1]
+        fwd = d[b0[None, :], f[:, None]] + d[last[:, None], b1[None, :]] - base[None, :]
+        rev = d[b0[None, :], last[:, None]] + d[f[:, None], b1[None, :]] - base[None, :]
+        flip = rev < fwd - 1e-12
+        cost = np.where(flip, rev, fwd)
+        allowed = np.array([_allowed(r, u) for u in units])  # (U, m)
+        ok = allowed[:, gh]
+        same = uh[:, None] == gh[None, :]
+        start = np.array([u.start for u in units])
+        end = np.array([u.end for u in units])
+        adj = same & (gk[None, :] >= start[:, None]) & (gk[None, :] <= end[:, None] + 1)
+        ok &= ~adj
+        la = L[uh][:, None] - gain[:, None]
+        lb = np.where(same, la + cost, L[gh][None, :] + cost)
+        la = np.where(same, lb, la)
+        ui, gi = np.nonzero(ok)
+        new_a, new_b = la[ui, gi], lb[ui, gi]
+        rest = self._max_except(uh[ui], gh[gi])
+        new_max = np.maximum(rest, np.maximum(new_a, new_b))
+        new_sum = L.sum() - L[uh[ui]] - np.where(uh[ui] == gh[gi], 0.0, L[gh[gi]]) + new_a \
+            + np.where(uh[ui] == gh[gi], 0.0, new_b)
+        makers = [(_RelocateMaker(units[a], gaps[b], bool(flip[a, b]))) for a, b in zip(ui, gi,
+                                                                                        strict=True)]
+        return new_max, new_sum, makers
+
+    def _swap(self, units: list[_Unit]):  # type: ignore[no-untyped-def]
+        r, d, L = self.r, self.d, self.r.lengths
+        uh = np.array([u.uav for u in units])
+        f = np.array([r.routes[u.uav][u.start] for u in units])
+        last = np.array([r.routes[u.uav][u.end] for u in units])
+        prv = np.array([r.routes[u.uav][u.start - 1] for u in units])
+        nxt = np.array([r.routes[u.uav][u.end + 1] for u in units])
+        inner = np.array([r.route_length(r.routes[u.uav][u.start : u.end + 1]) for u in units])
+        out_edges = d[prv, f] + d[last, nxt]
+        # unit b placed where unit a was
+        put = d[prv[:, None], f[None, :]] + d[last[None, :], nxt[:, None]]
+        da = put - out_edges[:, None] + inner[None, :] - inner[:, None]
+        allowed = np.array([_allowed(r, u) for u in units])
+        ok = (uh[:, None] < uh[None, :]) & allowed[:, uh].T & allowed[:, uh]
+        ai, bi = np.nonzero(ok)
+        new_a = L[uh[ai]] + da[ai, bi]
+        new_b = L[uh[bi]] + da[bi, ai]
+        rest = self._max_except(uh[ai], uh[bi])
+        new_max = np.maximum(rest, np.maximum(new_a, new_b))
+        new_sum = L.sum() + da[ai, bi] + da[bi, ai]
+        makers = [_SwapMaker(units[a], units[b]) for a, b in zip(ai, bi, strict=True)]
+        return new_max, new_sum, makers
+
+    def _two_opt(self):  # type: ignore[no-untyped-def]
+        r, d, L = self.r, self.d, self.r.lengths
+        maxs, sums, makers = [], [], []
+        for h, route in enumerate(r.routes):
+            gaps = np.array(r.open_gaps(route))
+            if gaps.size < 2:
+                continue
+            rt = np.asarray(route)
+            gi, gj = np.meshgrid(gaps, gaps, indexing="ij")
+            ok = gj > gi + 1
+            i, j = gi[ok], gj[ok] - 1  # reverse route[i..j]
+            delta = d[rt[i - 1], rt[j]] + d[rt[i], rt[j + 1]] - d[rt[i - 1], rt[i]] \
+                - d[rt[j], rt[j + 1]]
+            new = L[h] + delta
+            rest = self._max_except(np.full(new.shape, h), np.full(new.shape, h))
+            maxs.append(np.maximum(rest, new))
+            sums.append(L.sum() + delta)
+            makers += [_TwoOptMaker(h, int(a), int(b)) for a, b in zip(i, j, strict=True)]
+        if not maxs:
+            return np.zeros(0), np.zeros(0), []
+        return np.concatenate(maxs), np.concatenate(sums), makers
+
+    def _two_opt_star(self):  # type: ignore[no-untyped-def]
+        r, d, L = self.r, self.d, self.r.lengths
+        maxs, sums, makers = [], [], []
+        pref = [np.concatenate([[0.0], np.cumsum(d[np.asarray(rt)[:-1], np.asarray(rt)[1:]])])
+                for rt in r.routes]
+        for a in range(r.m):
+            ga = np.array(r.open_gaps(r.routes[a]))
+            if ga.size == 0:
+                continue
+            ra = np.asarray(r.routes[a])
+            for b in range(a + 1, r.m):
+                gb = np.array(r.open_gaps(r.routes[b]))
+                if gb.size == 0:
+                    continue
+                rb = np.asarray(r.routes[b])
+                i, j = np.meshgrid(ga, gb, indexing="ij")
+                i, j = i.ravel(), j.ravel()
+                new_a = pref[a][i - 1] + d[ra[i - 1], rb[j]] + (L[b] - pref[b][j])
+                new_b = pref[b][j - 1] + d[rb[j - 1], ra[i]] + (L[a] - pref[a][i])
+                trivial = ((i == 1) & (j == 1)) | ((i == len(ra) - 1) & (j == len(rb) - 1))
+                keep = ~trivial
+                i, j, new_a, new_b = i[keep], j[keep], new_a[keep], new_b[keep]
+                rest = self._max_except(np.full(i.shape, a), np.full(i.shape, b))
+                maxs.append(np.maximum(rest, np.maximum(new_a, new_b)))
+                sums.append(L.sum() - L[a] - L[b] + new_a + new_b)
+                makers += [_StarMaker(a, b, int(x), int(y)) for x, y in zip(i, j, strict=True)]
+        if not maxs:
+            return np.zeros(0), np.zeros(0), []
+        return np.concatenate(maxs), np.concatenate(sums), makers
+
+    # -------------------------------------------------------------- checks
+    def feasible(self, new: dict[int, list[int]]) -> bool:
+        return self._rules_ok(new) and self._crossings_ok(new)
+
+    def _rules_ok(self, new: dict[int, list[int]]) -> bool:
+        r = self.r
+        for h, route in new.items():
+            if not r.roles_ok(h, route):
+                return False
+        owners: dict[str, set[int]] = {}
+        for h in range(r.m):
+            route = new.get(h, r.routes[h])
+            for p in route:
+                inf = r.info[p]
+                if inf.kind == "target" and inf.zone is not None:
+                    owners.setdefault(inf.zone, set()).add(h)
+        if any(len(v) > 1 for v in owners.values()):
+            return False
+        seqs = [r.zone_events(new.get(h, r.routes[h])) for h in range(r.m)]
+        return zone_order_acyclic(seqs)
+
+    def _crossings_ok(self, new: dict[int, list[int]], strict: bool = False) -> bool:
+        r = self.r
+        hs = list(new)
+        b0, b1 = r.others_segments(hs)
+
+        def count(polys: list[FloatArray]) -> int:
+            n = 0
+            for k, p in enumerate(polys):
+                n += int(crossing_mask(p[:-1], p[1:], b0, b1, r.vertical).sum())
+                for q in polys[k + 1 :]:
+                    n += int(crossing_mask(p[:-1], p[1:], q[:-1], q[1:], r.vertical).sum())
+            return n
+
+        def interleave(rts: dict[int, list[int]]) -> int:
+            n = 0
+            for k, h in enumerate(hs):
+                n += r.depot_interleavings(h, rts[h], skip=hs)
+                mine = r.depot_angles(rts[h])
+                for g in hs[k + 1 :]:
+                    if mine is not None and _interleave(mine, r.depot_angles(rts[g])):
+                        n += 1
+            return n
+
+        old = {h: r.routes[h] for h in hs}
+        before = count([r.polyline(h) for h in hs]) + interleave(old)
+        after = count([r.path_of(new[h]) for h in hs]) + interleave(new)
+        return after < before if strict else after <= before
+
+    def untangle(self) -> int:
+        """Remove crossings left by insertion: apply the best-objective move that lowers the
+        number of crossings, until none are left or no move helps."""
+        moves = 0
+        for _ in range(4 * self.r.m + 20):
+            if self.r.total_crossings() + self._interleavings() == 0:
+                break
+            applied = False
+            for _nm, _ns, maker in self.candidates(improving=False, limit=400):
+                new = maker.build(self.r)
+                if new is None or not self._rules_ok(new):
+                    continue
+                if self._crossings_ok(new, strict=True):
+                    for h, route in new.items():
+                        self.r.set_route(h, route)
+                    self._refresh_roles()
+                    moves += 1
+                    applied = True
+                    break
+            if not applied:
+                break
+        return moves
+
+    def _interleavings(self) -> int:
+        r = self.r
+        ang = [r.depot_angles(rt) for rt in r.routes]
+        return sum(
+            1
+            for a in range(r.m)
+            for b in range(a + 1, r.m)
+            if ang[a] is not None and _interleave(ang[a], ang[b])  # type: ignore[arg-type]
+        )
+
+    # -------------------------------------------------------------- loop
+    def run(self) -> int:
+        moves = 0
+        t_end = None if self.p.time_limit is None else time.perf_counter() + self.p.time_limit
+        for _ in range(self.p.max_iterations):
+            if t_end is not None and time.perf_counter() > t_end:
+                break
+            applied = False
+            tries = 0
+            for _nm, _ns, maker in self.candidates():
+                new = maker.build(self.r)
+                if new is None:
+                    continue
+                tries += 1
+                if self.feasible(new):
+                    for h, route in new.items():
+                        self.r.set_route(h, route)
+                    self._refresh_roles()
+                    moves += 1
+                    applied = True
+                    break
+                if tries >= self.p.tries_per_iteration:
+                    break
+            if not applied:
+                break
+        return moves
+
+    def _refresh_roles(self) -> None:
+        r = self.r
+        sons, fathers = r.summary_roles()
+        r.sons = sons
+        for z, slots in r.fathers.items():
+            owner = {p: h for h, p in fathers.get(z, [])}
+            r.fathers[z] = [(owner[s.point], FatherSlot(s.point, s.face, s.mode)) for _, s in slots]
+
+
+@dataclass(frozen=True)
+class _RelocateMaker:
+    unit: _Unit
+    gap: tuple[int, int]
+    flip: bool
+
+    def build(self, r: Routes) -> dict[int, list[int]] | None:
+        u, (h, k) = self.unit, self.gap
+        src = r.routes[u.uav]
+        seg = src[u.start : u.end + 1]
+        if self.flip:
+            seg = seg[::-1]
+        if h == u.uav:
+            rest = src[: u.start] + src[u.end + 1 :]
+            kk = k if k < u.start else k - len(seg)
+            return {h: rest[:kk] + seg + rest[kk:]}
+        dst = r.routes[h]
+        return {u.uav: src[: u.start] + src[u.end + 1 :], h: dst[:k] + seg + dst[k:]}
+
+
+@dataclass(frozen=True)
+class _SwapMaker:
+    a: _Unit
+    b: _Unit
+
+    def build(self, r: Routes) -> dict[int, list[int]] | None:
+        ra, rb = r.routes[self.a.uav], r.routes[self.b.uav]
+        sa, sb = ra[self.a.start : self.a.end + 1], rb[self.b.start : self.b.end + 1]
+        return {
+            self.a.uav: ra[: self.a.start] + sb + ra[self.a.end + 1 :],
+            self.b.uav: rb[: self.b.start] + sa + rb[self.b.end + 1 :],
+        }
+
+
+@dataclass(frozen=True)
+class _TwoOptMaker:
+    uav: int
+    i: int
+    j: int
+
+    def build(self, r: Routes) -> dict[int, list[int]] | None:
+        rt = r.routes[self.uav]
+        return {self.uav: rt[: self.i] + rt[self.i : self.j + 1][::-1] + rt[self.j + 1 :]}
+
+
+@dataclass(frozen=True)
+class _StarMaker:
+    a: int
+    b: int
+    i: int
+    j: int
+
+    def build(self, r: Routes) -> dict[int, list[int]] | None:
+        ra, rb = r.routes[self.a], r.routes[self.b]
+        return {self.a: ra[: self.i] + rb[self.j :], self.b: rb[: self.j] + ra[self.i :]}
+
+
+def improve_routes(routes: Routes, params: ImproveParams | None = None) -> dict[str, float]:
+    """Improve ``routes`` in place.
+
+    First removes crossings the insertion could not avoid (:func:`untangle_routes`),
+    then runs the local search. Returns ``untangle_moves``, ``improve_moves`` and
+    ``untangled_longest`` (m, the longest route before the local search).
+    """
+    search = _Search(routes, params or ImproveParams())
+    untangle = search.untangle()
+    longest = float(routes.lengths.max())
+    return {
+        "untangle_moves": untangle,
+        "improve_moves": search.run(),
+        "untangled_longest": longest,
+    }
+
+
+def untangle_routes(routes: Routes) -> int:
+    """Only remove crossings (used when the improvement phase is off)."""
+    return _Search(routes, ImproveParams()).untangle()

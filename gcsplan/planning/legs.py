@@ -1,0 +1,269 @@
+"""From point routes to waypoint sequences: slots, corners, zone entry and exit points.
+
+Each UAV's route (depot ... depot over the edge table) becomes the sequence the
+timing stage and the trajectory stage work on:
+
+``slot`` (ground, stop) -> ``slot`` (climbed vertically to the depot's altitude,
+stop) -> corners and targets along the edge polylines -> ... -> ``slot`` (air,
+stop) -> ``slot`` (ground, stop).
+
+The depot of the paper is replaced by the UAV's slot: a vertical leg leaving
+the depot is moved above the slot, and where the shifted first (or last) leg
+would touch an obstacle the path goes through the depot instead. A son gets an
+``entry`` and an ``exit`` waypoint where its path enters and leaves its zone's
+prism (a_h^c, b_h^c); a flyover father gets them where its path crosses into
+and out of the projection of the zone's top face. Consecutive duplicate points
+are merged, so no leg has zero length.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import LineString, Polygon
+
+from ..errors import PlanningError
+from .obstacles import ObstacleField
+from .routes import Routes
+
+__all__ = ["Leg", "RawWaypoint", "expand_route"]
+
+FloatArray = NDArray[np.float64]
+_MERGE = 1e-6
+
+
+@dataclass(frozen=True)
+class RawWaypoint:
+    """A waypoint before timing: ``hold`` is the service time; ``entry_of``/``exit_of`` name
+    the zone whose common entry/exit time this waypoint carries."""
+
+    kind: str
+    pos: tuple[float, float, float]
+    id: str | None = None
+    stop: bool = False
+    zone: str | None = None
+    hold: float = 0.0
+    entry_of: str | None = None
+    exit_of: str | None = None
+
+
+Leg = list[RawWaypoint]
+
+
+def _point_waypoint(routes: Routes, p: int, service: Mapping[int, float],
+                    modes: Mapping[int, str]) -> RawWaypoint:
+    inf = routes.info[p]
+    pos = tuple(float(c) for c in routes.table.points[p])
+    if inf.kind == "target":
+        return RawWaypoint("target", pos, inf.label, True, inf.zone, float(service.get(p, 0.0)))
+    if inf.kind == "father":
+        hover = modes.get(p, "hover") == "hover"
+        if hover:
+            return RawWaypoint("father", pos, inf.zone, True, inf.zone, 0.0, inf.zone, inf.zone)
+        return RawWaypoint("father", pos, inf.zone, False, inf.zone)
+    return RawWaypoint("depot", pos, None, False)
+
+
+def _merge(wps: list[RawWaypoint]) -> list[RawWaypoint]:
+    """Merge consecutive waypoints closer than 1 micrometre, keeping the stronger kind."""
+    rank = {"corner": 0, "vertex": 0, "depot": 1, "entry": 2, "exit": 2, "slot": 3,
+            "father": 4, "target": 5}
+    out: list[RawWaypoint] = []
+    for w in wps:
+        if out and np.linalg.norm(np.subtract(out[-1].pos, w.pos)) < _MERGE:
+            a = out[-1]
+            keep = a if rank[a.kind] >= rank[w.kind] else w
+            out[-1] = replace(
+                keep,
+                stop=a.stop or w.stop,
+                hold=a.hold + w.hold,
+                zone=keep.zone or a.zone or w.zone,
+                entry_of=a.entry_of or w.entry_of,
+                exit_of=a.exit_of or w.exit_of,
+            )
+        else:
+            out.append(w)
+    return out
+
+
+def _intervals(p0: FloatArray, p1: FloatArray, poly: Polygon, lo: float, hi: float,
+               use_z: bool) -> list[tuple[float, float]]:
+    """Parameter intervals of segment p0->p1 inside the prism (or its 2D footprint)."""
+    seg = LineString([tuple(p0[:2]), tuple(p1[:2])]) if np.linalg.norm(p1[:2] - p0[:2]) > 1e-12 \
+        else None
+    if seg is None:
+        if not poly.contains(shapely.Point(p0[0], p0[1])):
+            return []
+        spans = [(0.0, 1.0)]
+    else:
+        inter = seg.intersection(poly)
+        spans = []
+        length = seg.length
+        for g in getattr(inter, "geoms", [inter]):
+            if g.is_empty or g.length <= 1e-9:
+                continue
+            c = np.asarray(g.coords)
+            t = [seg.project(shapely.Point(*xy)) / length for xy in (c[0], c[-1])]
+            spans.append((min(t), max(t)))
+    if use_z:
+        dz = p1[2] - p0[2]
+        if abs(dz) < 1e-12:
+            if not (lo < p0[2] < hi):
+                return []
+        else:
+            a, b = (lo - p0[2]) / dz, (hi - p0[2]) / dz
+            za, zb = max(0.0, min(a, b)), min(1.0, max(a, b))
+            spans = [(max(s, za), min(e, zb)) for s, e in spans]
+    return sorted((s, e) for s, e in spans if e - s > 1e-9)
+
+
+def _cut(
+    wps: list[RawWaypoint], k: int, t: float, new: RawWaypoint
+) -> tuple[list[RawWaypoint], int]:
+    """Insert ``new`` at parameter t of segment k (wps[k] -> wps[k+1]); returns its index."""
+    a, b = np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos)
+    p = a + t * (b - a)
+    for j in (k, k + 1):
+        if np.linalg.norm(np.asarray(wps[j].pos) - p) < 1e-6:
+            w = wps[j]
+            if w.kind == "corner":
+                wps[j] = replace(new, pos=w.pos)
+                return wps, j
+            if w.kind == "father" and new.kind in ("entry", "exit"):
+                key = "entry_of" if new.kind == "entry" else "exit_of"
+                wps[j] = replace(w, **{key: new.zone})
+                return wps, j
+            raise PlanningError(
+                f"zone {new.zone}: the {new.kind} point coincides with {w.kind} "
+                f"{w.id or ''} on the zone boundary; move it off the boundary"
+            )
+    wps.insert(k + 1, replace(new, pos=(float(p[0]), float(p[1]), float(p[2]))))
+    return wps, k + 1
+
+
+def _zone_crossings(wps: list[RawWaypoint], first: int, last: int, poly: Polygon, lo: float,
+                    hi: float, use_z: bool) -> list[tuple[int, float, float]]:
+    """(segment, t_in, t_out) spans inside the prism for segments first..last-1."""
+    out = []
+    for k in range(first, last):
+        for s, e in _intervals(np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos), poly, lo, hi,
+                               use_z):
+            out.append((k, s, e))
+    return out
+
+
+def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
+              ceiling: float) -> list[RawWaypoint]:
+    idx = [i for i, w in enumerate(wps) if w.kind == "target" and w.zone == zone]
+    lo_i, hi_i = idx[0], idx[-1]
+    a = max(i for i in range(lo_i) if wps[i].kind != "corner" or i == 0)
+    b = min(i for i in range(hi_i + 1, len(wps)) if wps[i].kind != "corner" or i == len(wps) - 1)
+    lo = floor if floor > 0 else -np.inf
+    before = _zone_crossings(wps, a, lo_i, poly, lo, ceiling, True)
+    after = _zone_crossings(wps, hi_i, b, poly, lo, ceiling, True)
+    if not before or not after:
+        raise PlanningError(f"zone {zone}: cannot find where the son's path enters or leaves it")
+    # exit first (later index), so the entry index stays valid
+    k, _, e = after[-1]
+    wps, _ = _cut(wps, k, e, RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+                                         None, zone))
+    k, s, _ = before[0]
+    wps, i_in = _cut(wps, k, s, RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+                                            zone, None))
+    i_out = next(i for i in range(i_in + 1, len(wps)) if wps[i].exit_of == zone)
+    for i in range(i_in + 1, i_out):
+        if wps[i].kind == "corner":
+            wps[i] = replace(wps[i], zone=zone)
+    return wps
+
+
+def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawWaypoint]:
+    f = next(i for i, w in enumerate(wps) if w.kind == "father" and w.zone == zone)
+    a = max(i for i in range(f) if wps[i].kind != "corner" or i == 0)
+    b = min(i for i in range(f + 1, len(wps)) if wps[i].kind != "corner" or i == len(wps) - 1)
+    after = _zone_crossings(wps, f, b, poly, -np.inf, np.inf, False)
+    if after and after[0][0] == f and after[0][1] <= 1e-9:
+        k, _, e = after[0]
+        wps, _ = _cut(wps, k, e, RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+                                             None, zone))
+    else:
+        wps[f] = replace(wps[f], exit_of=zone)
+    before = _zone_crossings(wps, a, f, poly, -np.inf, np.inf, False)
+    if before and before[-1][0] == f - 1 and before[-1][2] >= 1 - 1e-9:
+        k, s, _ = before[-1]
+        wps, _ = _cut(wps, k, s, RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+                                             zone, None))
+    else:
+        wps[f] = replace(wps[f], entry_of=zone)
+    return wps
+
+
+def expand_route(
+    routes: Routes,
+    h: int,
+    slot_xy: Sequence[float],
+    depot: Sequence[float],
+    field: ObstacleField,
+    zones: Mapping[str, tuple[Polygon, float, float]],
+    service: Mapping[int, float],
+    modes: Mapping[int, str],
+) -> list[RawWaypoint]:
+    """UAV ``h``'s waypoint sequence (untimed), see the module docstring."""
+    route = routes.routes[h]
+    d = np.asarray(depot, dtype=float)
+    ground = (float(slot_xy[0]), float(slot_xy[1]), 0.0)
+    air = (float(slot_xy[0]), float(slot_xy[1]), float(d[2]))
+    if len(route) <= 2 and all(p == 0 for p in route):
+        return [RawWaypoint("slot", ground, None, True)]
+    sons = {z: u + 1 for z, u in routes.sons.items()}
+    uav = h + 1
+    wps: list[RawWaypoint] = [RawWaypoint("slot", ground, None, True),
+                              RawWaypoint("slot", air, None, True)]
+    n_edges = len(route) - 1
+    for e in range(n_edges):
+        a, b = route[e], route[e + 1]
+        poly = routes.table.path(a, b)
+        inner = [np.asarray(c) for c in poly[1:-1]]
+        if e == 0:
+            inner = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
+        elif e == n_edges - 1:
+            inner = _shift_from_depot(inner[::-1], d, air, np.asarray(poly[0]), field, uav,
+                                      sons)[::-1]
+        for c in inner:
+            wps.append(RawWaypoint("corner", (float(c[0]), float(c[1]), float(c[2]))))
+        if e < n_edges - 1:
+            wps.append(_point_waypoint(routes, b, service, modes))
+    wps += [RawWaypoint("slot", air, None, True), RawWaypoint("slot", ground, None, True)]
+    wps = _merge(wps)
+    for z, son in routes.sons.items():
+        if son == h:
+            poly2, floor, ceiling = zones[z]
+            wps = _mark_son(wps, z, poly2, floor, ceiling)
+    for z, slots in routes.fathers.items():
+        for g, slot in slots:
+            if g == h and slot.mode == "flyover":
+                wps = _mark_flyover(wps, z, zones[z][0])
+    return _merge(wps)
+
+
+def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float],
+                      nxt: FloatArray, field: ObstacleField, uav: int,
+                      sons: Mapping[str, int]) -> list[FloatArray]:
+    """Corners of a depot leg (ordered from the depot) as flown from the slot.
+
+    A climb above the depot moves above the slot; if the shifted legs are not
+    clear, the path goes level from the slot to the depot and then as planned.
+    """
+    a = np.asarray(air, dtype=float)
+    out = [c.copy() for c in inner]
+    if out and np.linalg.norm(out[0][:2] - depot[:2]) < 1e-9:
+        out[0] = np.array([a[0], a[1], out[0][2]])
+    chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
+    p0, p1 = np.array(chain[:-1]), np.array(chain[1:])
+    if bool(field.segments_clear(p0, p1, uav, sons).all()):
+        return out
+    return [depot.copy(), *[c.copy() for c in inner]]

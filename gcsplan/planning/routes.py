@@ -1,0 +1,434 @@
+"""Routes under construction: per-UAV point sequences over an EdgeTable, with their rules.
+
+A route is a list of point indices into the :class:`~gcsplan.planning.edges.EdgeTable`,
+starting and ending at the depot (index 0), as in the paper's Section 4 (launch
+slots are added only after assignment). :class:`Routes` keeps the lengths, the
+roles (son of a zone, fathers of a zone) and answers the questions every
+assignment and improvement move asks:
+
+- where a point may be inserted (never inside a son's block of zone targets,
+  which stays contiguous so that the son enters and leaves each zone once);
+- whether new legs cross another UAV's path (2D proper crossings where the two
+  paths are less than the safety margin apart vertically; touching, overlapping
+  along an inflated edge, or meeting at the shared depot are not crossings);
+- whether the order in which the routes visit zones can be synchronised (the
+  precedence graph of zone visits must stay acyclic).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .edges import EdgeTable
+
+__all__ = [
+    "FatherSlot",
+    "PointInfo",
+    "Routes",
+    "crossing_mask",
+    "crossing_pairs",
+    "zone_order_acyclic",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PointInfo:
+    """What a mission point is: ``kind`` depot/target/father/candidate, its zone, its label."""
+
+    kind: str
+    zone: str | None = None
+    label: str | None = None
+
+
+@dataclass(frozen=True)
+class FatherSlot:
+    """A father point of a zone: the point index, the face it serves from, hover or flyover."""
+
+    point: int
+    face: str
+    mode: str
+
+
+def crossing_pairs(
+    a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray, vertical: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index pairs (k, m) where segment ``a0[k]->a1[k]`` properly crosses ``b0[m]->b1[m]``.
+
+    Crossing is tested in the horizontal plane, away from the segments' ends
+    (1 mm), and only counts where the two segments are less than ``vertical``
+    metres apart in altitude at the crossing point. Bounding boxes prefilter.
+    """
+    empty = np.zeros(0, dtype=np.intp)
+    if a0.shape[0] == 0 or b0.shape[0] == 0:
+        return empty, empty
+    alo, ahi = np.minimum(a0[:, :2], a1[:, :2]), np.maximum(a0[:, :2], a1[:, :2])
+    blo, bhi = np.minimum(b0[:, :2], b1[:, :2]), np.maximum(b0[:, :2], b1[:, :2])
+    ov = (alo[:, None, 0] <= bhi[None, :, 0]) & (blo[None, :, 0] <= ahi[:, None, 0])
+    ov &= (alo[:, None, 1] <= bhi[None, :, 1]) & (blo[None, :, 1] <= ahi[:, None, 1])
+    ki, mi = np.nonzero(ov)
+    if ki.size == 0:
+        return empty, empty
+    p, q = a0[ki], a1[ki]
+    r_, s_ = b0[mi], b1[mi]
+    d1 = q[:, :2] - p[:, :2]
+    d2 = s_[:, :2] - r_[:, :2]
+    w = r_[:, :2] - p[:, :2]
+    denom = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    l1 = np.hypot(d1[:, 0], d1[:, 1])
+    l2 = np.hypot(d2[:, 0], d2[:, 1])
+    ok = np.abs(denom) > 1e-9 * l1 * l2 + 1e-12
+    safe = np.where(ok, denom, 1.0)
+    t = (w[:, 0] * d2[:, 1] - w[:, 1] * d2[:, 0]) / safe
+    u = (w[:, 0] * d1[:, 1] - w[:, 1] * d1[:, 0]) / safe
+    et = 1e-3 / np.maximum(l1, 1e-12)
+    eu = 1e-3 / np.maximum(l2, 1e-12)
+    hit = ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
+    za = p[:, 2] + t * (q[:, 2] - p[:, 2])
+    zb = r_[:, 2] + u * (s_[:, 2] - r_[:, 2])
+    hit &= np.abs(za - zb) < vertical
+    return ki[hit], mi[hit]
+
+
+def crossing_mask(
+    a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray, vertical: float
+) -> NDArray[np.bool_]:
+    """(K, M) boolean matrix of :func:`crossing_pairs`."""
+    out = np.zeros((a0.shape[0], b0.shape[0]), dtype=bool)
+    k, m = crossing_pairs(a0, a1, b0, b1, vertical)
+    out[k, m] = True
+    return out
+
+
+def zone_order_acyclic(sequences: Iterable[Sequence[str]]) -> bool:
+    """True if the zone visits of all routes admit one global order (no precedence cycle)."""
+    succ: dict[str, set[str]] = {}
+    indeg: dict[str, int] = {}
+    for seq in sequences:
+        for z in seq:
+            succ.setdefault(z, set())
+            indeg.setdefault(z, 0)
+        for a, b in itertools.pairwise(seq):
+            if b not in succ[a]:
+                succ[a].add(b)
+                indeg[b] += 1
+    ready = [z for z, d in indeg.items() if d == 0]
+    seen = 0
+    while ready:
+        z = ready.pop()
+        seen += 1
+        for w in succ[z]:
+            indeg[w] -= 1
+            if indeg[w] == 0:
+                ready.append(w)
+    return seen == len(indeg)
+
+
+def _interleave(a: tuple[float, float], b: tuple[float, float] | None) -> bool:
+    """Whether exactly one of b's two bearings lies strictly inside the arc a[0] -> a[1]."""
+    if b is None:
+        return False
+    two_pi = 2 * np.pi
+    span = (a[1] - a[0]) % two_pi
+    tol = 1e-9
+
+    def inside(x: float) -> int | None:
+        t = (x - a[0]) % two_pi
+        if t < tol or abs(t - span) < tol or t > two_pi - tol:
+            return None  # on a ray: touching
+        return int(t < span)
+
+    i1, i2 = inside(b[0]), inside(b[1])
+    if i1 is None or i2 is None or span < tol:
+        return False
+    return i1 != i2
+
+
+@dataclass
+class Routes:
+    """Per-UAV routes over an edge table (UAV ``h`` is index ``h``, id ``h + 1``)."""
+
+    table: EdgeTable
+    info: list[PointInfo]
+    m: int
+    vertical: float
+    routes: list[list[int]] = field(default_factory=list)
+    sons: dict[str, int] = field(default_factory=dict)
+    fathers: dict[str, list[tuple[int, FatherSlot]]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.routes:
+            self.routes = [[0, 0] for _ in range(self.m)]
+        self._poly: dict[int, FloatArray] = {}
+        self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
+        self._bearing: dict[int, float | None] = {}
+        self.lengths = np.array([self.route_length(r) for r in self.routes])
+
+    # ------------------------------------------------------------------ basics
+    def route_length(self, route: Sequence[int]) -> float:
+        """Sum of edge lengths along a point sequence, metres."""
+        r = np.asarray(route)
+        return float(self.table.lengths[r[:-1], r[1:]].sum())
+
+    def copy(self) -> Routes:
+        """An independent copy (the edge table is shared)."""
+        new = Routes(
+            self.table,
+            self.info,
+            self.m,
+            self.vertical,
+            routes=[list(r) for r in self.routes],
+            sons=dict(self.sons),
+            fathers={z: list(v) for z, v in self.fathers.items()},
+        )
+        return new
+
+    def set_route(self, h: int, route: list[int]) -> None:
+        """Replace UAV ``h``'s route and refresh its length and polyline cache."""
+        self.routes[h] = route
+        self.lengths[h] = self.route_length(route)
+        self._poly.pop(h, None)
+        self._segs = None
+
+    def insert(self, h: int, pos: int, point: int) -> None:
+        """Insert ``point`` before position ``pos`` of route ``h``."""
+        r = self.routes[h]
+        self.set_route(h, [*r[:pos], point, *r[pos:]])
+
+    def assigned_points(self) -> list[int]:
+        """Distinct points in any route (the depot included)."""
+        return sorted({p for r in self.routes for p in r})
+
+    # ------------------------------------------------------------------ geometry
+    def polyline(self, h: int) -> FloatArray:
+        """UAV ``h``'s full path as a (K, 3) polyline, ENU m."""
+        poly = self._poly.get(h)
+        if poly is None:
+            poly = self.path_of(self.routes[h])
+            self._poly[h] = poly
+        return poly
+
+    def path_of(self, route: Sequence[int]) -> FloatArray:
+        """The polyline of any point sequence."""
+        parts = [self.table.path(a, b)[1:] for a, b in itertools.pairwise(route)]
+        parts = [p for p in parts if p.shape[0]]
+        return np.vstack([self.table.points[route[0]][None, :], *parts])
+
+    def _all_segments(self) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
+        if self._segs is not None:
+            return self._segs
+        starts, ends, owner = [], [], []
+        for g in range(self.m):
+            p = self.polyline(g)
+            if p.shape[0] >= 2:
+                starts.append(p[:-1])
+                ends.append(p[1:])
+                owner.append(np.full(p.shape[0] - 1, g, dtype=np.intp))
+        if not starts:
+            e = np.zeros((0, 3))
+            self._segs = (e, e, np.zeros(0, dtype=np.intp))
+        else:
+            self._segs = (np.vstack(starts), np.vstack(ends), np.concatenate(owner))
+        return self._segs
+
+    def others_segments(self, h: int | Iterable[int]) -> tuple[FloatArray, FloatArray]:
+        """Segments (starts, ends) of every route except ``h`` (one UAV or several)."""
+        skip = [h] if isinstance(h, int) else list(h)
+        a, b, owner = self._all_segments()
+        keep = ~np.isin(owner, skip)
+        return a[keep], b[keep]
+
+    def crossings(self, legs: Sequence[tuple[int, int]], h: int) -> int:
+        """How many segments of the legs (point pairs) properly cross routes other than ``h``,
+        plus interleavings at the depot when a leg starts or ends there."""
+        return int(self.crossing_counts([(h, list(legs))])[0])
+
+    def crossing_counts(self, cands: Sequence[tuple[int, Sequence[tuple[int, int]]]]
+                        ) -> NDArray[np.intp]:
+        """:meth:`crossings` for many candidates ``(uav, legs)`` at once."""
+        out = np.zeros(len(cands), dtype=np.intp)
+        if not cands:
+            return out
+        starts, ends, owner = [], [], []
+        for c, (_, legs) in enumerate(cands):
+            for a, b in legs:
+                p = self.table.path(a, b)
+                if p.shape[0] >= 2:
+                    starts.append(p[:-1])
+                    ends.append(p[1:])
+                    owner.append(np.full(p.shape[0] - 1, c, dtype=np.intp))
+        if starts:
+            a0, a1, cown = np.vstack(starts), np.vstack(ends), np.concatenate(owner)
+            b0, b1, rown = self._all_segments()
+            ki, mi = crossing_pairs(a0, a1, b0, b1, self.vertical)
+            uav_of = np.array([h for h, _ in cands], dtype=np.intp)
+            keep = rown[mi] != uav_of[cown[ki]]
+            seg = np.unique(ki[keep])
+            out += np.bincount(cown[seg], minlength=len(cands)).astype(np.intp)
+        for c, (h, legs) in enumerate(cands):
+            if legs and (legs[0][0] == 0 or legs[-1][1] == 0):
+                r = self.routes[h]
+                first = legs[0][1] if legs[0][0] == 0 else r[1]
+                last = legs[-1][0] if legs[-1][1] == 0 else r[-2]
+                out[c] += self.depot_interleavings(h, [0, first, last, 0])
+        return out
+
+    def bearing(self, p: int) -> float | None:
+        """Bearing (rad) from the depot of the first leg of the path depot -> ``p``."""
+        cache = self._bearing
+        if p not in cache:
+            d = self.table.points[0, :2]
+            path = self.table.path(0, p)[:, :2]
+            off = path[np.hypot(*(path - d).T) > 1e-9]
+            if off.shape[0] == 0:
+                cache[p] = None
+            else:
+                v = off[0] - d
+                cache[p] = float(np.arctan2(v[1], v[0]))
+        return cache[p]
+
+    def depot_angles(self, route: Sequence[int]) -> tuple[float, float] | None:
+        """Bearings (rad) of a route's first leg out of and last leg into the depot."""
+        if len(route) < 3:
+            return None
+        a, b = self.bearing(route[1]), self.bearing(route[-2])
+        if a is None or b is None:
+            return None
+        return a, b
+
+    def depot_interleavings(self, h: int, route: Sequence[int], skip: Iterable[int] = ()) -> int:
+        """Routes (other than ``h`` and ``skip``) whose legs at the depot interleave with those
+        of ``route``: with launch slots around the depot such paths must cross."""
+        mine = self.depot_angles(route)
+        if mine is None:
+            return 0
+        skipped = {h, *skip}
+        return sum(
+            1
+            for g in range(self.m)
+            if g not in skipped and _interleave(mine, self.depot_angles(self.routes[g]))
+        )
+
+    def route_crossings(self, h: int, route: Sequence[int], others: Iterable[int] = ()) -> int:
+        """Crossings of a whole candidate route for UAV ``h`` with the other routes."""
+        p = self.path_of(route)
+        skip = {h, *others}
+        b0, b1 = self.others_segments(skip)
+        return int(crossing_mask(p[:-1], p[1:], b0, b1, self.vertical).any(axis=1).sum())
+
+    def total_crossings(self) -> int:
+        """Crossing segment pairs between all routes (each pair of UAVs once)."""
+        count = 0
+        for h in range(self.m):
+            p = self.polyline(h)
+            for g in range(h + 1, self.m):
+                q = self.polyline(g)
+                count += int(crossing_mask(p[:-1], p[1:], q[:-1], q[1:], self.vertical).sum())
+        return count
+
+    # ------------------------------------------------------------------ zone rules
+    def block_zone(self, point: int) -> str | None:
+        """The zone of a target point (its son block), else None."""
+        inf = self.info[point]
+        return inf.zone if inf.kind == "target" else None
+
+    def open_gaps(self, route: Sequence[int]) -> list[int]:
+        """Positions ``k`` (insert between route[k-1] and route[k]) outside son blocks."""
+        out = []
+        for k in range(1, len(route)):
+            za, zb = self.block_zone(route[k - 1]), self.block_zone(route[k])
+            if za is not None and za == zb:
+                continue
+            out.append(k)
+        return out
+
+    def zone_events(self, route: Sequence[int]) -> list[str]:
+        """Zones visited by a route in order (a son block or a father point each)."""
+        out: list[str] = []
+        for p in route:
+            inf = self.info[p]
+            if inf.zone is None or inf.kind not in ("target", "father"):
+                continue
+            if inf.kind == "target" and out and out[-1] == inf.zone:
+                continue
+            out.append(inf.zone)
+        return out
+
+    def acyclic_with(self, h: int, route: Sequence[int], g: int | None = None,
+                     route_g: Sequence[int] | None = None) -> bool:
+        """Whether replacing route ``h`` (and optionally ``g``) keeps zone order acyclic."""
+        seqs = []
+        for k in range(self.m):
+            if k == h:
+                seqs.append(self.zone_events(route))
+            elif g is not None and k == g and route_g is not None:
+                seqs.append(self.zone_events(route_g))
+            else:
+                seqs.append(self.zone_events(self.routes[k]))
+        return zone_order_acyclic(seqs)
+
+    def roles_ok(self, h: int, route: Sequence[int]) -> bool:
+        """Whether UAV ``h`` may fly ``route``: never son and father of one zone, one block
+        per zone, and zone targets only in the son's route."""
+        blocks: list[str] = []
+        fathers: set[str] = set()
+        prev: str | None = None
+        for p in route:
+            inf = self.info[p]
+            if inf.kind == "target" and inf.zone is not None:
+                if inf.zone != prev:
+                    if inf.zone in blocks:
+                        return False
+                    blocks.append(inf.zone)
+                prev = inf.zone
+                continue
+            prev = None
+            if inf.kind == "father" and inf.zone is not None:
+                if inf.zone in fathers:
+                    return False
+                fathers.add(inf.zone)
+        return not (set(blocks) & fathers)
+
+    def points_of(self, h: int) -> set[int]:
+        """The points of route ``h``."""
+        return set(self.routes[h])
+
+    def summary_roles(self) -> tuple[dict[str, int], dict[str, list[tuple[int, int]]]]:
+        """(sons, fathers) read back from the routes: zone -> UAV, zone -> [(UAV, point)]."""
+        sons: dict[str, int] = {}
+        fathers: dict[str, list[tuple[int, int]]] = {}
+        for h, r in enumerate(self.routes):
+            for p in r:
+                inf = self.info[p]
+                if inf.zone is None:
+                    continue
+                if inf.kind == "target":
+                    sons[inf.zone] = h
+                elif inf.kind == "father":
+                    fathers.setdefault(inf.zone, []).append((h, p))
+        return sons, fathers
+
+    def distances_to_edges(self, pts: FloatArray, edges: Sequence[tuple[int, int]]) -> FloatArray:
+        """(P, E) Euclidean distance from points to the polylines of edges (point pairs)."""
+        if not edges:
+            return np.zeros((pts.shape[0], 0))
+        polys = [self.table.path(a, b) for a, b in edges]
+        owner = np.concatenate([np.full(max(p.shape[0] - 1, 1), k) for k, p in enumerate(polys)])
+        a0 = np.vstack([p[:-1] if p.shape[0] > 1 else p for p in polys])
+        a1 = np.vstack([p[1:] if p.shape[0] > 1 else p for p in polys])
+        d = a1 - a0
+        dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+        rel = pts[:, None, :] - a0[None, :, :]
+        t = np.clip(np.einsum("pij,ij->pi", rel, d) / dd, 0.0, 1.0)
+        near = a0[None] + t[..., None] * d[None]
+        dist = np.linalg.norm(pts[:, None, :] - near, axis=2)
+        out = np.full((pts.shape[0], len(edges)), np.inf)
+        starts = np.concatenate([[0], np.cumsum(np.bincount(owner))[:-1]])
+        out[:] = np.minimum.reduceat(dist, starts, axis=1)
+        return out

@@ -17,7 +17,7 @@ operations, cheaper than small numpy arrays.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gcsplan.errors import ParameterError
 
@@ -95,18 +95,36 @@ class Leg:
     end: Vec3
     speed: float
     end_speed: float = 0.0
+    _geometry: tuple[float, Vec3] = field(init=False, repr=False, compare=False)
+    _limits: dict[int, tuple[float, float]] = field(
+        init=False, repr=False, compare=False, default_factory=dict
+    )
+
+    def __post_init__(self) -> None:
+        n = math.dist(self.start, self.end)
+        u = (
+            (0.0, 0.0, 0.0)
+            if n < _EPS
+            else tuple((e - s) / n for s, e in zip(self.start, self.end, strict=True))
+        )
+        object.__setattr__(self, "_geometry", (n, u))
 
     @property
     def length(self) -> float:
         """Length, metres."""
-        return math.dist(self.start, self.end)
+        return self._geometry[0]
 
     def direction(self) -> Vec3:
         """Unit vector from start to end ((0, 0, 0) for a zero-length leg)."""
-        n = self.length
-        if n < _EPS:
-            return (0.0, 0.0, 0.0)
-        return tuple((e - s) / n for s, e in zip(self.start, self.end, strict=True))  # type: ignore[return-value]
+        return self._geometry[1]
+
+    def limits(self, p: DynamicsParams) -> tuple[float, float]:
+        """Largest speed and planned braking deceleration along the leg (cached per params)."""
+        key = id(p)
+        got = self._limits.get(key)
+        if got is None:
+            got = self._limits[key] = _limits_along(self.direction(), p)
+        return got
 
 
 class PointMass:
@@ -193,7 +211,7 @@ def leg_velocity(leg: Leg, position: Vec3, p: DynamicsParams) -> Vec3:
     u = leg.direction()
     if u == (0.0, 0.0, 0.0):
         return goto_velocity(leg.end, position, p, leg.speed)
-    vmax, amax = _limits_along(u, p)
+    vmax, amax = leg.limits(p)
     vcmd = min(leg.speed, vmax)
     vend = min(leg.end_speed, vcmd)
     rx, ry, rz = (leg.end[0] - position[0], leg.end[1] - position[1], leg.end[2] - position[2])
@@ -210,9 +228,10 @@ def leg_velocity(leg: Leg, position: Vec3, p: DynamicsParams) -> Vec3:
     e = math.sqrt(ex * ex + ey * ey + ez * ez)
     if e < 1e-9:
         return (s * u[0], s * u[1], s * u[2])
-    # Proportional, but never faster than a braking curve on half the acceleration budget (the
-    # other half is the along-track's), so the vehicle joins the line without crossing it.
-    _, a_lat = _limits_along((ex / e, ey / e, ez / e), p)
+    # Proportional, but never faster than a braking curve on half the smaller acceleration
+    # limit (the other half is the along-track's), so the vehicle joins the line without
+    # crossing it.
+    a_lat = 0.5 * p.brake_fraction * min(p.max_accel, p.max_accel_z)
     k = min(p.cross_track_gain, math.sqrt(a_lat / e))
     return (s * u[0] + k * ex, s * u[1] + k * ey, s * u[2] + k * ez)
 

@@ -154,7 +154,7 @@ class MissionStore:
         self._current_seq = current_seq or (lambda: 0)
         self._mission_active = mission_active or (lambda: False)
         self._on_change = on_change or (lambda _t: None)
-        self._lists: dict[int, list[MissionItem]] = {int(t): [] for t in _TYPES}
+        self._lists: dict[int, tuple[MissionItem, ...]] = {int(t): () for t in _TYPES}
         self.upload: _Upload | None = None
         self._finished: tuple[tuple[int, int], int, int] | None = None  # partner, type, count
         self._nacks: list[_Nack] = []
@@ -162,7 +162,7 @@ class MissionStore:
     # ----------------------------------------------------------------- public API
     def items(self, mission_type: int = MissionType.MISSION) -> tuple[MissionItem, ...]:
         """The stored items of one type, in order."""
-        return tuple(self._lists[int(mission_type)])
+        return self._lists[int(mission_type)]
 
     def plan_id(self, mission_type: int = MissionType.MISSION) -> int:
         """A CRC32 of the stored items of one type (0 when empty)."""
@@ -170,9 +170,9 @@ class MissionStore:
 
     def load(self, items: list[MissionItem], mission_type: int = MissionType.MISSION) -> None:
         """Replace one list directly (for tests and for starting with a mission on board)."""
-        self._lists[int(mission_type)] = [
+        self._lists[int(mission_type)] = tuple(
             replace(it, seq=i, mission_type=int(mission_type)) for i, it in enumerate(items)
-        ]
+        )
         self._on_change(int(mission_type))
 
     def force_nack(
@@ -286,7 +286,7 @@ class MissionStore:
         if self.params.storage == "in-place":
             old = self._lists[mtype]
             if len(old) > count:
-                self._set_list(mtype, old[:count])
+                self._set_list(mtype, list(old[:count]))
         self.upload = _Upload(mtype, count, partner, now, now, now)
         self._request(self.upload, now)
 
@@ -475,7 +475,7 @@ class MissionStore:
 
     # ----------------------------------------------------------------- helpers
     def _set_list(self, mtype: int, items: list[MissionItem]) -> None:
-        self._lists[mtype] = list(items)
+        self._lists[mtype] = tuple(items)
         self._on_change(mtype)
 
     def _ack(self, partner: tuple[int, int], mtype: int, result: int) -> None:

@@ -103,6 +103,35 @@ class VehicleParams:
                     f"vehicle {name}: expected seconds >= 0 or None, got {value!r}"
                 )
 
+    def with_limits(
+        self,
+        *,
+        max_speed: float | None = None,
+        climb_rate: float | None = None,
+        descent_rate: float | None = None,
+        acceleration: float | None = None,
+    ) -> VehicleParams:
+        """A copy whose flight model is an exported mission's speed model.
+
+        ``climb_rate`` becomes the takeoff and climb limit, ``descent_rate`` the whole landing
+        descent (no fast phase), ``acceleration`` both acceleration limits, ``max_speed`` the
+        horizontal limit; None keeps a value. (The manifest's ``takeoff.climb_rate_mps``,
+        ``landing.descent_rate_mps`` and ``speed_model.acceleration_mps2``.)
+        """
+        from dataclasses import replace
+
+        dyn, ex = self.dynamics, self.executor
+        if max_speed is not None:
+            dyn = replace(dyn, max_speed=max_speed)
+        if climb_rate is not None:
+            dyn = replace(dyn, max_climb=climb_rate)
+        if acceleration is not None:
+            dyn = replace(dyn, max_accel=acceleration, max_accel_z=acceleration)
+        if descent_rate is not None:
+            dyn = replace(dyn, max_descent=descent_rate)
+            ex = replace(ex, land_speed=descent_rate, land_slow_altitude=0.0)
+        return replace(self, dynamics=dyn, executor=ex)
+
     def store_params(self) -> StoreParams:
         """The mission-protocol behaviour this vehicle uses."""
         from dataclasses import replace

@@ -73,8 +73,11 @@ class Goto(Task):
     stop_speed: float = 0.3
     takeoff: bool = False  # type: ignore[misc]
 
+    def __post_init__(self) -> None:
+        self._leg = Leg(self.start, self.target, self.speed, 0.0)
+
     def velocity(self, pm: PointMass) -> Vec3:
-        return leg_velocity(Leg(self.start, self.target, self.speed, 0.0), pm.position, pm.params)
+        return leg_velocity(self._leg, pm.position, pm.params)
 
     def done(self, pm: PointMass) -> bool:
         return math.dist(pm.position, self.target) <= self.radius and pm.speed <= self.stop_speed
@@ -104,7 +107,8 @@ class FlyLeg(Task):
         if d <= self.radius:
             return True
         u = self.leg.direction()
-        ahead = sum((e - q) * c for e, q, c in zip(end, pm.position, u, strict=True))
+        q = pm.position
+        ahead = (end[0] - q[0]) * u[0] + (end[1] - q[1]) * u[1] + (end[2] - q[2]) * u[2]
         return ahead <= 0.0
 
 

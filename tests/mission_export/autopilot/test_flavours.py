@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 
 from gcsplan.errors import ParameterError
+from mission_export.autopilot import flavours
 from mission_export.autopilot.flavours import (
     ARDUPILOT,
     PX4,
@@ -99,10 +100,11 @@ def test_flavour_behaviour_differences() -> None:
     assert ARDUPILOT.home_item and not PX4.home_item
 
 
-def test_registry() -> None:
+def test_registry(monkeypatch) -> None:
     """Flavours are found by name; a new one registers; a typo gets a suggestion."""
     assert get_flavour("px4") is PX4
     assert {"px4", "ardupilot"} <= set(flavour_names())
+    monkeypatch.setattr(flavours, "_REGISTRY", dict(flavours._REGISTRY))
     custom = register_flavour(replace(PX4, name="px4-test"))
     assert get_flavour("px4-test") is custom
     with pytest.raises(ParameterError, match="did you mean 'px4'"):

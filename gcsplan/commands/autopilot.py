@@ -13,7 +13,7 @@ from ..errors import ParameterError
 __all__ = ["register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "autopilot",

@@ -42,7 +42,7 @@ class CommandRequest:
     """
 
     command: int
-    params: tuple[float, float, float, float, float, float, float]
+    params: tuple[float, ...]
     source: tuple[int, int]
     frame: int | None = None
     confirmation: int = 0

@@ -29,16 +29,18 @@ __all__ = [
 ]
 
 #: Frames whose x/y are latitude/longitude.
-GLOBAL_FRAMES = frozenset(
-    {
+GLOBAL_FRAMES: frozenset[int] = frozenset(
+    int(f)
+    for f in (
         MavFrame.GLOBAL,
         MavFrame.GLOBAL_RELATIVE_ALT,
         MavFrame.GLOBAL_INT,
         MavFrame.GLOBAL_RELATIVE_ALT_INT,
-    }
+    )
 )
 #: Frames accepted for items without a position.
-PARAM_FRAMES = GLOBAL_FRAMES | {MavFrame.MISSION}
+PARAM_FRAMES: frozenset[int] = GLOBAL_FRAMES | {int(MavFrame.MISSION)}
+_POSITION: frozenset[int] = frozenset(int(c) for c in POSITION_COMMANDS)
 
 #: Commands the executor flies.
 MISSION_COMMANDS = frozenset(
@@ -128,7 +130,7 @@ def item_from_message(msg: object) -> MissionItem:
     x, y = m.x, m.y  # type: ignore[attr-defined]
     if m.get_type() == "MISSION_ITEM":  # type: ignore[attr-defined]
         # Float degrees in a global frame for positions; raw numbers otherwise.
-        if int(m.command) in POSITION_COMMANDS and int(m.frame) in GLOBAL_FRAMES:  # type: ignore[attr-defined]
+        if int(m.command) in _POSITION and int(m.frame) in GLOBAL_FRAMES:  # type: ignore[attr-defined]
             x, y = int(deg_to_e7(x)), int(deg_to_e7(y))
         else:
             x, y = round(x), round(y)

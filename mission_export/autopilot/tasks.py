@@ -71,7 +71,7 @@ class Goto(Task):
     speed: float
     radius: float = 1.0
     stop_speed: float = 0.3
-    takeoff: bool = False  # type: ignore[misc]
+    takeoff: bool = False
 
     def __post_init__(self) -> None:
         self._leg = Leg(self.start, self.target, self.speed, 0.0)

@@ -221,3 +221,50 @@ def test_nan_params_and_garbage_never_stop_the_vehicle() -> None:
         g.drain()
         assert g.recv("HEARTBEAT", 3.0) is not None
         assert g.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION).result == 0
+
+
+def test_command_int_reposition_in_relative_frame() -> None:
+    """COMMAND_INT DO_REPOSITION with degE7 and a relative altitude flies there."""
+    with running_vehicle(VehicleParams(home=HOME), speedup=20) as (_, g):
+        g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        g.command(M.MAV_CMD_NAV_TAKEOFF, *[0] * 6, HOME[2] + 5.0)
+        wait_for(g, "GLOBAL_POSITION_INT", lambda m: m.relative_alt > 4800)
+        x, y = deg_to_e7(HOME[0] + 30.0 / 111_320.0), deg_to_e7(HOME[1])
+        g.mav.command_int_send(
+            1,
+            1,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            0,
+            math.nan,
+            x,
+            y,
+            12.0,
+        )
+        ack = g.recv("COMMAND_ACK", cond=lambda m: m.command == M.MAV_CMD_DO_REPOSITION)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        ned = wait_for(
+            g, "LOCAL_POSITION_NED", lambda m: abs(m.vx) + abs(m.vz) < 0.05 and m.x > 29, 10
+        )
+        assert ned.x == pytest.approx(30.0, abs=0.3) and ned.z == pytest.approx(-12.0, abs=0.1)
+
+
+def test_inbound_filter_rejects_and_logs(caplog) -> None:
+    """A packet refused by an inbound filter (the signing hook) is not acted on and is logged."""
+    with running_vehicle(VehicleParams(sysid=4)) as (v, g):
+        with v.lock:
+            v.inbound_filters.append(
+                lambda m: "not signed" if m.get_type() == "COMMAND_LONG" else None
+            )
+        with caplog.at_level("WARNING", logger="mission_export.autopilot.vehicle.4"):
+            assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=0.5) is None
+        assert any(
+            "rejected COMMAND_LONG" in r.getMessage() and "not signed" in r.getMessage()
+            for r in caplog.records
+        )
+        with v.lock:
+            assert not v.armed and v.rejected >= 1

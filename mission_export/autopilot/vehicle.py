@@ -16,7 +16,9 @@ Extension points (used by offboard streaming and signing):
   dispatch; a reason rejects the message and is logged (``vehicle.mav.signing`` holds
   pymavlink's signing state; messages it rejects arrive as BAD_DATA and are logged too);
 - ``mode_guards`` / ``mode_entry``: per :class:`~.flavours.FlightMode`, a check that may refuse
-  a switch and the task the vehicle flies on entering the mode.
+  a switch and the task the vehicle flies on entering the mode;
+- ``step_hooks``: callables(vehicle, t) run after every physics step (failsafe timers such as
+  a lost setpoint stream belong here).
 """
 
 from __future__ import annotations
@@ -159,6 +161,7 @@ class Vehicle:
             FlightMode.OFFBOARD: lambda v: "no offboard setpoints",
         }
         self.mode_entry: dict[FlightMode, Callable[[Vehicle], Task]] = {}
+        self.step_hooks: list[Callable[[Vehicle, float], None]] = []
         self.log.info(
             "%s vehicle %d on %s:%d (%s), home %.6f, %.6f, %.1f m AMSL",
             self.flavour.name,
@@ -387,6 +390,8 @@ class Vehicle:
         if self.in_air:
             self.flight_time += dt
         self._after_step()
+        for hook in self.step_hooks:
+            hook(self, self._t)
         self._record()
 
     def _after_step(self) -> None:

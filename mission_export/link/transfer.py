@@ -214,10 +214,11 @@ class _ClearMachine:
 class _SetCurrentMachine:
     """Make item ``seq`` current; done when MISSION_CURRENT reports it (or the command is ACKed).
 
-    MAV_CMD_DO_SET_MISSION_CURRENT is the current way (COMMAND_ACK); MISSION_SET_CURRENT the
-    deprecated one that older vehicles and MAVSDK's MissionRawServer understand (answered only by
-    the broadcast MISSION_CURRENT, or a STATUSTEXT on failure). We send the command first; if it
-    is not supported or not answered, every resend carries both (both are idempotent).
+    MAV_CMD_DO_SET_MISSION_CURRENT is the current way (answered by COMMAND_ACK);
+    MISSION_SET_CURRENT the deprecated one that older vehicles and MAVSDK's MissionRawServer
+    understand (answered only by the broadcast MISSION_CURRENT, or by a STATUSTEXT on failure).
+    Both are idempotent for one ``seq``, so both go out together: whichever the vehicle knows
+    works at once, without waiting out a timeout on the other.
     """
 
     def __init__(
@@ -233,9 +234,11 @@ class _SetCurrentMachine:
         self.done = False
         self.error: Exception | None = None
         self._attempts = 0
-        self._legacy = False
+        self._command_answered = False
 
-    def _messages(self) -> list[Any]:
+    def _send(self, now: float) -> list[Any]:
+        self._attempts += 1
+        self.deadline = now + self.timeout
         cmd = mavlink.MAVLink_command_long_message(
             *self.target,
             mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
@@ -248,13 +251,10 @@ class _SetCurrentMachine:
             0,
             0,
         )
-        legacy = mavlink.MAVLink_mission_set_current_message(*self.target, self.seq)
-        return [cmd, legacy] if self._legacy else [cmd]
+        return [cmd, mavlink.MAVLink_mission_set_current_message(*self.target, self.seq)]
 
     def start(self, now: float) -> list[Any]:
-        self._attempts = 1
-        self.deadline = now + self.timeout
-        return self._messages()
+        return self._send(now)
 
     def on_message(self, msg: Any, now: float) -> list[Any]:
         if self.done:
@@ -263,22 +263,20 @@ class _SetCurrentMachine:
         if kind == "MISSION_CURRENT" and int(msg.seq) == self.seq:
             self.done = True
         elif kind == "COMMAND_ACK" and int(msg.command) == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
-            if int(msg.result) == mavlink.MAV_RESULT_ACCEPTED:
+            result = int(msg.result)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
                 self.done = True
-            elif int(msg.result) == mavlink.MAV_RESULT_UNSUPPORTED and not self._legacy:
-                self._legacy = True
-                self.deadline = now + self.timeout
-                return [mavlink.MAVLink_mission_set_current_message(*self.target, self.seq)]
-            elif int(msg.result) != mavlink.MAV_RESULT_IN_PROGRESS:
+            elif result not in (mavlink.MAV_RESULT_IN_PROGRESS, mavlink.MAV_RESULT_UNSUPPORTED):
+                self._command_answered = True
                 self.done = True
-                self.error = mission_result_error(
-                    self.vehicle, self.operation, MavMissionResult.DENIED
-                )
+                text = f"MAV_RESULT {result} (no such item, or not allowed now)"
+                self.error = LinkError(f"{self.vehicle}: {self.operation} refused: {text}")
         elif (
             kind == "STATUSTEXT"
-            and self._legacy
+            and not self._command_answered
             and int(msg.severity) <= mavlink.MAV_SEVERITY_ERROR
         ):
+            # How a vehicle that only knows MISSION_SET_CURRENT says no (mavlink.io).
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             self.done = True
             self.error = LinkError(
@@ -293,10 +291,7 @@ class _SetCurrentMachine:
             )
             self.done = True
             return []
-        self._attempts += 1
-        self._legacy = True
-        self.deadline = now + self.timeout
-        return self._messages()
+        return self._send(now)
 
 
 class MissionState(Enum):
@@ -380,6 +375,19 @@ class MissionClient:
     ) -> UploadResult:
         p = self.params
         phase = f"{mission_type_name(mission_type)} upload"
+        if not items:
+            # An empty upload is a clear. MISSION_CLEAR_ALL first: MAVSDK's MissionRawServer
+            # (4.1) is left unable to take the next upload after a MISSION_COUNT of 0. ArduPilot
+            # refuses a clear while flying the mission but takes a count of 0, so that is the
+            # fallback. Either way the verification download checks the result.
+            clear = _ClearMachine(
+                int(mission_type), self._target, self.link.name, p.timeout, p.retries
+            )
+            try:
+                run_exchange(clear, self.link)
+                return UploadResult(int(mission_type), 0, True, 0)
+            except MissionResultError:
+                pass
         machine = UploadMachine(
             items,
             mission_type,

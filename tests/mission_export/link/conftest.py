@@ -61,7 +61,8 @@ class FakeVehicle:
     (requests with MISSION_REQUEST); ``nack_out_of_sequence`` (ArduPilot-style NACK
     INVALID_SEQUENCE on an unexpected item); ``reack_duplicate_last`` (PX4-style: a repeated last
     item after completion is ACKed again); ``alter`` (function applied to each stored item);
-    ``ack_clear_only`` (ACKs a clear but keeps the items); ``command_result`` per command id.
+    ``ack_clear_only`` (ACKs a clear but keeps the items); ``clear_result`` (answer to a clear);
+    ``command_result`` per command id.
     """
 
     sysid: int = 1
@@ -75,6 +76,7 @@ class FakeVehicle:
     reack_duplicate_last: bool = True
     alter: Any = None
     ack_clear_only: bool = False
+    clear_result: int = ACCEPTED
     supports_set_current_command: bool = True
     command_result: dict[int, int] = field(default_factory=dict)
     item_timeout: float = 0.25
@@ -143,6 +145,8 @@ class FakeVehicle:
                 )
             ]
         if kind == "MISSION_CLEAR_ALL":
+            if self.clear_result != ACCEPTED:
+                return [self._ack(self.clear_result, mt)]
             if not self.ack_clear_only:
                 for t in (0, 1, 2) if mt == 255 else (mt,):
                     self.stored[t] = []

@@ -51,15 +51,15 @@ def opener(fakes, vehicles, barrier=None):
 
 
 def no_fence(vehicle):
-    """Make a fake vehicle refuse fences with MAV_MISSION_UNSUPPORTED."""
-    original = vehicle._on_count
+    """Make a fake vehicle answer every fence operation with MAV_MISSION_UNSUPPORTED."""
+    original = vehicle.handle
 
-    def on_count(count, mt, now):
-        if mt == 1:
+    def handle(msg, now):
+        if getattr(msg, "mission_type", 0) == 1 and msg.get_type().startswith("MISSION_"):
             return [vehicle._ack(mavlink.MAV_MISSION_UNSUPPORTED, 1)]
-        return original(count, mt, now)
+        return original(msg, now)
 
-    vehicle._on_count = on_count
+    vehicle.handle = handle
 
 
 def test_outcomes_per_vehicle(fakes):

@@ -277,6 +277,18 @@ def test_clear_verifies_by_download(fakes):
         MissionClient(fakes.Link(liar), FAST).clear()
 
 
+def test_empty_upload_is_a_clear_with_count_zero_fallback(fakes):
+    """Zero items: MISSION_CLEAR_ALL; a vehicle refusing the clear gets MISSION_COUNT 0 instead."""
+    for refuse in (False, True):
+        result = mavlink.MAV_MISSION_DENIED if refuse else mavlink.MAV_MISSION_ACCEPTED
+        vehicle = fakes.Vehicle(stored={0: fakes.waypoints(4), 1: [], 2: []}, clear_result=result)
+        link = fakes.Link(vehicle)
+        out = MissionClient(link, FAST).upload_verified([])
+        assert out.count == 0 and vehicle.stored[0] == []
+        counts = [m.count for m in link.sent if m.get_type() == "MISSION_COUNT"]
+        assert counts == ([0] if refuse else [])
+
+
 def test_clear_all_types(fakes):
     """MISSION_CLEAR_ALL with type ALL empties mission, fence and rally."""
     vehicle = fakes.Vehicle(
@@ -286,17 +298,25 @@ def test_clear_all_types(fakes):
     assert vehicle.stored == {0: [], 1: [], 2: []}
 
 
-def test_set_current_by_command_and_by_legacy_message(fakes):
-    """Set current uses the command; an older vehicle that refuses it gets MISSION_SET_CURRENT."""
+def test_set_current_by_command_and_by_legacy_message(fakes, clock):
+    """Set current works at once on vehicles with and without the command (both are sent)."""
     for supports in (True, False):
         vehicle = fakes.Vehicle(
             stored={0: fakes.waypoints(6), 1: [], 2: []}, supports_set_current_command=supports
         )
-        link = fakes.Link(vehicle)
+        link = fakes.Link(vehicle, clock)
+        t0 = clock.monotonic()
         MissionClient(link, FAST).set_current(4)
         assert vehicle.current == 4
-        legacy = any(m.get_type() == "MISSION_SET_CURRENT" for m in link.sent)
-        assert legacy is (not supports)
+        assert clock.monotonic() - t0 < FAST.timeout  # no timeout waited out
+        assert {"COMMAND_LONG", "MISSION_SET_CURRENT"} <= {m.get_type() for m in link.sent}
+
+
+def test_set_current_refused_by_command(fakes):
+    """A vehicle denying the command for a missing item gives an error naming the operation."""
+    vehicle = fakes.Vehicle(stored={0: fakes.waypoints(2), 1: [], 2: []})
+    with pytest.raises(LinkError, match="set current item 7 refused"):
+        MissionClient(fakes.Link(vehicle), FAST).set_current(7)
 
 
 def test_set_current_out_of_range_reports_statustext(fakes):

@@ -1,18 +1,113 @@
-"""``gcsplan plan``: not built yet (see the issue that adds it)."""
+"""``gcsplan plan``: plan routes, roles and the synchronised schedule of a scenario."""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from typing import Any
 
-from ..errors import GcsplanError
+__all__ = ["format_plan", "register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
     """Declare the subcommand and its arguments."""
-    p = sub.add_parser("plan", help="(not built yet)")
+    p = sub.add_parser(
+        "plan",
+        help="plan routes, son/father roles and the synchronised schedule",
+        description="Plan a scenario: obstacle-free edge costs, target assignment with sons "
+        "and fathers for the GNSS-challenging zones, and the timing that makes son and "
+        "fathers enter and leave each zone together (Causa & Fasano 2018, Sections 3-5). "
+        "Prints a table per UAV, the zone table (the paper's Table 1), the mission time and "
+        "the compute time of each stage.",
+    )
+    p.add_argument(
+        "dir",
+        nargs="?",
+        default=None,
+        help="scenario folder (or its scenario.toml), or the name of a shipped scenario; "
+        "default: the shipped helsinki-centre",
+    )
+    p.add_argument("--uavs", type=int, metavar="M", help="fleet size (overrides the scenario)")
+    p.add_argument("--json", metavar="PATH", help="write the plan as JSON to PATH")
+    p.add_argument(
+        "--no-improve",
+        action="store_true",
+        help="skip the improvement phase (the paper's insertion alone)",
+    )
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    raise GcsplanError("'gcsplan plan' is not built yet")
+    from ..planning.pipeline import plan_routes
+    from ..planning.plan_io import save_plan
+    from ..scenario.load import load_scenario
+
+    scenario = load_scenario(args.dir)
+    if args.uavs is not None:
+        scenario = scenario.with_uavs(args.uavs)
+    plan = plan_routes(scenario, improve=False if args.no_improve else None)
+    if args.json:
+        save_plan(plan, args.json)
+    print(format_plan(plan))
+    if args.json:
+        print(f"\nplan written to {args.json}")
+    return 0
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[bool]) -> str:
+    cells = [[str(c) for c in r] for r in rows]
+    widths = [max([len(h)] + [len(r[k]) for r in cells]) for k, h in enumerate(headers)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(
+            v.rjust(w) if rt else v.ljust(w)
+            for v, w, rt in zip(values, widths, right, strict=True)
+        ).rstrip()
+
+    out = [line(headers), line(["-" * w for w in widths])]
+    out += [line(r) for r in cells]
+    return "\n".join(out)
+
+
+def format_plan(plan: Any) -> str:
+    """The text report of a FleetPlan: UAV table, zone table, mission time, stage timings."""
+    s = plan.scenario
+    roles: dict[int, list[str]] = {u.id: [] for u in plan.uavs}
+    for z in plan.zones:
+        if z.son is not None:
+            roles[z.son].append(f"son {z.id}")
+        for f in z.fathers:
+            roles[f.uav].append(f"father {z.id} ({f.mode})")
+    lines = [
+        f"Scenario {s.name}: {len(s.targets)} targets, {len(s.zones)} challenging zones, "
+        f"{len(plan.uavs)} UAVs (v_cruise {s.cruise_speed:g} m/s, v_chall "
+        f"{s.challenging_speed:g} m/s)",
+        "",
+    ]
+    rows = [
+        (u.id, "-".join(u.target_ids) or "-", f"{u.path_length:.1f}", f"{u.flight_time:.2f}",
+         ", ".join(roles[u.id]) or "-")
+        for u in plan.uavs
+    ]
+    lines.append(_table(("UAV", "Targets in order", "Path m", "Flight s", "Roles"), rows,
+                        (True, False, True, True, False)))
+    zrows = []
+    served = sorted((z for z in plan.zones if z.son is not None), key=lambda z: z.entry)
+    for z in served:
+        zrows.append((z.id, ",".join(str(f) for f in z.father_ids), z.son, f"{z.entry:.2f}",
+                      f"{z.exit:.2f}"))
+    for z in plan.zones:
+        if z.son is None:
+            zrows.append((z.id, "-", "-", "-", "-"))
+    if zrows:
+        lines += ["", "Challenging zones, in the order they are served (paper Table 1):"]
+        lines.append(_table(("Zone", "Father(s) ID", "Son ID", "Arrival s", "Exit s"), zrows,
+                            (False, False, True, True, True)))
+    lines += ["", f"Mission time (longest flight): {plan.mission_time:.2f} s", ""]
+    trows = [(k, f"{v * 1e3:.1f}") for k, v in plan.timings.items()]
+    trows.append(("total", f"{sum(plan.timings.values()) * 1e3:.1f}"))
+    lines.append(_table(("Stage", "Compute ms"), trows, (False, True)))
+    if s.attribution:
+        lines += ["", s.attribution]
+    return "\n".join(lines)

@@ -116,14 +116,19 @@ def _edges(routes: Routes) -> list[tuple[int, int]]:
     return list(seen)
 
 
-def _farthest(routes: Routes, pool: Sequence[int]) -> tuple[int, FloatArray, list[tuple[int, int]]]:
-    """Eq. 1: the target of ``pool`` farthest from the placed waypoints and edges."""
+def _farthest(routes: Routes, pool: Sequence[int], everyone: Sequence[int]
+              ) -> tuple[int, FloatArray, list[tuple[int, int]]]:
+    """Eq. 1: the target of ``pool`` farthest from the placed waypoints and edges.
+
+    ``everyone`` is the fixed list of all targets (distances to edges are cached for it).
+    """
     d = routes.table.lengths
     assigned = routes.assigned_points()
     cand = np.asarray(pool)
     term = d[np.ix_(cand, assigned)].mean(axis=1)
     edges = _edges(routes)
-    dist = routes.distances_to_edges(routes.table.points[cand], edges)
+    rows = np.searchsorted(np.asarray(everyone), cand)
+    dist = routes.target_edge_distances(everyone, edges)[rows]
     if dist.shape[1]:
         term = term + dist.mean(axis=1)
     k = int(np.argmax(term))
@@ -265,6 +270,7 @@ def assign(
     Returns the order in which targets were placed (their labels), for reports.
     """
     pending = list(targets)
+    everyone = sorted(pending)
     n = len(pending)
     zone_pending = {z: set(spec.targets) for z, spec in zones.items()}
     order: list[str] = []
@@ -272,7 +278,7 @@ def assign(
     while pending:
         k += 1
         alpha = alpha_schedule(k, n, alpha_min, alpha_max)
-        p, dist, edges = _farthest(routes, pending)
+        p, dist, edges = _farthest(routes, pending, everyone)
         zone = routes.info[p].zone
         spec = zones.get(zone) if zone is not None else None
         # a son must leave enough other UAVs to be its fathers: any UAV may be son
@@ -286,7 +292,7 @@ def assign(
         while zone_pending[spec.id]:
             k += 1
             rest = sorted(zone_pending[spec.id])
-            q, _, _ = _farthest(routes, rest)
+            q, _, _ = _farthest(routes, rest, everyone)
             _insert_in_block(routes, uav, spec.id, q)
             zone_pending[spec.id].discard(q)
             pending.remove(q)

@@ -77,12 +77,12 @@ def _units(routes: Routes) -> list[_Unit]:
     return out
 
 
-def _allowed(routes: Routes, u: _Unit) -> NDArray[np.bool_]:
+def _allowed(routes: Routes, u: _Unit, roles: tuple[dict, dict]) -> NDArray[np.bool_]:  # type: ignore[type-arg]
     """Which UAVs may own unit ``u`` (role rules)."""
     ok = np.ones(routes.m, dtype=bool)
     if u.zone is None:
         return ok
-    sons, fathers = routes.summary_roles()
+    sons, fathers = roles
     if u.father:
         if u.zone in sons:
             ok[sons[u.zone]] = False
@@ -125,7 +125,7 @@ class _Search:
     def candidates(self, improving: bool = True, limit: int | None = None
                    ) -> list[tuple[float, float, dict[int, list[int]]]]:
         r, L = self.r, self.r.lengths
-        out: list[tuple[FloatArray, FloatArray, list]] = []
+        out: list = []  # (new_max, new_sum, make(k) -> maker) per move type
         units = _units(r)
         gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
         if units and gaps:
@@ -134,16 +134,23 @@ class _Search:
         out.append(self._two_opt())
         out.append(self._two_opt_star())
         cur = self._key(L)
-        flat: list[tuple[float, float, dict[int, list[int]]]] = []
-        for new_max, new_sum, makers in out:
+        maxs, sums, gens, locs = [], [], [], []
+        for g, (new_max, new_sum, _) in enumerate(out):
             if new_max.size == 0:
                 continue
             good = (np.flatnonzero(self._better(new_max, new_sum, cur)) if improving
                     else np.arange(new_max.size))
-            for k in good:
-                flat.append((float(new_max[k]), float(new_sum[k]), makers[k]))
-        flat.sort(key=lambda c: (c[0], c[1]))
-        return flat[: limit if limit is not None else self.p.tries_per_iteration * 4]
+            maxs.append(new_max[good])
+            sums.append(new_sum[good])
+            gens.append(np.full(good.size, g))
+            locs.append(good)
+        if not maxs:
+            return []
+        mx, sm = np.concatenate(maxs), np.concatenate(sums)
+        gn, lc = np.concatenate(gens), np.concatenate(locs)
+        order = np.lexsort((sm, mx))
+        top = order[: limit if limit is not None else self.p.tries_per_iteration * 4]
+        return [(float(mx[k]), float(sm[k]), out[gn[k]][2](int(lc[k]))) for k in top]
 
     def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
@@ -162,7 +169,8 @@ class _Search:
         rev = d[b0[None, :], last[:, None]] + d[f[:, None], b1[None, :]] - base[None, :]
         flip = rev < fwd - 1e-12
         cost = np.where(flip, rev, fwd)
-        allowed = np.array([_allowed(r, u) for u in units])  # (U, m)
+        roles = r.summary_roles()
+        allowed = np.array([_allowed(r, u, roles) for u in units])  # (U, m)
         ok = allowed[:, gh]
         same = uh[:, None] == gh[None, :]
         start = np.array([u.start for u in units])
@@ -178,9 +186,11 @@ class _Search:
         new_max = np.maximum(rest, np.maximum(new_a, new_b))
         new_sum = L.sum() - L[uh[ui]] - np.where(uh[ui] == gh[gi], 0.0, L[gh[gi]]) + new_a \
             + np.where(uh[ui] == gh[gi], 0.0, new_b)
-        makers = [(_RelocateMaker(units[a], gaps[b], bool(flip[a, b]))) for a, b in zip(ui, gi,
-                                                                                        strict=True)]
-        return new_max, new_sum, makers
+        def make(k: int) -> _RelocateMaker:
+            a, b = int(ui[k]), int(gi[k])
+            return _RelocateMaker(units[a], gaps[b], bool(flip[a, b]))
+
+        return new_max, new_sum, make
 
     def _swap(self, units: list[_Unit]):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
@@ -194,7 +204,8 @@ class _Search:
         # unit b placed where unit a was
         put = d[prv[:, None], f[None, :]] + d[last[None, :], nxt[:, None]]
         da = put - out_edges[:, None] + inner[None, :] - inner[:, None]
-        allowed = np.array([_allowed(r, u) for u in units])
+        roles = r.summary_roles()
+        allowed = np.array([_allowed(r, u, roles) for u in units])
         ok = (uh[:, None] < uh[None, :]) & allowed[:, uh].T & allowed[:, uh]
         ai, bi = np.nonzero(ok)
         new_a = L[uh[ai]] + da[ai, bi]
@@ -202,8 +213,10 @@ class _Search:
         rest = self._max_except(uh[ai], uh[bi])
         new_max = np.maximum(rest, np.maximum(new_a, new_b))
         new_sum = L.sum() + da[ai, bi] + da[bi, ai]
-        makers = [_SwapMaker(units[a], units[b]) for a, b in zip(ai, bi, strict=True)]
-        return new_max, new_sum, makers
+        def make(k: int) -> _SwapMaker:
+            return _SwapMaker(units[int(ai[k])], units[int(bi[k])])
+
+        return new_max, new_sum, make
 
     def _two_opt(self):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
@@ -222,10 +235,16 @@ class _Search:
             rest = self._max_except(np.full(new.shape, h), np.full(new.shape, h))
             maxs.append(np.maximum(rest, new))
             sums.append(L.sum() + delta)
-            makers += [_TwoOptMaker(h, int(a), int(b)) for a, b in zip(i, j, strict=True)]
+            makers.append(np.stack([np.full(i.shape, h), i, j], axis=1))
         if not maxs:
-            return np.zeros(0), np.zeros(0), []
-        return np.concatenate(maxs), np.concatenate(sums), makers
+            return np.zeros(0), np.zeros(0), None
+        params = np.concatenate(makers)
+
+        def make(k: int) -> _TwoOptMaker:
+            h, a, b = (int(x) for x in params[k])
+            return _TwoOptMaker(h, a, b)
+
+        return np.concatenate(maxs), np.concatenate(sums), make
 
     def _two_opt_star(self):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
@@ -252,10 +271,16 @@ class _Search:
                 rest = self._max_except(np.full(i.shape, a), np.full(i.shape, b))
                 maxs.append(np.maximum(rest, np.maximum(new_a, new_b)))
                 sums.append(L.sum() - L[a] - L[b] + new_a + new_b)
-                makers += [_StarMaker(a, b, int(x), int(y)) for x, y in zip(i, j, strict=True)]
+                makers.append(np.stack([np.full(i.shape, a), np.full(i.shape, b), i, j], axis=1))
         if not maxs:
-            return np.zeros(0), np.zeros(0), []
-        return np.concatenate(maxs), np.concatenate(sums), makers
+            return np.zeros(0), np.zeros(0), None
+        params = np.concatenate(makers)
+
+        def make(k: int) -> _StarMaker:
+            a, b, x, y = (int(v) for v in params[k])
+            return _StarMaker(a, b, x, y)
+
+        return np.concatenate(maxs), np.concatenate(sums), make
 
     # -------------------------------------------------------------- checks
     def feasible(self, new: dict[int, list[int]]) -> bool:

@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
     from .model import ScenarioSummary
 
-__all__ = ["TOL", "InflatedPrism", "ObstacleField", "inflate_footprint"]
+__all__ = ["TOL", "InflatedPrism", "ObstacleField", "SegmentIndex", "inflate_footprint"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -102,6 +102,85 @@ class InflatedPrism:
     has_targets: bool = False
 
 
+def _meets_box(p0: FloatArray, p1: FloatArray, box: FloatArray) -> BoolArray:
+    """Whether segments p0->p1 meet the closed rectangles (minx, miny, maxx, maxy)."""
+    d = p1 - p0
+    t0 = np.zeros(p0.shape[0])
+    t1 = np.ones(p0.shape[0])
+    ok = np.ones(p0.shape[0], dtype=bool)
+    for axis in (0, 1):
+        lo, hi = box[:, axis], box[:, axis + 2]
+        dd = d[:, axis]
+        flat = np.abs(dd) < 1e-15
+        ok &= ~flat | ((p0[:, axis] >= lo) & (p0[:, axis] <= hi))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (lo - p0[:, axis]) / dd
+            tb = (hi - p0[:, axis]) / dd
+        near = np.where(flat, -np.inf, np.minimum(ta, tb))
+        far = np.where(flat, np.inf, np.maximum(ta, tb))
+        t0 = np.maximum(t0, near)
+        t1 = np.minimum(t1, far)
+    return np.asarray(ok & (t0 <= t1 + 1e-12))
+
+
+class SegmentIndex:
+    """2D tests of many segments and points against many (closed) polygons at once.
+
+    Pass polygons shrunk by :data:`TOL` where touching must not block.
+    """
+
+    def __init__(self, polygons: Sequence[Polygon]) -> None:
+        self.polygons = np.array(list(polygons), dtype=object)
+        self.poly_tree = shapely.STRtree(self.polygons)
+        self.bounds = (
+            shapely.bounds(self.polygons) if self.polygons.size else np.zeros((0, 4))
+        )
+        for g in self.polygons:
+            if g is not None:
+                shapely.prepare(g)
+
+    def points_inside(self, xy: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(point, polygon) pairs with the point inside the (closed) polygon."""
+        empty = np.zeros(0, dtype=np.intp)
+        if xy.shape[0] == 0 or self.polygons.size == 0:
+            return empty, empty
+        pi, ki = self.poly_tree.query(shapely.points(xy[:, 0], xy[:, 1]))
+        if pi.size == 0:
+            return empty, empty
+        inside = shapely.intersects_xy(self.polygons[ki], xy[pi, 0], xy[pi, 1])
+        return pi[inside].astype(np.intp), ki[inside].astype(np.intp)
+
+    def segment_hits(
+        self, p0: FloatArray, p1: FloatArray
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(segment, polygon) pairs, unique, where the closed 2D segment meets the polygon.
+
+        Candidates come from the polygons' bounding boxes; the exact test is GEOS'
+        ``intersects`` with the polygon prepared (an indexed test, not a scan of
+        its vertices), and a point test for zero-length segments.
+        """
+        empty = np.zeros(0, dtype=np.intp)
+        n = p0.shape[0]
+        if n == 0 or self.polygons.size == 0:
+            return empty, empty
+        short = np.abs(p1 - p0).sum(axis=1) < 1e-12
+        q1 = np.where(short[:, None], p1 + np.array([1e-9, 0.0]), p1)
+        lines = shapely.linestrings(np.stack([p0, q1], axis=1))
+        si, ki = self.poly_tree.query(lines)
+        if si.size == 0:
+            return empty, empty
+        keep = _meets_box(p0[si], q1[si], self.bounds[ki])
+        si, ki = si[keep], ki[keep]
+        hit = np.empty(si.size, dtype=bool)
+        pt = short[si]
+        if pt.any():
+            hit[pt] = shapely.intersects_xy(self.polygons[ki[pt]], p0[si[pt], 0], p0[si[pt], 1])
+        ln = ~pt
+        if ln.any():
+            hit[ln] = shapely.intersects(self.polygons[ki[ln]], lines[si[ln]])
+        return si[hit].astype(np.intp), ki[hit].astype(np.intp)
+
+
 class ObstacleField:
     """The inflated obstacles and challenging zones of a scenario, with vectorised queries.
 
@@ -135,8 +214,7 @@ class ObstacleField:
         self.tree = shapely.STRtree(self.footprints)
         for p in self.prisms:
             shapely.prepare(p.footprint)
-        for g in self.shrunk:
-            shapely.prepare(g)
+        self.index = SegmentIndex(list(self.shrunk))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -182,17 +260,10 @@ class ObstacleField:
         if len(self.prisms) == 0 or pts.shape[0] == 0:
             empty = np.zeros(0, dtype=np.intp)
             return empty, empty
-        geoms = shapely.points(pts[:, 0], pts[:, 1])
-        pi, ki = self.tree.query(geoms, predicate="intersects")
-        if pi.size == 0:
-            return pi, ki
+        pi, ki = self.index.points_inside(pts[:, :2])
         z = pts[pi, 2]
         vert = (z > self.floors[ki] + TOL) & (z < self.ceilings[ki] - TOL)
-        pi, ki = pi[vert], ki[vert]
-        if pi.size == 0:
-            return pi, ki
-        inside = shapely.contains_xy(self.shrunk[ki], pts[pi, 0], pts[pi, 1])
-        return pi[inside], ki[inside]
+        return pi[vert], ki[vert]
 
     def inside(
         self,
@@ -240,8 +311,7 @@ class ObstacleField:
         empty = np.zeros(0, dtype=np.intp)
         if len(self.prisms) == 0 or pa.shape[0] == 0:
             return empty, empty
-        lines = shapely.linestrings(np.stack([pa[:, :2], pb[:, :2]], axis=1))
-        si, ki = self.tree.query(lines, predicate="intersects")
+        si, ki = self.index.segment_hits(pa[:, :2], pb[:, :2])
         if si.size == 0:
             return si, ki
         za, zb = pa[si, 2], pb[si, 2]
@@ -256,19 +326,25 @@ class ObstacleField:
         in_band = flat & (za > lo) & (za < hi)
         overlap = np.where(flat, in_band, t1 > t0)
         si, ki, t0, t1 = si[overlap], ki[overlap], t0[overlap], t1[overlap]
-        if si.size == 0:
-            return si, ki
-        d2 = pb[si, :2] - pa[si, :2]
-        p0 = pa[si, :2] + t0[:, None] * d2
-        p1 = pa[si, :2] + t1[:, None] * d2
-        short = np.hypot(*(p1 - p0).T) < 1e-9
-        hit = np.zeros(si.size, dtype=bool)
-        if np.any(short):
-            hit[short] = shapely.contains_xy(self.shrunk[ki[short]], p0[short, 0], p0[short, 1])
-        longer = ~short
-        if np.any(longer):
-            sub = shapely.linestrings(np.stack([p0[longer], p1[longer]], axis=1))
-            hit[longer] = shapely.intersects(self.shrunk[ki[longer]], sub)
+        whole = (t0 <= 0.0) & (t1 >= 1.0)
+        hit = whole.copy()
+        part = np.flatnonzero(~whole)
+        if part.size:
+            s_, k_ = si[part], ki[part]
+            d2 = pb[s_, :2] - pa[s_, :2]
+            p0 = pa[s_, :2] + t0[part, None] * d2
+            p1 = pa[s_, :2] + t1[part, None] * d2
+            short = np.hypot(*(p1 - p0).T) < 1e-9
+            sub = np.zeros(part.size, dtype=bool)
+            if np.any(short):
+                sub[short] = shapely.intersects_xy(
+                    self.shrunk[k_[short]], p0[short, 0], p0[short, 1]
+                )
+            longer = ~short
+            if np.any(longer):
+                lines = shapely.linestrings(np.stack([p0[longer], p1[longer]], axis=1))
+                sub[longer] = shapely.intersects(self.shrunk[k_[longer]], lines)
+            hit[part] = sub
         return si[hit], ki[hit]
 
     def segments_clear(

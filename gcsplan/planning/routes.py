@@ -168,6 +168,7 @@ class Routes:
         self._poly: dict[int, FloatArray] = {}
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
         self._bearing: dict[int, float | None] = {}
+        self._edge_dist: dict = {}  # type: ignore[type-arg]
         self.lengths = np.array([self.route_length(r) for r in self.routes])
 
     # ------------------------------------------------------------------ basics
@@ -324,13 +325,9 @@ class Routes:
 
     def total_crossings(self) -> int:
         """Crossing segment pairs between all routes (each pair of UAVs once)."""
-        count = 0
-        for h in range(self.m):
-            p = self.polyline(h)
-            for g in range(h + 1, self.m):
-                q = self.polyline(g)
-                count += int(crossing_mask(p[:-1], p[1:], q[:-1], q[1:], self.vertical).sum())
-        return count
+        a, b, owner = self._all_segments()
+        ki, mi = crossing_pairs(a, b, a, b, self.vertical)
+        return int(np.count_nonzero(owner[ki] < owner[mi]))
 
     # ------------------------------------------------------------------ zone rules
     def block_zone(self, point: int) -> str | None:
@@ -419,16 +416,35 @@ class Routes:
         if not edges:
             return np.zeros((pts.shape[0], 0))
         polys = [self.table.path(a, b) for a, b in edges]
-        owner = np.concatenate([np.full(max(p.shape[0] - 1, 1), k) for k, p in enumerate(polys)])
-        a0 = np.vstack([p[:-1] if p.shape[0] > 1 else p for p in polys])
-        a1 = np.vstack([p[1:] if p.shape[0] > 1 else p for p in polys])
-        d = a1 - a0
-        dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
-        rel = pts[:, None, :] - a0[None, :, :]
-        t = np.clip(np.einsum("pij,ij->pi", rel, d) / dd, 0.0, 1.0)
-        near = a0[None] + t[..., None] * d[None]
-        dist = np.linalg.norm(pts[:, None, :] - near, axis=2)
-        out = np.full((pts.shape[0], len(edges)), np.inf)
-        starts = np.concatenate([[0], np.cumsum(np.bincount(owner))[:-1]])
-        out[:] = np.minimum.reduceat(dist, starts, axis=1)
-        return out
+        return _point_polyline_distances(pts, polys)
+
+    def target_edge_distances(self, targets: Sequence[int], edges: Sequence[tuple[int, int]]
+                              ) -> FloatArray:
+        """(T, E) distances from target points to edge polylines, cached per edge."""
+        cache = self._edge_dist
+        t = np.asarray(targets, dtype=np.intp)
+        if cache.get("_targets") is None or not np.array_equal(cache["_targets"], t):
+            cache.clear()
+            cache["_targets"] = t
+        missing = [e for e in edges if e not in cache]
+        if missing:
+            d = self.distances_to_edges(self.table.points[t], missing)
+            for k, e in enumerate(missing):
+                cache[e] = d[:, k]
+        if not edges:
+            return np.zeros((t.size, 0))
+        return np.stack([cache[e] for e in edges], axis=1)
+
+
+def _point_polyline_distances(pts: FloatArray, polys: Sequence[FloatArray]) -> FloatArray:
+    owner = np.concatenate([np.full(max(p.shape[0] - 1, 1), k) for k, p in enumerate(polys)])
+    a0 = np.vstack([p[:-1] if p.shape[0] > 1 else p for p in polys])
+    a1 = np.vstack([p[1:] if p.shape[0] > 1 else p for p in polys])
+    d = a1 - a0
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    rel = pts[:, None, :] - a0[None, :, :]
+    t = np.clip(np.einsum("pij,ij->pi", rel, d) / dd, 0.0, 1.0)
+    near = a0[None] + t[..., None] * d[None]
+    dist = np.linalg.norm(pts[:, None, :] - near, axis=2)
+    starts = np.concatenate([[0], np.cumsum(np.bincount(owner))[:-1]])
+    return np.asarray(np.minimum.reduceat(dist, starts, axis=1))

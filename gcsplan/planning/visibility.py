@@ -23,7 +23,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
-from .obstacles import TOL, ObstacleField
+from .obstacles import TOL, ObstacleField, SegmentIndex
 
 __all__ = ["BLOCK_COMPLEMENT", "BLOCK_SOLID", "BLOCK_ZONE", "Blockers", "EdgeSet", "Visibility"]
 
@@ -51,7 +51,7 @@ class Blockers:
     kind: NDArray[np.int8]
     zone: IntArray
     zone_ids: tuple[str, ...]
-    tree: shapely.STRtree
+    index: SegmentIndex
 
     @classmethod
     def from_field(cls, field: ObstacleField, zone_ids: tuple[str, ...]) -> Blockers:
@@ -62,23 +62,23 @@ class Blockers:
         kind = [BLOCK_ZONE if z else BLOCK_SOLID for z in field.is_zone]
         zindex = {z: i for i, z in enumerate(zone_ids)}
         zone = [zindex.get(z, -1) if z is not None else -1 for z in field.zone_ids]
+        n_field = len(polys)
+        inner: list[Polygon] = []
         for p, zid in zip(field.prisms, field.zone_ids, strict=True):
             if zid is None or not p.has_targets:
                 continue
             fp = p.footprint
             if fp.convex_hull.area - fp.area <= 1e-9 * max(fp.area, 1.0):
                 continue  # a straight path between two points of a convex zone stays inside
-            minx, miny, maxx, maxy = fp.bounds
-            pad = 10.0 + max(maxx - minx, maxy - miny)
-            outer = shapely.geometry.box(minx - pad, miny - pad, maxx + pad, maxy + pad)
-            polys.append(outer.difference(fp.buffer(TOL, join_style="mitre")))
+            grown = fp.buffer(TOL, join_style="mitre")
+            shapely.prepare(grown)
+            inner.append(grown)
+            polys.append(grown)  # stands for its outside; tested by ``_outside_hits``
             lo.append(-np.inf)
             hi.append(np.inf)
             kind.append(BLOCK_COMPLEMENT)
             zone.append(zindex[zid])
         arr = np.array(polys, dtype=object)
-        for g in arr:
-            shapely.prepare(g)
         return cls(
             polygons=arr,
             lo=np.array(lo, dtype=float),
@@ -86,22 +86,41 @@ class Blockers:
             kind=np.array(kind, dtype=np.int8),
             zone=np.array(zone, dtype=np.intp),
             zone_ids=zone_ids,
-            tree=shapely.STRtree(arr),
+            index=SegmentIndex(list(arr[:n_field])),
         )
 
     def __len__(self) -> int:
         return int(self.lo.shape[0])
 
     def hits(self, a: FloatArray, b: FloatArray) -> tuple[IntArray, IntArray]:
-        """(segment, blocker) pairs where the 2D segment ``a[i] -> b[i]`` meets a blocker."""
+        """(segment, blocker) pairs where the 2D segment ``a[i] -> b[i]`` meets a blocker.
+
+        For the outside of a zone the test is the converse: the segment is blocked
+        unless it lies within the (closed) zone footprint.
+        """
         if len(self) == 0 or a.shape[0] == 0:
             e = np.zeros(0, dtype=np.intp)
             return e, e
-        same = np.all(np.abs(a - b) < 1e-12, axis=1)
-        b = np.where(same[:, None], b + np.array([1e-9, 0.0]), b)
-        lines = shapely.linestrings(np.stack([a, b], axis=1))
-        si, ki = self.tree.query(lines, predicate="intersects")
-        return si.astype(np.intp), ki.astype(np.intp)
+        si, ki = self.index.segment_hits(a, b)
+        comp = np.flatnonzero(self.kind == BLOCK_COMPLEMENT)
+        if comp.size == 0:
+            return si, ki
+        extra_s, extra_k = [si], [ki]
+        for k in comp:
+            zone = self.polygons[k]
+            ina = shapely.intersects_xy(zone, a[:, 0], a[:, 1])
+            inb = shapely.intersects_xy(zone, b[:, 0], b[:, 1])
+            out = ~(ina & inb)
+            both = np.flatnonzero(ina & inb)
+            if both.size:
+                q = np.where((np.abs(b[both] - a[both]).sum(axis=1) < 1e-12)[:, None],
+                             b[both] + np.array([1e-9, 0.0]), b[both])
+                lines = shapely.linestrings(np.stack([a[both], q], axis=1))
+                out[both] = ~shapely.covered_by(lines, zone)
+            sel = np.flatnonzero(out)
+            extra_s.append(sel.astype(np.intp))
+            extra_k.append(np.full(sel.size, k, dtype=np.intp))
+        return np.concatenate(extra_s), np.concatenate(extra_k)
 
 
 @dataclass
@@ -159,7 +178,7 @@ def _ring_corners(ring: FloatArray, convex: bool) -> tuple[FloatArray, FloatArra
 
 
 def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, FloatArray, FloatArray]:
-    pts, prv, nxt = [], [], []
+    pts, prv, nxt, owners = [], [], [], []
     for k, p in enumerate(field.prisms):
         poly: Polygon = p.footprint  # oriented: exterior CCW, holes CW (obstacle on the left)
         for ring in [poly.exterior, *poly.interiors]:
@@ -170,6 +189,7 @@ def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, Floa
             pts.append(c)
             prv.append(a)
             nxt.append(b)
+            owners.append(k)
         if blockers.kind[k] == BLOCK_ZONE and np.any(
             (blockers.kind == BLOCK_COMPLEMENT) & (blockers.zone == blockers.zone[k])
         ):
@@ -178,10 +198,25 @@ def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, Floa
             pts.append(c)
             prv.append(a)
             nxt.append(b)
+            owners.append(k)
     if not pts:
         e = np.zeros((0, 2))
         return e, e, e
-    return np.concatenate(pts), np.concatenate(prv), np.concatenate(nxt)
+    c, a, b = np.concatenate(pts), np.concatenate(prv), np.concatenate(nxt)
+    owner = np.concatenate([np.full(len(x), k) for k, x in zip(owners, pts, strict=True)])
+    # a corner strictly inside a solid that blocks whenever its own prism does is never on
+    # a free path: drop it
+    pi, ki = blockers.index.points_inside(c)
+    solid = blockers.kind[ki] == BLOCK_SOLID
+    cover = (
+        solid
+        & (ki != owner[pi])
+        & (blockers.lo[ki] <= blockers.lo[owner[pi]])
+        & (blockers.hi[ki] >= blockers.hi[owner[pi]])
+    )
+    keep = np.ones(c.shape[0], dtype=bool)
+    keep[pi[cover]] = False
+    return c[keep], a[keep], b[keep]
 
 
 def _tangent(c: FloatArray, a: FloatArray, b: FloatArray, d: FloatArray) -> BoolArray:

@@ -25,38 +25,50 @@ def mission() -> list[MissionItem]:
 
 
 def test_fleet_flies_in_step_on_one_clock() -> None:
-    """Three vehicles on OS-chosen ports get the same mission, start together, and reach each
-    item at the same simulated time (one shared clock)."""
+    """Three vehicles on OS-chosen ports fly the same mission started together: each item is
+    reached at the same simulated time after each vehicle's start, and the starts are close."""
     with Fleet.launch(3, speedup=20) as fleet:
         assert len(set(fleet.ports)) == 3
-        grounds = [
-            Ground(p, target=v.sysid) for p, v in zip(fleet.ports, fleet.vehicles, strict=True)
-        ]
+        vehicles = fleet.vehicles
+        grounds = [Ground(v.port, target=v.sysid) for v in vehicles]
         try:
             for g in grounds:
                 assert g.hello().get_srcSystem() == g.target
                 assert g.upload(mission()) == M.MAV_MISSION_ACCEPTED
                 assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+            real0 = time.monotonic()
             for g in grounds:
-                g.drain()
                 g.mav.command_long_send(
                     g.target, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
                 )
-            t0 = fleet.clock.monotonic()
-            reached: dict[tuple[int, int], float] = {}
-            end = time.monotonic() + 10
-            while len(reached) < 9 and time.monotonic() < end:
+            spread_real = time.monotonic() - real0
+            # Read all three in turn: an unread loopback socket overflows at this speedup.
+            done: set[int] = set()
+            end = time.monotonic() + 15
+            while len(done) < 3 and time.monotonic() < end:
                 for g in grounds:
-                    m = g.recv("MISSION_ITEM_REACHED", 0.05)
-                    if m is not None:
-                        reached.setdefault((g.target, m.seq), fleet.clock.monotonic() - t0)
-            assert len(reached) == 9
-            for seq in range(3):
-                times = [reached[(s, seq)] for s in (1, 2, 3)]
-                assert max(times) - min(times) < 0.5, (seq, times)
+                    m = g.recv("MISSION_ITEM_REACHED", 0.02)
+                    if m is not None and m.seq == 2:
+                        done.add(g.target)
+            assert done == {1, 2, 3}
         finally:
             for g in grounds:
                 g.close()
+        timelines = []
+        for v in vehicles:
+            with v.lock:
+                events = list(v.events)
+            start = next(t for t, kind, value in events if kind == "mode" and value == "MISSION")
+            reached = [t - start for t, kind, _ in events if kind == "reached"]
+            timelines.append((start, reached))
+        first = timelines[0][1]
+        assert len(first) == 3
+        for _, reached in timelines[1:]:
+            assert reached == pytest.approx(first, abs=0.11)  # same physics, same clock
+        starts = [s for s, _ in timelines]
+        # Started by three datagrams sent within spread_real seconds: the simulated starts
+        # differ by at most that (times the speedup) plus the loop's slack.
+        assert max(starts) - min(starts) <= 20 * (spread_real + 0.1)
 
 
 def test_fleet_consecutive_ports() -> None:

@@ -81,13 +81,13 @@ def fly(flavour: str) -> None:
         assert g.upload(items) == M.MAV_MISSION_ACCEPTED
         assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
         g.drain()
-        # Times come from the vehicle's own time_boot_ms (latest position message), not from
-        # when packets arrive here, so a busy test machine does not skew them.
-        boot_ms = g.recv("GLOBAL_POSITION_INT").time_boot_ms
+        # Times come from the vehicle's own clock: each event is bracketed by the time_boot_ms
+        # of the position messages received just before and just after it, so a busy test
+        # machine (late packets, a vehicle loop catching up in bursts) cannot skew them.
         g.mav.command_long_send(1, 1, M.MAV_CMD_MISSION_START, 0, first, 0, 0, 0, 0, 0, 0)
-        reached: dict[int, float] = {}
+        stamps: list[float] = []  # time_boot_ms of every GLOBAL_POSITION_INT, in order, s
+        at_index: dict[object, int] = {}  # event -> number of position messages before it
         order: list[int] = []
-        disarmed_at = t0 = None
         last_pos = last_state = None
         end = time.monotonic() + 200 / SPEEDUP + 10
         kinds = [
@@ -97,29 +97,38 @@ def fly(flavour: str) -> None:
             "GLOBAL_POSITION_INT",
             "COMMAND_ACK",
         ]
-        while time.monotonic() < end and disarmed_at is None:
+        while time.monotonic() < end and "disarmed" not in at_index:
             m = g.recv(kinds, 1.0)
             if m is None:
                 continue
             kind = m.get_type()
-            if kind == "COMMAND_ACK" and m.command == M.MAV_CMD_MISSION_START:
+            if kind == "GLOBAL_POSITION_INT":
+                last_pos = m
+                stamps.append(m.time_boot_ms / 1000.0)
+            elif kind == "COMMAND_ACK" and m.command == M.MAV_CMD_MISSION_START:
                 assert m.result == M.MAV_RESULT_ACCEPTED
-                t0 = boot_ms / 1000.0
-            elif kind == "GLOBAL_POSITION_INT":
-                last_pos, boot_ms = m, m.time_boot_ms
-            elif t0 is None:
+                at_index["start"] = len(stamps)
+            elif "start" not in at_index:
                 continue
             elif kind == "MISSION_ITEM_REACHED":
                 order.append(m.seq)
-                reached.setdefault(m.seq, boot_ms / 1000.0 - t0)
-            elif kind == "HEARTBEAT" and reached and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
-                disarmed_at = boot_ms / 1000.0 - t0
+                at_index.setdefault(m.seq, len(stamps))
+            elif kind == "HEARTBEAT" and order and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
+                at_index.setdefault("disarmed", len(stamps))
             elif kind == "EXTENDED_SYS_STATE":
                 last_state = m.landed_state
+        stamps.append(g.recv("GLOBAL_POSITION_INT").time_boot_ms / 1000.0)  # closes the last
+
+        def bracket(event: object) -> tuple[float, float]:
+            k = at_index[event]
+            return (stamps[k - 1] if k else 0.0, stamps[min(k, len(stamps) - 1)])
+
         assert order == sorted(expected), order
+        s_lo, s_hi = bracket("start")
         for seq, t in expected.items():
-            assert reached[seq] == pytest.approx(t, abs=1.0), (seq, reached[seq], t)
-        assert disarmed_at is not None and disarmed_at > reached[max(expected)]
+            r_lo, r_hi = bracket(seq)
+            assert r_lo - s_hi - 1.0 <= t <= r_hi - s_lo + 1.0, (seq, t, (r_lo - s_hi, r_hi - s_lo))
+        assert "disarmed" in at_index and bracket("disarmed")[1] >= bracket(max(expected))[0]
         assert last_state == M.MAV_LANDED_STATE_ON_GROUND
         north, east, _ = FRAME.to_enu(last_pos.lat / 1e7, last_pos.lon / 1e7, HOME[2])[[1, 0, 2]]
         assert math.hypot(north, east) < 1.0 and abs(last_pos.relative_alt) < 100

@@ -19,6 +19,10 @@ Extension points (used by offboard streaming and signing):
   a switch and the task the vehicle flies on entering the mode;
 - ``step_hooks``: callables(vehicle, t) run after every physics step (failsafe timers such as
   a lost setpoint stream belong here).
+
+Ground truth for checks: ``events`` holds ``(t, kind, value)`` in simulated seconds since boot
+for "armed", "disarmed", "mode", "current", "reached", "landed"; ``trace`` (if
+``trace_interval`` is set) the true state every interval.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import logging
 import math
 import socket
 import threading
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from typing import Any
 
@@ -140,6 +144,7 @@ class Vehicle:
         self._ground_since: float | None = 0.0
         self._next_trace = 0.0
         self.trace: list[tuple[Any, ...]] = []
+        self.events: deque[tuple[float, str, Any]] = deque(maxlen=100_000)
         self.streams = Streams(self.default_rates(), 0.0)
         self._after_ack: list[Callable[[], None]] = []
         self.gcs_seen: dict[int, float] = {}
@@ -414,6 +419,7 @@ class Vehicle:
         if self._ground_since is None:
             self._ground_since = t
             self.log.info("on the ground at t=%.2f s", t)
+            self._event("landed", None)
             self._statustext(M.MAV_SEVERITY_INFO, "Landing detected")
         if not self.armed:
             return
@@ -459,6 +465,7 @@ class Vehicle:
             if self.store.upload is not None:
                 return "arming denied: mission upload in progress"
         self.armed = True
+        self._event("armed", None)
         self._ground_since = self._t
         self.log.info("armed in %s", self.mode.name)
         self._statustext(M.MAV_SEVERITY_INFO, "Armed")
@@ -476,6 +483,7 @@ class Vehicle:
 
     def _disarm_now(self, why: str) -> None:
         self.armed = False
+        self._event("disarmed", why)
         self.executor.pause()
         self.log.info(why)
         self._statustext(
@@ -495,6 +503,7 @@ class Vehicle:
         prev, self.mode = self.mode, mode
         if prev != mode:
             self.log.info("mode %s -> %s", prev.name, mode.name)
+            self._event("mode", mode.name)
         if prev == FlightMode.MISSION and mode != FlightMode.MISSION:
             self.executor.pause()
         if entry:
@@ -656,10 +665,12 @@ class Vehicle:
 
     # ----------------------------------------------------------------- executor and store events
     def _on_current(self, seq: int) -> None:
+        self._event("current", seq)
         self.mav.send(BUILDERS[M.MAVLINK_MSG_ID_MISSION_CURRENT](self))
 
     def _on_reached(self, seq: int) -> None:
         self.log.info("mission item %d reached at t=%.2f s", seq, self._t)
+        self._event("reached", seq)
         self.mav.send(M.MAVLink_mission_item_reached_message(seq))
 
     def _on_finished(self, landed: bool) -> None:
@@ -672,6 +683,9 @@ class Vehicle:
         # atomic store (or a clear) replaces the whole mission, which starts over.
         if self.store.params.storage == "atomic" or not self.executor.has_mission():
             self.executor.mission_changed(self.pm)
+
+    def _event(self, kind: str, value: Any) -> None:
+        self.events.append((self._t, kind, value))
 
     def _statustext(self, severity: int, text: str) -> None:
         self.mav.send(M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))

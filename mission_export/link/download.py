@@ -171,4 +171,11 @@ class DownloadMachine:
             return [self._request_list()]
         self.rerequests += 1
         self.deadline = now + self.item_timeout
-        return [self._request(len(self.items))]
+        seq = len(self.items)
+        if self._attempts > 2 and seq > 0:
+            # Some vehicles (MAVSDK's MissionRawServer 4.1) rewind their expected sequence when a
+            # late duplicate request for an earlier item arrives, and from then on ignore
+            # requests beyond it. Asking for the previous item first lets such a vehicle catch
+            # up; a vehicle that follows the protocol just sends one item we drop.
+            return [self._request(seq - 1), self._request(seq)]
+        return [self._request(seq)]

@@ -21,9 +21,9 @@ Why it behaves as it does:
   earlier attempt and is ignored. A request beyond the item count cancels the upload.
 - A legacy MISSION_REQUEST is answered with MISSION_ITEM_INT, as mavlink.io asks: the float
   MISSION_ITEM would round latitude and longitude to about a metre.
-- When nothing comes for a timeout while items are being requested, we resend the item last
-  requested: a vehicle still waiting for it takes it, and one that already finished (PX4) answers a
-  repeated last item with its ACK again, which recovers a lost final ACK.
+- When nothing comes for a timeout while items are being requested, we resend the highest item
+  requested so far: a vehicle still waiting for it takes it, and one that already finished (PX4)
+  answers a repeated last item with its ACK again, which recovers a lost final ACK.
 - The final ACK may be lost for good (a vehicle need not repeat it). Once every item was requested
   and sent, running out of retries is not an error: the outcome is "ACK not heard" and the
   verification download decides whether the vehicle holds the mission.
@@ -143,7 +143,6 @@ class UploadMachine:
         self.resent_items = 0
         self.ignored = 0
         self._highest = -1  # highest seq requested so far
-        self._last = -1  # seq of the last request answered
         self._attempts = 0  # sends of the message we are waiting an answer to
 
     # -- messages -----------------------------------------------------------------------------
@@ -203,7 +202,6 @@ class UploadMachine:
             self._highest = seq
             if self.progress is not None:
                 self.progress(seq + 1, n)
-        self._last = seq
         self._attempts = 1
         self.deadline = now + self.timeout
         return [self._item(seq)]
@@ -226,7 +224,7 @@ class UploadMachine:
         if self.done:
             return []
         n = len(self.items)
-        final = n > 0 and self._last == n - 1
+        final = n > 0 and self._highest == n - 1
         if self._attempts > (self.ack_retries if final else self.retries):
             if n > 0 and self._highest == n - 1:
                 # Every item was requested and sent: the ACK is lost or the vehicle silent.
@@ -245,7 +243,9 @@ class UploadMachine:
             )
         self._attempts += 1
         self.deadline = now + self.timeout
-        if self._last < 0:
+        if self._highest < 0:
             return [self._count()]
+        # The vehicle waits for the highest item it asked for (an earlier request was stale or
+        # is being repeated by the vehicle itself), so that is the one worth repeating.
         self.resent_items += 1
-        return [self._item(self._last)]
+        return [self._item(self._highest)]

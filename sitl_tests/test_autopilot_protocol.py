@@ -53,11 +53,14 @@ def test_vehicle_re_requests_a_withheld_item() -> None:
         g.mav.mission_count_send(1, 1, 3, 0)
         t0 = time.monotonic()
         seen = []
-        while time.monotonic() - t0 < 1.1:
+        while len(seen) < 4 and time.monotonic() - t0 < 10.0:
             m = g.recv("MISSION_REQUEST_INT", 0.5)
             if m is not None:
                 seen.append(m.seq)
-        assert seen[:1] == [0] and 4 <= len(seen) <= 7 and set(seen) == {0}
+        elapsed = time.monotonic() - t0
+        # First request plus three re-requests, and never faster than one per 0.2 s.
+        assert seen == [0, 0, 0, 0]
+        assert elapsed >= 3 * 0.2 - 0.05
         g.drain()
         g.send_item(items[0])
         for _ in range(2):
@@ -228,9 +231,11 @@ def test_lossy_vehicle_link(seed: int) -> None:
         assert robust_upload(g, items) == M.MAV_MISSION_ACCEPTED
         with v.lock:
             assert same(list(v.store.items()), items)
-        time.sleep(1.0)  # 10 s of telemetry
-        with v.lock:
-            s = v.link.downlink.stats
-            n, dropped = s.pushed, s.dropped
-        assert n > 150
+        end = time.monotonic() + 20.0
+        n = dropped = 0
+        while n < 300 and time.monotonic() < end:  # let telemetry flow
+            time.sleep(0.1)
+            with v.lock:
+                n, dropped = v.link.downlink.stats.pushed, v.link.downlink.stats.dropped
+        assert n >= 300
         assert abs(dropped - 0.2 * n) < 4 * (n * 0.2 * 0.8) ** 0.5

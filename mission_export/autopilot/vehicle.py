@@ -1,7 +1,7 @@
 """One simulated vehicle: a real MAVLink 2 peer on a UDP socket.
 
-The vehicle owns a non-blocking UDP socket, a pymavlink parser/encoder, a mission store, a
-mission executor and a point mass. It does nothing by itself: a
+The vehicle is a :class:`~.peer.MavPeer` (UDP socket, peers, lossy link, parsing, filters,
+dispatch) with a mission store, a mission executor and a point mass. It does nothing by itself: a
 :class:`~.runner.VehicleRunner` calls :meth:`Vehicle.on_readable` when datagrams arrive and
 :meth:`Vehicle.tick` often enough; both take the vehicle's lock, so other threads may inspect or
 poke it (``with vehicle.lock: ...``). All times are the injected clock's simulated seconds
@@ -29,44 +29,32 @@ from __future__ import annotations
 
 import logging
 import math
-import socket
-import threading
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-from gcsplan.errors import LinkError
 from gcsplan.geodesy import LocalFrame
 
 from ..clock import Clock, SystemClock
-from ..items import MavFrame, MissionType
-from ..link.lossy import MAX_DATAGRAM, LossParams, LossyLink
+from ..items import MissionType
 from ..link.mav import mavlink
 from .commands import DEFAULT_COMMANDS, CommandHandler, CommandRequest
-from .dynamics import PointMass, Vec3
+from .control import FlightControl
+from .dynamics import PointMass
 from .executor import MissionExecutor, MissionState
 from .flavours import FlightMode, get_flavour
 from .mission_store import MissionStore
-from .params import VehicleParams, parse_endpoint
-from .tasks import Goto, Hover, Land, ReturnToLaunch, Task, stop_point
+from .params import VehicleParams
+from .peer import MavPeer
+from .tasks import Goto, Hover, Land, ReturnToLaunch, Task
 from .telemetry import BUILDERS, Streams
 
 __all__ = ["Vehicle"]
 
 M = mavlink
-_MAX_PEERS = 8
-_MISSION_PLANNER_COMPID = 190
-_IN_AIR = 0.05  # m above ground: flying
 
 
-class _Writer:
-    """File-like sink for pymavlink's encoder."""
-
-    def __init__(self, emit: Callable[[bytes], None]) -> None:
-        self.write = emit
-
-
-class Vehicle:
+class Vehicle(FlightControl, MavPeer):
     """A simulated multicopter speaking MAVLink 2 on UDP.
 
     Parameters
@@ -87,32 +75,18 @@ class Vehicle:
         listen: str = "udpin:127.0.0.1:0",
     ) -> None:
         self.params = params = params or VehicleParams()
-        self.sysid, self.compid = params.sysid, params.compid
-        self.clock: Clock = clock or SystemClock()
+        super().__init__(
+            params.sysid,
+            params.compid,
+            clock or SystemClock(),
+            listen,
+            logging.getLogger(f"mission_export.autopilot.vehicle.{params.sysid}"),
+            params.uplink_loss,
+            params.downlink_loss,
+            params.seed,
+        )
         self.flavour = get_flavour(params.flavour)
         self.frame = LocalFrame(*params.home)
-        self.log = logging.getLogger(f"mission_export.autopilot.vehicle.{self.sysid}")
-        self.lock = threading.RLock()
-        self.kind, host, port = parse_endpoint(listen)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind((host, port) if self.kind == "udpin" else (host, 0))
-        except OSError as exc:
-            self.sock.close()
-            raise LinkError(f"vehicle {self.sysid}: cannot bind {listen}: {exc.strerror}") from None
-        self.sock.setblocking(False)
-        self.host, self.port = self.sock.getsockname()[:2]
-        self.peers: OrderedDict[tuple[str, int], None] = OrderedDict()
-        if self.kind == "udpout":
-            self.peers[(host, port)] = None
-        self.mav = M.MAVLink(_Writer(self._emit), srcSystem=self.sysid, srcComponent=self.compid)
-        self.mav.robust_parsing = True
-        up, down = params.uplink_loss, params.downlink_loss
-        self.link = (
-            None
-            if up is None and down is None
-            else LossyLink(up or LossParams(), down or LossParams(), params.seed)
-        )
         self.pm = PointMass(params.dynamics)
         self.store = MissionStore(
             params.store_params(),
@@ -139,7 +113,6 @@ class Vehicle:
         self.armed = False
         self.task: Task = Hover(self.pm.position)
         self.flight_time = 0.0
-        self._boot = self.clock.monotonic()
         self._t = 0.0  # simulated seconds since boot of the physics state
         self._ground_since: float | None = 0.0
         self._next_trace = 0.0
@@ -148,19 +121,19 @@ class Vehicle:
         self.streams = Streams(self.default_rates(), 0.0)
         self._after_ack: list[Callable[[], None]] = []
         self.gcs_seen: dict[int, float] = {}
-        self.rejected = 0
-        self.handlers: dict[str, Callable[[Any], None]] = {
-            "HEARTBEAT": self._on_heartbeat,
-            "COMMAND_LONG": self._on_command,
-            "COMMAND_INT": self._on_command,
-            "SET_MODE": self._on_set_mode,
-            "MISSION_SET_CURRENT": self._on_mission_set_current,
-            "TIMESYNC": self._on_timesync,
-        }
+        self.handlers.update(
+            {
+                "HEARTBEAT": self._on_heartbeat,
+                "COMMAND_LONG": self._on_command,
+                "COMMAND_INT": self._on_command,
+                "SET_MODE": self._on_set_mode,
+                "MISSION_SET_CURRENT": self._on_mission_set_current,
+                "TIMESYNC": self._on_timesync,
+            }
+        )
         for name in MissionStore._dispatch:
             self.handlers[name] = self._on_mission_message
         self.commands: dict[int, CommandHandler] = dict(DEFAULT_COMMANDS)
-        self.inbound_filters: list[Callable[[Any], str | None]] = []
         self.mode_guards: dict[FlightMode, Callable[[Vehicle], str | None]] = {
             FlightMode.MISSION: lambda v: None if v.executor.has_mission() else "no mission",
             FlightMode.OFFBOARD: lambda v: "no offboard setpoints",
@@ -176,16 +149,6 @@ class Vehicle:
             self.kind,
             *params.home,
         )
-
-    # ----------------------------------------------------------------- addresses and time
-    @property
-    def url(self) -> str:
-        """Where a ground station connects: ``udpout:HOST:PORT`` of this vehicle's socket."""
-        return f"udpout:{self.host}:{self.port}"
-
-    def now(self) -> float:
-        """Simulated seconds since boot."""
-        return self.clock.monotonic() - self._boot
 
     def time_boot_ms(self) -> int:
         """Milliseconds since boot of the physics state (uint32)."""
@@ -212,11 +175,6 @@ class Vehicle:
         lat, lon, alt = self.frame.to_geodetic(self.pm.position)
         return float(lat), float(lon), float(alt)
 
-    @property
-    def in_air(self) -> bool:
-        """Whether the vehicle is off the ground."""
-        return self.pm.position[2] > _IN_AIR
-
     def current_task(self) -> Task | None:
         """The task being flown (the executor's in mission mode)."""
         return self.executor.task if self.mode == FlightMode.MISSION else self.task
@@ -231,112 +189,10 @@ class Vehicle:
                 return M.MAV_LANDED_STATE_LANDING
         return M.MAV_LANDED_STATE_IN_AIR if self.in_air else M.MAV_LANDED_STATE_ON_GROUND
 
-    def inbound_drop_rate(self) -> float:
-        """Fraction of received datagrams the lossy link dropped."""
-        if self.link is None or not self.link.uplink.stats.pushed:
-            return 0.0
-        s = self.link.uplink.stats
-        return s.dropped / s.pushed
-
-    # ----------------------------------------------------------------- I/O
-    def fileno(self) -> int:
-        """The socket's file descriptor (for selectors)."""
-        return self.sock.fileno()
-
-    def on_readable(self) -> None:
-        """Read every waiting datagram and process the messages in it."""
-        with self.lock:
-            now = self.now()
-            self._advance_physics(now)
-            while True:
-                try:
-                    data, addr = self.sock.recvfrom(MAX_DATAGRAM)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:  # e.g. ICMP port unreachable from a peer that went away
-                    continue
-                batch = (
-                    [(data, addr)]
-                    if self.link is None
-                    else self.link.uplink.push((data, addr), now)
-                )
-                for d, a in batch:
-                    self._process(d, a)
-
-    def send(self, msg: Any) -> None:
-        """Encode and send one message to every known peer."""
-        with self.lock:
-            self.mav.send(msg)
-
-    def _emit(self, buf: bytes) -> None:
-        now = self.now()
-        for addr in list(self.peers):
-            out = (
-                [(buf, addr)]
-                if self.link is None
-                else self.link.downlink.push((bytes(buf), addr), now)
-            )
-            for d, a in out:
-                self._sendto(d, a)
-
-    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
-        try:
-            self.sock.sendto(data, addr)
-        except OSError:
-            pass  # nobody listening there any more: a lost datagram
-
-    def _process(self, data: bytes, addr: tuple[str, int]) -> None:
-        for msg in self.mav.parse_buffer(data) or []:
-            mtype = msg.get_type()
-            if mtype == "BAD_DATA":
-                reason = getattr(msg, "reason", "")
-                if reason and "signature" in reason.lower():
-                    self.rejected += 1
-                    self.log.warning("rejected packet from %s:%d: %s", *addr, reason)
-                else:
-                    self.log.debug("bad data from %s:%d: %s", *addr, reason)
-                continue
-            rejected = next((r for f in self.inbound_filters if (r := f(msg))), None)
-            if rejected:
-                self.rejected += 1
-                self.log.warning(
-                    "rejected %s from %d/%d: %s",
-                    mtype,
-                    msg.get_srcSystem(),
-                    msg.get_srcComponent(),
-                    rejected,
-                )
-                continue
-            self._add_peer(addr)
-            target = getattr(msg, "target_system", 0)
-            if target not in (0, self.sysid):
-                continue
-            comp = getattr(msg, "target_component", 0)
-            if comp not in (0, self.compid, _MISSION_PLANNER_COMPID):
-                continue
-            handler = self.handlers.get(mtype)
-            if handler is None:
-                continue
-            try:
-                handler(msg)
-            except Exception:  # a malformed message must never stop the vehicle
-                self.log.exception(
-                    "%s from %d/%d could not be handled",
-                    mtype,
-                    msg.get_srcSystem(),
-                    msg.get_srcComponent(),
-                )
-
-    def _add_peer(self, addr: tuple[str, int]) -> None:
-        if addr in self.peers:
-            self.peers.move_to_end(addr)
-            return
-        self.peers[addr] = None
-        self.log.info("peer %s:%d", *addr)
-        while len(self.peers) > _MAX_PEERS:
-            self.peers.popitem(last=False)
-
     # ----------------------------------------------------------------- the loop
+    def _before_input(self, now: float) -> None:
+        self._advance_physics(now)
+
     def tick(self) -> None:
         """Advance physics to now, run protocol timers, send due telemetry and held datagrams."""
         with self.lock:
@@ -345,11 +201,7 @@ class Vehicle:
             self.store.poll(now)
             for msg_id in self.streams.due(now):
                 self.mav.send(BUILDERS[msg_id](self))
-            if self.link is not None:
-                for d, a in self.link.uplink.due(now):
-                    self._process(d, a)
-                for d, a in self.link.downlink.due(now):
-                    self._sendto(d, a)
+            self._flush_link(now)
 
     def next_deadline(self) -> float:
         """Simulated time (since boot) at which :meth:`tick` next has work."""
@@ -363,10 +215,6 @@ class Vehicle:
                 if t is not None
             ]
         return min(times)
-
-    def close(self) -> None:
-        """Close the socket."""
-        self.sock.close()
 
     def _advance_physics(self, now: float) -> None:
         dt = self.params.dynamics.dt
@@ -449,156 +297,6 @@ class Vehicle:
         self.trace.append(
             (self._t, x, y, z, vx, vy, vz, self.armed, self.mode.value, self.executor.seq)
         )
-
-    # ----------------------------------------------------------------- arming and modes
-    def arm(self, force: bool = False) -> str | None:
-        """Arm; returns None, or why arming is refused."""
-        if self.armed:
-            return None
-        if not force:
-            if self.mode not in self.flavour.armable:
-                return f"arming denied: cannot arm in {self.mode.name}"
-            if self.in_air:
-                return "arming denied: not landed"
-            if self.mode == FlightMode.MISSION and not self.executor.has_mission():
-                return "arming denied: no mission"
-            if self.store.upload is not None:
-                return "arming denied: mission upload in progress"
-        self.armed = True
-        self._event("armed", None)
-        self._ground_since = self._t
-        self.log.info("armed in %s", self.mode.name)
-        self._statustext(M.MAV_SEVERITY_INFO, "Armed")
-        self._enter(self.mode, None)
-        return None
-
-    def disarm(self, force: bool = False) -> str | None:
-        """Disarm; refused in the air unless forced (then the vehicle comes down)."""
-        if not self.armed:
-            return None
-        if self.in_air and not force:
-            return "disarming denied: not landed"
-        self._disarm_now("force-disarmed in flight" if self.in_air else "disarmed")
-        return None
-
-    def _disarm_now(self, why: str) -> None:
-        self.armed = False
-        self._event("disarmed", why)
-        self.executor.pause()
-        self.log.info(why)
-        self._statustext(
-            M.MAV_SEVERITY_INFO if "force" not in why else M.MAV_SEVERITY_CRITICAL, why.capitalize()
-        )
-
-    def set_mode(self, mode: FlightMode, first_item: int | None = None) -> str | None:
-        """Switch flight mode; returns None or why the switch is refused."""
-        guard = self.mode_guards.get(mode)
-        reason = guard(self) if guard is not None else None
-        if reason:
-            return f"mode {mode.name} denied: {reason}"
-        self._switch(mode, entry=True, first_item=first_item)
-        return None
-
-    def _switch(self, mode: FlightMode, entry: bool, first_item: int | None = None) -> None:
-        prev, self.mode = self.mode, mode
-        if prev != mode:
-            self.log.info("mode %s -> %s", prev.name, mode.name)
-            self._event("mode", mode.name)
-        if prev == FlightMode.MISSION and mode != FlightMode.MISSION:
-            self.executor.pause()
-        if entry:
-            self._enter(mode, first_item)
-
-    def _enter(self, mode: FlightMode, first_item: int | None) -> None:
-        """Set up what the vehicle flies in ``mode`` (on a switch, and on arming)."""
-        pm, ex = self.pm, self.params.executor
-        custom = self.mode_entry.get(mode)
-        if custom is not None:
-            self.task = custom(self)
-            return
-        if mode == FlightMode.MISSION:
-            if self.armed:
-                self.executor.start(pm, first_item)
-            elif first_item is not None:
-                self.executor.set_current(first_item, pm)
-            return
-        if mode == FlightMode.TAKEOFF and self.armed and not self.in_air:
-            self._start_takeoff(self.params.takeoff_altitude)
-        elif mode == FlightMode.LAND:
-            self.task = Land(
-                pm.position[0],
-                pm.position[1],
-                self.executor.speed,
-                ex.land_speed,
-                ex.land_slow_altitude,
-                ex.acceptance_radius,
-            )
-        elif mode == FlightMode.RTL:
-            self.task = ReturnToLaunch(
-                (0.0, 0.0, 0.0),
-                ex.rtl_altitude,
-                self.executor.speed,
-                ex.land_speed,
-                ex.acceptance_radius,
-            )
-        else:
-            self.task = Hover(stop_point(pm))
-
-    def takeoff(self, height: float) -> str | None:
-        """Take off to ``height`` metres above home (takeoff command)."""
-        if not self.armed:
-            return "takeoff denied: not armed"
-        if self.in_air:
-            return "takeoff denied: already flying"
-        if not (math.isfinite(height) and height > 0.5):
-            return f"takeoff denied: altitude {height:g} m above home"
-        self._switch(self.flavour.takeoff_mode, entry=False)
-        self._start_takeoff(height)
-        return None
-
-    def _start_takeoff(self, height: float) -> None:
-        x, y, _ = self.pm.position
-        ex = self.params.executor
-        self.task = Goto(
-            self.pm.position,
-            (x, y, height),
-            self.params.dynamics.max_climb,
-            ex.acceptance_radius,
-            ex.stop_speed,
-            takeoff=True,
-        )
-        self.log.info("takeoff to %.1f m", height)
-
-    def reposition(
-        self, lat: float, lon: float, alt: float, speed: float | None, frame: int | None
-    ) -> str | None:
-        """Fly to a point and hover there (MAV_CMD_DO_REPOSITION); NaN keeps that coordinate."""
-        if not (self.armed and self.in_air):
-            return "reposition denied: not flying"
-        x, y, z = self.pm.position
-        if math.isfinite(lat) and math.isfinite(lon):
-            e = self.frame.to_enu(lat, lon, self.frame.alt)
-            x, y = float(e[0]), float(e[1])
-        if math.isfinite(alt):
-            rel = frame in (MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT)
-            z = alt if rel else alt - self.frame.alt
-        target: Vec3 = (x, y, max(z, 0.5))
-        self._switch(FlightMode.GUIDED, entry=False)
-        ex = self.params.executor
-        self.task = Goto(
-            self.pm.position,
-            target,
-            speed or self.executor.speed,
-            ex.acceptance_radius,
-            ex.stop_speed,
-        )
-        return None
-
-    def set_mission_current(self, seq: int) -> str | None:
-        """Continue the mission from item ``seq``."""
-        if not self.executor.set_current(seq, self.pm):
-            return f"item {seq} is not in the mission (0..{len(self.store.items()) - 1})"
-        return None
 
     # ----------------------------------------------------------------- message handlers
     def _on_heartbeat(self, msg: Any) -> None:
@@ -685,7 +383,9 @@ class Vehicle:
             self.executor.mission_changed(self.pm)
 
     def _event(self, kind: str, value: Any) -> None:
+        """Record a ground-truth event at the physics time."""
         self.events.append((self._t, kind, value))
 
     def _statustext(self, severity: int, text: str) -> None:
+        """Broadcast a STATUSTEXT (at most 50 bytes)."""
         self.mav.send(M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))

@@ -30,6 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument("--uavs", type=int, metavar="M", help="fleet size (overrides the scenario)")
     p.add_argument("--json", metavar="PATH", help="write the plan as JSON to PATH")
     p.add_argument(
+        "--report",
+        metavar="OUT",
+        help="write a mission report (report.md and PNG figures) into the folder OUT; "
+        "needs matplotlib (the 'plot' extra)",
+    )
+    p.add_argument(
         "--no-improve",
         action="store_true",
         help="skip the improvement phase (the paper's insertion alone)",
@@ -43,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
     from ..planning.plan_io import save_plan
     from ..scenario.load import load_scenario
 
+    if args.report:
+        from ..report.write import check_report_target
+
+        check_report_target(args.report)  # refuse before planning, not after
     scenario = load_scenario(args.dir)
     if args.uavs is not None:
         scenario = scenario.with_uavs(args.uavs)
@@ -52,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     print(format_plan(plan))
     if args.json:
         print(f"\nplan written to {args.json}")
+    if args.report:
+        from ..report import write_report
+
+        print(f"report written to {write_report(plan, args.report)}")
     return 0
 
 

@@ -12,7 +12,9 @@ default timeout, MISSION_REQUEST_INT on the (shorter) item timeout. An item with
 than the one expected is a duplicate or a late answer to an earlier request: it is dropped and
 not re-requested at once (answering every stale item with a request would keep a doubled stream
 going for the rest of the transfer); the timeout re-requests the expected item. Like the upload
-machine, this class does no I/O and reads no clock.
+machine, this class does no I/O and reads no clock. NACKs get the same care as in an upload (a
+NACK of MISSION_REQUEST_LIST is checked by asking once more; INVALID_SEQUENCE mid-transfer is
+ignored; another NACK mid-transfer stands only if no further item comes).
 """
 
 from __future__ import annotations
@@ -97,6 +99,7 @@ class DownloadMachine:
         self.error: Exception | None = None
         self.rerequests = 0
         self._attempts = 0
+        self._nack: int | None = None
 
     def _request_list(self) -> Any:
         return mavlink.MAVLink_mission_request_list_message(*self.target, self.mission_type)
@@ -124,6 +127,7 @@ class DownloadMachine:
             if self.count is not None:
                 return []  # answer to a resent MISSION_REQUEST_LIST
             self.count = int(msg.count)
+            self._nack = None
             if self.progress is not None:
                 self.progress(0, self.count)
             if self.count == 0:
@@ -134,6 +138,7 @@ class DownloadMachine:
             if int(msg.seq) != len(self.items):
                 return []  # duplicate or late: dropped, the timeout re-requests
             self.items.append(item_from_message(msg))
+            self._nack = None
             if self.progress is not None:
                 self.progress(len(self.items), self.count)
             if len(self.items) == self.count:
@@ -141,11 +146,30 @@ class DownloadMachine:
                 return [self._ack()]
             return self._next(now)
         if kind == "MISSION_ACK":
-            result = int(msg.type)
-            if result in (MavMissionResult.ACCEPTED, MavMissionResult.INVALID_SEQUENCE):
-                return []  # stale ACK of an earlier exchange, or a recoverable NACK
+            return self._on_ack(int(msg.type), now)
+        return []
+
+    def _on_ack(self, result: int, now: float) -> list[Any]:
+        if result == MavMissionResult.ACCEPTED:
+            return []  # stale ACK of an earlier exchange
+        if self.count is None:
+            # An answer to MISSION_REQUEST_LIST, or a late NACK of an earlier exchange: ask once
+            # more at once; a vehicle that refuses says so again (two NACKs are final).
+            if self._nack is not None:
+                self.error = mission_result_error(self.vehicle, self.operation, result)
+                self.done = True
+                return []
+            self._nack = result
+            self._attempts += 1
+            self.deadline = now + self.timeout
+            return [self._request_list()]
+        if result == MavMissionResult.OPERATION_CANCELLED:
             self.error = mission_result_error(self.vehicle, self.operation, result)
             self.done = True
+        elif result != MavMissionResult.INVALID_SEQUENCE:
+            # Mid-transfer a NACK stands only if no further item comes (raised when the
+            # re-requests run out); a late one of an earlier exchange is forgotten on progress.
+            self._nack = result
         return []
 
     def _next(self, now: float) -> list[Any]:
@@ -157,7 +181,11 @@ class DownloadMachine:
         """Nothing came in time: request again, or give up."""
         if self.done:
             return []
-        if self._attempts > self.retries:
+        if self._attempts > self.retries or (self._nack is not None and self.count is None):
+            if self._nack is not None:
+                self.error = mission_result_error(self.vehicle, self.operation, self._nack)
+                self.done = True
+                return []
             if self.count is None:
                 waiting = "MISSION_COUNT (answer to MISSION_REQUEST_LIST)"
             else:

@@ -27,10 +27,14 @@ Why it behaves as it does:
 - The final ACK may be lost for good (a vehicle need not repeat it). Once every item was requested
   and sent, running out of retries is not an error: the outcome is "ACK not heard" and the
   verification download decides whether the vehicle holds the mission.
-- An ACK with MAV_MISSION_INVALID_SEQUENCE during the item phase is not final: vehicles send it
-  for a duplicate or out-of-order item and go on requesting (mavlink.io: out-of-sequence is
-  recoverable; ArduPilot does not end an upload on a NACK). If the vehicle has really given up,
-  the timeout says so.
+- NACKs (MISSION_ACK with an error) are errors (mavlink.io), but on a lossy link a NACK may also
+  be a late answer to something of an earlier exchange (a vehicle answers a stray item with
+  ERROR), and not every vehicle ends an upload on one: ArduPilot sends INVALID_SEQUENCE for an
+  out-of-order item and goes on, PX4 answers a late duplicate MISSION_COUNT with ERROR while it
+  keeps receiving. So: a NACK of MISSION_COUNT is checked by sending MISSION_COUNT once more at
+  once (a refusing vehicle refuses again, at once: two NACKs are final); INVALID_SEQUENCE during
+  the item phase is ignored; any other NACK there stands unless the vehicle requests another item
+  within one timeout. OPERATION_CANCELLED during the item phase is final at once.
 - An ACCEPTED ACK before all items were sent is a stale ACK of an earlier exchange and is ignored.
 """
 
@@ -142,6 +146,7 @@ class UploadMachine:
         self.error: Exception | None = None
         self.resent_items = 0
         self.ignored = 0
+        self._nack: int | None = None  # a NACK that stands unless the vehicle goes on
         self._highest = -1  # highest seq requested so far
         self._attempts = 0  # sends of the message we are waiting an answer to
 
@@ -181,7 +186,7 @@ class UploadMachine:
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             return self._on_request(int(msg.seq), now)
         if kind == "MISSION_ACK":
-            return self._on_ack(int(msg.type))
+            return self._on_ack(int(msg.type), now)
         return []
 
     def _on_request(self, seq: int, now: float) -> list[Any]:
@@ -198,6 +203,8 @@ class UploadMachine:
             # timeout reports the item it never asked for.
             self.ignored += 1
             return []
+        if seq >= self._highest:
+            self._nack = None  # the vehicle goes on: an earlier NACK was not final
         if seq > self._highest:
             self._highest = seq
             if self.progress is not None:
@@ -206,27 +213,43 @@ class UploadMachine:
         self.deadline = now + self.timeout
         return [self._item(seq)]
 
-    def _on_ack(self, result: int) -> list[Any]:
+    def _on_ack(self, result: int, now: float) -> list[Any]:
         n = len(self.items)
-        all_sent = self._highest == n - 1
         if result == MavMissionResult.ACCEPTED:
-            if not all_sent:
+            if self._highest != n - 1:
                 return []  # stale ACK of an earlier exchange
             self.acked = True
             self.done = True
             return []
-        if result == MavMissionResult.INVALID_SEQUENCE and self._highest >= 0:
-            return []  # recoverable: the vehicle re-requests what it wants
-        return self._fail(mission_result_error(self.vehicle, self.operation, result))
+        if self._highest < 0:
+            # An answer to MISSION_COUNT. A refusal is said again when asked again; a stale NACK
+            # of an earlier exchange is followed by the real answer. So ask once more at once.
+            if self._nack is not None:
+                return self._fail(mission_result_error(self.vehicle, self.operation, result))
+            self._nack = result
+            self._attempts += 1
+            self.deadline = now + self.timeout
+            return [self._count()]
+        if result == MavMissionResult.INVALID_SEQUENCE:
+            return []  # out of sequence is recoverable; the vehicle re-requests what it wants
+        if result == MavMissionResult.OPERATION_CANCELLED:
+            return self._fail(mission_result_error(self.vehicle, self.operation, result))
+        if self._nack is None:
+            # Held for one timeout: final unless the vehicle goes on requesting.
+            self._nack = result
+            self.deadline = now + self.timeout
+        return []
 
     def on_timeout(self, now: float) -> list[Any]:
         """Nothing came for ``timeout`` seconds: resend, or give up."""
         if self.done:
             return []
         n = len(self.items)
+        if self._nack is not None:
+            return self._fail(mission_result_error(self.vehicle, self.operation, self._nack))
         final = n > 0 and self._highest == n - 1
         if self._attempts > (self.ack_retries if final else self.retries):
-            if n > 0 and self._highest == n - 1:
+            if final:
                 # Every item was requested and sent: the ACK is lost or the vehicle silent.
                 # The verification download decides; this is not a failure by itself.
                 self.done = True

@@ -56,19 +56,24 @@ class FakeVehicle:
     """Vehicle side of the mission protocol (see module docstring).
 
     Knobs: ``storage`` "atomic" or "inplace"; ``silent`` (never answers); ``nack_count`` (code
-    answered to MISSION_COUNT); ``nack_item`` ((seq, code): answered to that item, ends the
-    upload); ``die_after`` (stops answering after that many items of an upload); ``legacy``
-    (requests with MISSION_REQUEST); ``nack_out_of_sequence`` (ArduPilot-style NACK
-    INVALID_SEQUENCE on an unexpected item); ``reack_duplicate_last`` (PX4-style: a repeated last
-    item after completion is ACKed again); ``alter`` (function applied to each stored item);
-    ``ack_clear_only`` (ACKs a clear but keeps the items); ``clear_result`` (answer to a clear);
-    ``command_result`` per command id.
+    answered to MISSION_COUNT, ``nack_count_times`` times or always); ``spurious_nack`` ((seq,
+    code): a NACK after that item, then the upload goes on, as PX4 answers a late duplicate
+    MISSION_COUNT); ``nack_list_once`` (code answered once to MISSION_REQUEST_LIST);
+    ``nack_item`` ((seq, code): answered to that item, ends the upload); ``die_after`` (stops
+    answering after that many items of an upload); ``legacy`` (requests with MISSION_REQUEST);
+    ``nack_out_of_sequence`` (ArduPilot-style NACK INVALID_SEQUENCE on an unexpected item);
+    ``reack_duplicate_last`` (PX4-style: a repeated last item after completion is ACKed again);
+    ``alter`` (function applied to each stored item); ``ack_clear_only`` (ACKs a clear but keeps
+    the items); ``clear_result`` (answer to a clear); ``command_result`` per command id.
     """
 
     sysid: int = 1
     storage: str = "atomic"
     silent: bool = False
     nack_count: int | None = None
+    nack_count_times: int | None = None
+    spurious_nack: tuple[int, int] | None = None
+    nack_list_once: int | None = None
     nack_item: tuple[int, int] | None = None
     die_after: int | None = None
     legacy: bool = False
@@ -119,6 +124,9 @@ class FakeVehicle:
         if kind == "MISSION_ITEM_INT":
             return self._on_item(msg, mt, now)
         if kind == "MISSION_REQUEST_LIST":
+            if self.nack_list_once is not None:
+                code, self.nack_list_once = self.nack_list_once, None
+                return [self._ack(code, mt)]
             return [mavlink.MAVLink_mission_count_message(255, 190, len(self.stored[mt]), mt)]
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             items = self.stored[mt]
@@ -182,7 +190,9 @@ class FakeVehicle:
         return [mavlink.MAVLink_mission_current_message(seq, len(self.stored[0]))]
 
     def _on_count(self, count: int, mt: int, now: float) -> list[Any]:
-        if self.nack_count is not None:
+        if self.nack_count is not None and self.nack_count_times != 0:
+            if self.nack_count_times is not None:
+                self.nack_count_times -= 1
             return [self._ack(self.nack_count, mt)]
         if count == 0:
             self.stored[mt] = []
@@ -250,6 +260,8 @@ class FakeVehicle:
             self._end_rx()
             return [self._ack(ACCEPTED, mt)]
         self.deadline = now + self.item_timeout
+        if self.spurious_nack is not None and self.spurious_nack[0] == seq:
+            return [self._ack(self.spurious_nack[1], mt), self._request(rx["next"], mt)]
         return [self._request(rx["next"], mt)]
 
     def on_timer(self, now: float) -> list[Any]:

@@ -156,6 +156,39 @@ def test_every_nack_code_at_count_is_a_typed_error(fakes, code):
     assert link.name in text and "fence upload" in text and f"MAV_MISSION_{code.name}" in text
 
 
+def test_refusal_at_count_is_reported_without_waiting(fakes, clock):
+    """A vehicle refusing every MISSION_COUNT is reported after two NACKs, not after timeouts."""
+    link = fakes.Link(fakes.Vehicle(nack_count=mavlink.MAV_MISSION_NO_SPACE), clock)
+    with pytest.raises(r.MissionNoSpace):
+        MissionClient(link, FAST).upload(fakes.waypoints(5))
+    assert clock.monotonic() < FAST.timeout
+    assert sum(m.get_type() == "MISSION_COUNT" for m in link.sent) == 2
+
+
+def test_single_stale_nack_at_count_does_not_fail(fakes):
+    """One NACK answering MISSION_COUNT, then the vehicle takes the resent count: verified."""
+    vehicle = fakes.Vehicle(nack_count=mavlink.MAV_MISSION_ERROR, nack_count_times=1)
+    items = fakes.waypoints(6)
+    out = MissionClient(fakes.Link(vehicle), FAST).upload_verified(items)
+    assert out.state is MissionState.VERIFIED and same_items(vehicle.stored[0], items)
+
+
+@pytest.mark.parametrize("code", [mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_DENIED])
+def test_nack_mid_upload_that_the_vehicle_survives(fakes, code):
+    """A NACK mid-upload followed by further requests (PX4's busy answer) is not final."""
+    vehicle = fakes.Vehicle(spurious_nack=(3, code))
+    items = fakes.waypoints(9)
+    out = MissionClient(fakes.Link(vehicle), FAST).upload_verified(items)
+    assert out.state is MissionState.VERIFIED and same_items(vehicle.stored[0], items)
+
+
+def test_stale_nack_before_download_count(fakes):
+    """A NACK answering MISSION_REQUEST_LIST once, then the real count: the download succeeds."""
+    stored = fakes.waypoints(5)
+    vehicle = fakes.Vehicle(stored={0: stored, 1: [], 2: []}, nack_list_once=1)
+    assert same_items(MissionClient(fakes.Link(vehicle), FAST).download(), stored)
+
+
 def test_nack_mid_upload_on_inplace_vehicle_leaves_a_mix_reported_unknown(fakes):
     """An ArduPilot-like vehicle refusing item 6 holds new items 0-5 and old ones after: unknown."""
     old, new = fakes.waypoints(12, seed=1), fakes.waypoints(12, seed=2)

@@ -98,8 +98,12 @@ def test_snap_cost_matches_dense_kkt(seed: int) -> None:
 def test_any_feasible_perturbation_costs_more(seed: int) -> None:
     """Prescribing other derivatives at the free knots only raises the snap cost."""
     durations, points, fixed, derivs = _random_problem(seed)
-    if fixed.all():
-        pytest.skip("no free knot")
+    if durations.size < 2:  # make room for a free knot
+        durations = np.append(durations, 1.3)
+        points = np.vstack([points, points[-1] + 4.0])
+        fixed = np.append(fixed, True)
+        derivs = np.concatenate([derivs, np.zeros((1, 3, 3))])
+    fixed[1] = False
     base = solve_min_snap(durations, points, fixed, derivs)
     cost = snap_cost(base, durations)
     at_start = [evaluate_segments(base, durations, np.array([0.0]), k)[:, 0] for k in (1, 2, 3)]

@@ -1,0 +1,116 @@
+"""The knots a UAV's trajectory passes, and the trajectory through them.
+
+A :class:`Knot` is a waypoint of the plan (or a vertex added by the repairs)
+with what the solver needs to know about it: whether the UAV rests there,
+whether its times are synchronisation times (never moved), the speed limit of
+the leg that starts there, and, for cruise knots and pinned vertices, a
+prescribed velocity. :func:`solve_knots` turns a knot sequence into a
+:class:`~gcsplan.planning.model.Trajectory`: one minimum-snap motion segment per
+leg, and a constant segment for every hold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import PlanningError
+from .minsnap import solve_min_snap
+from .model import Trajectory, Waypoint
+
+__all__ = ["Knot", "describe", "knot_arrays", "solve_knots"]
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Knot:
+    """A point the trajectory passes at a fixed time.
+
+    ``waypoint`` carries position (ENU m) and times (s); ``rest`` stops there
+    (v = a = j = 0); ``sync`` times must never move; ``leg_limit`` (m/s) and
+    ``leg_zone`` describe the leg that starts here (``leg_zone`` is the zone id
+    when it is the son's leg inside its zone); ``velocity`` is prescribed (m/s,
+    ENU, with zero acceleration and jerk) at cruise knots and pinned vertices;
+    ``origin`` says who made the knot: the plan, the collision repair or the
+    limit repair (``"ramp"``: a cruise knot).
+    """
+
+    waypoint: Waypoint
+    rest: bool
+    sync: bool
+    leg_limit: float
+    leg_zone: str | None = None
+    velocity: Vec3 | None = None
+    origin: Literal["plan", "collision", "ramp"] = "plan"
+
+
+def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Positions (K, 3) m, arrival (K,) s and departure (K,) s of the knots."""
+    p = np.array([k.waypoint.enu for k in knots], dtype=float)
+    arr = np.array([k.waypoint.arrival for k in knots], dtype=float)
+    dep = np.array([k.waypoint.departure for k in knots], dtype=float)
+    return p, arr, dep
+
+
+def describe(knot: Knot, index: int) -> str:
+    """``waypoint 4 (target t3)``, ``waypoint 9 (entry of zone z1)``: for messages."""
+    w = knot.waypoint
+    label = w.kind if w.id is None else f"{w.kind} {w.id}"
+    if w.zone is not None and w.kind in ("entry", "exit", "father"):
+        label += f" of zone {w.zone}"
+    return f"waypoint {index} ({label})"
+
+
+def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray, FloatArray]:
+    """The minimum-snap trajectory through the knots, with a hold segment at every hold.
+
+    Returns ``(trajectory, coefficients (3, K-1, 8) of the motion legs, leg durations)``.
+
+    Raises
+    ------
+    PlanningError
+        Fewer than two knots, a knot reached before the previous one is left, or a
+        knot left before it is reached (the message names UAV and waypoints).
+    """
+    if len(knots) < 2:
+        raise PlanningError(f"UAV {uav}: a trajectory needs at least two waypoints")
+    p, arr, dep = knot_arrays(knots)
+    tau = arr[1:] - dep[:-1]
+    hold = dep - arr
+    bad = np.flatnonzero(~(tau > 0))
+    if bad.size:
+        i = int(bad[0])
+        raise PlanningError(
+            f"UAV {uav}: {describe(knots[i + 1], i + 1)} is reached at {arr[i + 1]:.3f} s, "
+            f"not after {describe(knots[i], i)} is left at {dep[i]:.3f} s"
+        )
+    if np.any(hold < 0):
+        i = int(np.flatnonzero(hold < 0)[0])
+        raise PlanningError(f"UAV {uav}: {describe(knots[i], i)} departs before it arrives")
+    fixed = np.array([k.rest or k.velocity is not None for k in knots])
+    deriv = np.zeros((len(knots), 3, 3))
+    for i, k in enumerate(knots):
+        if k.velocity is not None and not k.rest:
+            deriv[i, 0] = k.velocity
+    coef = solve_min_snap(tau, p, fixed, deriv)
+    # Interleave hold segments (constant position) before the leg that leaves each held knot.
+    has_hold = hold > 0
+    n_seg = tau.size + int(np.count_nonzero(has_hold))
+    holds_upto = np.cumsum(has_hold)  # holds at knots 0..i
+    leg_pos = np.arange(tau.size) + holds_upto[:-1]
+    all_coef = np.zeros((3, n_seg, coef.shape[2]))
+    times = np.empty(n_seg)
+    all_coef[:, leg_pos, :] = coef
+    times[leg_pos] = tau
+    held = np.flatnonzero(has_hold)
+    hold_pos = held + holds_upto[held] - 1
+    all_coef[:, hold_pos, 0] = p[held].T
+    times[hold_pos] = hold[held]
+    traj = Trajectory(start_time=float(arr[0]), segment_times=times, coefficients=all_coef)
+    return traj, coef, tau

@@ -1,0 +1,262 @@
+"""Flyable synchronised trajectories for a FleetPlan (paper Section 6).
+
+:func:`build_trajectories` takes the routes and schedule of the planning core
+(timed waypoints, ``trajectory=None``) and gives every UAV a minimum-snap
+piecewise polynomial (degree 7, segment times fixed by the schedule) that
+
+- passes every waypoint at its time, at rest (v = a = j = 0) at the start, the
+  end, every launch slot, every ``stop`` waypoint and every hold, and flies
+  through the others with continuity up to the sixth derivative;
+- never enters an inflated obstacle or a zone it may not enter (repaired by
+  vertices on the straight path, eq. 10 times, Figure 9);
+- respects |v| <= v_cruise, |v| <= v_chall for the son inside its zone and
+  |a| <= max_acceleration everywhere (repaired by re-timing the intervals
+  between synchronisation points, whose times never move: zone entries and
+  exits and every father waypoint);
+
+and reports the smallest distance between any two UAVs. A plan that cannot
+meet this raises :class:`~gcsplan.errors.PlanningError`; nothing else reaches the
+exporter. The maths is in :mod:`.minsnap`, the repairs in :mod:`.repair` and
+:mod:`.retime`, the separation in :mod:`.separation`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from .knots import Knot
+from .model import FleetPlan, UavPlan, ZonePlan
+from .repair import RepairParams, fit_route
+from .separation import pair_separations
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario.model import Scenario
+    from .obstacles import ObstacleField
+
+__all__ = ["SYNC_KINDS", "TrajectoryParams", "build_trajectories", "route_knots"]
+
+SYNC_KINDS = frozenset({"entry", "exit", "father"})
+"""Waypoint kinds whose arrival and departure times are synchronisation times."""
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    """Settings of the trajectory stage.
+
+    Parameters
+    ----------
+    sample_spacing : float
+        Largest distance (m) between collision-check samples along a trajectory, in (0, 0.5].
+    collision_tolerance : float
+        Depth (m) of intrusion into an inflated obstacle that still counts as clear
+        (the trajectory then keeps at least ``safety_margin - collision_tolerance``
+        from the obstacle itself); >= 0.
+    separation_step : float
+        Sampling step (s) of the UAV-to-UAV separation check, in (0, 0.1].
+    max_collision_passes, max_retimes : int
+        Bounds on the repair passes for collisions, and on the re-timings of one
+        interval between synchronisation points, >= 1.
+    speed_design, accel_design : float
+        Fractions of the speed and acceleration limits a re-timed interval plans
+        with (the polynomial's own overshoot takes the rest), in (0, 1].
+    min_cruise : float
+        Shortest cruise phase (m) that gets its own cruise knots when re-timing.
+    """
+
+    sample_spacing: float = 0.5
+    collision_tolerance: float = 0.05
+    separation_step: float = 0.1
+    max_collision_passes: int = 12
+    max_retimes: int = 6
+    speed_design: float = 0.95
+    accel_design: float = 0.9
+    min_cruise: float = 1.0
+
+    def __post_init__(self) -> None:
+        def bad(name: str, rule: str) -> ParameterError:
+            return ParameterError(f"{name}: expected {rule}, got {getattr(self, name)!r}")
+
+        if not 0 < self.sample_spacing <= 0.5:
+            raise bad("sample_spacing", "a value in (0, 0.5] m")
+        if not self.collision_tolerance >= 0:
+            raise bad("collision_tolerance", "a value >= 0 m")
+        if not 0 < self.separation_step <= 0.1:
+            raise bad("separation_step", "a value in (0, 0.1] s")
+        for name in ("max_collision_passes", "max_retimes"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise bad(name, "an integer >= 1")
+        for name in ("speed_design", "accel_design"):
+            if not 0 < getattr(self, name) <= 1:
+                raise bad(name, "a fraction in (0, 1]")
+        if not self.min_cruise > 0:
+            raise bad("min_cruise", "a value > 0 m")
+
+    def repair(self) -> RepairParams:
+        """The matching :class:`RepairParams`."""
+        return RepairParams(
+            spacing=self.sample_spacing,
+            collision_tolerance=self.collision_tolerance,
+            max_collision_passes=self.max_collision_passes,
+            max_retimes=self.max_retimes,
+            speed_design=self.speed_design,
+            accel_design=self.accel_design,
+            min_cruise=self.min_cruise,
+        )
+
+
+def route_knots(
+    uav: UavPlan, zones: Sequence[ZonePlan], cruise_speed: float, challenging_speed: float
+) -> list[Knot]:
+    """The knots of one UAV's route: rest, synchronisation and the speed limit of each leg.
+
+    A leg is the son's leg inside its zone (limit ``challenging_speed``) from the
+    zone's ``entry`` waypoint to its ``exit`` waypoint, or, for a route without
+    them, between two consecutive waypoints of that zone; every other leg has the
+    limit ``cruise_speed``.
+    """
+    son_of = {z.id for z in zones if z.son == uav.id}
+    wps = uav.waypoints
+    last = len(wps) - 1
+    inside: str | None = None
+    knots = []
+    for i, w in enumerate(wps):
+        if w.kind == "entry" and w.zone in son_of:
+            inside = w.zone
+        elif w.kind == "exit" and w.zone == inside:
+            inside = None
+        leg_zone = inside
+        if leg_zone is None and i < last and w.zone in son_of and wps[i + 1].zone == w.zone:
+            leg_zone = w.zone
+        rest = w.stop or w.hold > 0 or w.kind == "slot" or i in (0, last)
+        knots.append(
+            Knot(
+                waypoint=w,
+                rest=rest,
+                sync=w.kind in SYNC_KINDS,
+                leg_limit=challenging_speed if leg_zone is not None else cruise_speed,
+                leg_zone=leg_zone,
+            )
+        )
+    return knots
+
+
+class _Blocker:
+    """Penetration depth into what blocks one UAV: its obstacle field, and the ground."""
+
+    def __init__(self, field: ObstacleField, uav: int, sons: Mapping[str, int]) -> None:
+        self.field, self.uav, self.sons = field, uav, sons
+
+    def depth(self, points: np.ndarray) -> np.ndarray:
+        d = np.maximum(0.0, -points[:, 2])
+        inside = self.field.inside(points, self.uav, self.sons)
+        if np.any(inside):
+            clear = self.field.clearance(points[inside], self.uav, self.sons)
+            d[inside] = np.maximum(d[inside], -clear)
+        return d
+
+    def name(self, point: np.ndarray) -> str:
+        which = self.field.which(point[None, :], self.uav, self.sons)[0]
+        if which is None:
+            return "the ground" if point[2] < 0 else "an obstacle"
+        kind = next(p.kind for p in self.field.prisms if p.id == which)
+        return f"{'zone' if kind == 'zone' else kind.replace('_', '-')} {which}"
+
+
+def build_trajectories(
+    scenario: Scenario, plan: FleetPlan, params: TrajectoryParams | None = None
+) -> FleetPlan:
+    """A new plan with a repaired, limit-checked trajectory for every UAV.
+
+    Per UAV: ``trajectory``, ``max_speed``, ``max_acceleration``, the waypoints
+    with the repair vertices (kind ``vertex``) inserted and re-timed waypoints
+    where an interval was re-timed, and ``flight_time`` (landing time). Top level:
+    ``mission_time``, ``min_separation`` (m, all pairs, sampled at
+    ``separation_step``), ``timings["trajectory"]`` (s) and, in ``metrics``,
+    ``warnings`` (pairs closer than the safety margin), ``separation`` (closest
+    pair and time) and ``trajectory_repairs`` (per UAV).
+
+    Raises
+    ------
+    PlanningError
+        A UAV's trajectory cannot be made collision-free within its limits without
+        moving a synchronisation time (the message names UAV, place or time, limit
+        and value).
+    """
+    from .obstacles import ObstacleField  # the planning core's geometry
+
+    prm = params or TrajectoryParams()
+    start = time.perf_counter()
+    field = ObstacleField.from_scenario(scenario)
+    sons = {z.id: z.son for z in plan.zones if z.son is not None}
+    fleet = scenario.fleet
+    repair_params = prm.repair()
+    uavs = []
+    repairs: list[dict[str, Any]] = []
+    for u in plan.uavs:
+        knots = route_knots(u, plan.zones, fleet.cruise_speed, fleet.challenging_speed)
+        blocker = _Blocker(field, u.id, sons)
+        fit = fit_route(
+            knots, u.id, fleet.max_acceleration, blocker.depth, blocker.name, repair_params
+        )
+        tr = fit.trajectory
+        uavs.append(
+            replace(
+                u,
+                waypoints=tuple(k.waypoint for k in fit.knots),
+                trajectory=tr,
+                max_speed=fit.max_speed,
+                max_acceleration=fit.max_acceleration,
+                flight_time=tr.end_time,
+            )
+        )
+        repairs.append(
+            {
+                "uav": u.id,
+                "collision_vertices": fit.collision_vertices,
+                "stops_added": fit.stops_added,
+                "cruise_vertices": sum(1 for k in fit.knots if k.origin == "ramp"),
+                "retimed_intervals": fit.retimed_intervals,
+                "passes": fit.passes,
+            }
+        )
+    margin = scenario.planning.safety_margin
+    pairs = pair_separations(
+        [u.id for u in uavs],
+        [u.trajectory for u in uavs if u.trajectory is not None],
+        prm.separation_step,
+        refine_below=margin,
+    )
+    metrics = dict(plan.metrics)
+    warnings = list(metrics.get("warnings", []))
+    for s in pairs:
+        if s.distance < margin:
+            warnings.append(
+                f"UAV {s.uav_a} and UAV {s.uav_b} come within {s.distance:.2f} m of each other "
+                f"at t = {s.time:.1f} s (safety margin {margin:g} m)"
+            )
+    metrics["warnings"] = warnings
+    if pairs:
+        closest = pairs[0]
+        metrics["separation"] = {
+            "uavs": [closest.uav_a, closest.uav_b],
+            "distance": closest.distance,
+            "time": closest.time,
+        }
+    metrics["trajectory_repairs"] = repairs
+    timings = dict(plan.timings)
+    timings["trajectory"] = time.perf_counter() - start
+    return replace(
+        plan,
+        uavs=tuple(uavs),
+        mission_time=max(u.flight_time for u in uavs),
+        min_separation=pairs[0].distance if pairs else None,
+        timings=timings,
+        metrics=metrics,
+    )

@@ -127,7 +127,11 @@ class PlanningParams:
         Metres by which obstacle footprints are inflated and ceilings raised (paper: 3 m).
     alpha_min, alpha_max : float
         Bounds of the quadratic alpha(k) schedule of eq. 2: alpha_min at the first and
-        last assignment steps, alpha_max at k = n/2. 0 < alpha_min <= alpha_max.
+        last assignment steps, alpha_max at k = n/2. 0 < alpha_min <= alpha_max. The
+        paper gives no values; the defaults (0.1, 1.0) were tuned on seeded random
+        instances (bench/routing.py): mean Δρ below 2 % against the exact min-max
+        optimum for n <= 9 with the insertion alone. Larger alpha favours the shortest
+        total, smaller the most even path lengths.
     slot_spacing : float
         Metres between neighbouring launch and landing slots around the depot.
     improve : bool
@@ -135,8 +139,8 @@ class PlanningParams:
     """
 
     safety_margin: float = 3.0
-    alpha_min: float = 0.5
-    alpha_max: float = 5.0
+    alpha_min: float = 0.1
+    alpha_max: float = 1.0
     slot_spacing: float = 5.0
     improve: bool = True
 

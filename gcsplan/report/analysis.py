@@ -110,7 +110,8 @@ def flown_length(uav: UavPlan, step: float = 0.05) -> float:
     if uav.trajectory is None:
         p = np.array([w.enu for w in uav.waypoints], dtype=float)
         return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
-    p = uav.trajectory.evaluate(time_grid(*_span(uav), step))
+    t = np.union1d(time_grid(*_span(uav), step), uav.trajectory.knots)  # corners exactly
+    p = uav.trajectory.evaluate(t)
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 

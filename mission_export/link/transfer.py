@@ -74,6 +74,9 @@ class TransferParams:
     attempts : int
         Whole upload-and-verify attempts when an attempt fails by timeout or mismatch
         (a refusal by the vehicle is not retried).
+    verify_downloads : int
+        Tries of the verification download that follows an upload before the attempt counts
+        as failed (a download that times out says nothing about the upload).
     alt_tolerance : float
         Largest altitude difference accepted by the verification, metres.
     skip_home_item : bool
@@ -85,6 +88,7 @@ class TransferParams:
     retries: int = 5
     ack_retries: int = 2
     attempts: int = 2
+    verify_downloads: int = 2
     alt_tolerance: float = ALT_TOLERANCE_M
     skip_home_item: bool = False
 
@@ -98,6 +102,10 @@ class TransferParams:
                 raise ParameterError(
                     f"TransferParams.{name} must be >= 0, got {getattr(self, name)!r}"
                 )
+        if self.verify_downloads < 1:
+            raise ParameterError(
+                f"TransferParams.verify_downloads must be >= 1, got {self.verify_downloads!r}"
+            )
         if self.attempts < 1:
             raise ParameterError(f"TransferParams.attempts must be >= 1, got {self.attempts!r}")
         if not self.alt_tolerance >= 0:
@@ -417,6 +425,18 @@ class MissionClient:
         run_exchange(machine, self.link)
         return machine.items
 
+    def _verify_download(
+        self, mission_type: int, progress: Progress | None, phase: str, notes: list[str]
+    ) -> list[MissionItem]:
+        for attempt in range(1, self.params.verify_downloads + 1):
+            try:
+                return self._download(mission_type, progress, phase)
+            except TransferTimeout as exc:
+                if attempt == self.params.verify_downloads:
+                    raise
+                notes.append(f"read-back {attempt}: {exc}")
+        raise AssertionError("unreachable")
+
     def upload(
         self,
         items: Sequence[MissionItem],
@@ -518,7 +538,7 @@ class MissionClient:
                         notes.append(
                             f"{name} ACK not heard (attempt {attempt}); verified by read-back"
                         )
-                    got = self._download(mission_type, progress, f"{name} verify")
+                    got = self._verify_download(mission_type, progress, f"{name} verify", notes)
                     diff = compare_items(items, got, p.alt_tolerance, skip_first=skip)
                     if diff is not None:
                         raise MissionMismatch(self.link.name, mission_type, diff)

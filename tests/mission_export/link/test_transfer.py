@@ -125,6 +125,24 @@ def test_final_ack_never_heard_still_verified_by_download(fakes, clock):
     assert same_items(vehicle.stored[0], items)
 
 
+def test_failed_read_back_is_retried_without_reuploading(fakes, clock):
+    """A verification download that times out is tried again; the upload is not repeated."""
+    dropped = []
+
+    def drop_counts(m):
+        if m.get_type() == "MISSION_COUNT" and len(dropped) < 6:
+            dropped.append(m)
+            return True
+        return False
+
+    vehicle = fakes.Vehicle()
+    link = fakes.Link(vehicle, clock, drop_down=drop_counts)
+    out = MissionClient(link, FAST).upload_verified(fakes.waypoints(5))
+    assert out.state is MissionState.VERIFIED and out.attempts == 1
+    assert sum(m.get_type() == "MISSION_COUNT" for m in link.sent) == 1
+    assert any(n.startswith("read-back 1:") for n in out.notes)
+
+
 def test_silent_vehicle_times_out_naming_it(fakes, clock):
     """A vehicle that never answers gives TransferTimeout naming it, after (retries+1) timeouts."""
     link = fakes.Link(fakes.Vehicle(silent=True), clock)

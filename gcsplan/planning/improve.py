@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .routes import FatherSlot, Routes, _interleave, crossing_mask, zone_order_acyclic
+from .routes import FatherSlot, Routes, _interleave, crossing_pairs, zone_order_acyclic
 
 __all__ = ["ImproveParams", "improve_routes", "untangle_routes"]
 
@@ -100,6 +100,7 @@ class _Search:
         self.r = routes
         self.p = params
         self.d = routes.table.lengths
+        self._pairs: NDArray[np.intp] | None = None
 
     # -------------------------------------------------------------- objective
     def _key(self, lengths: FloatArray) -> tuple[float, float]:
@@ -146,11 +147,21 @@ class _Search:
             locs.append(good)
         if not maxs:
             return []
-        mx, sm = np.concatenate(maxs), np.concatenate(sums)
-        gn, lc = np.concatenate(gens), np.concatenate(locs)
-        order = np.lexsort((sm, mx))
-        top = order[: limit if limit is not None else self.p.tries_per_iteration * 4]
-        return [(float(mx[k]), float(sm[k]), out[gn[k]][2](int(lc[k]))) for k in top]
+        cap = limit if limit is not None else self.p.tries_per_iteration * 4
+        # best first within each move type, the types taken in turn, so that one type
+        # whose best moves all break a rule does not hide the others
+        per_type = []
+        for mx, sm, gn, lc in zip(maxs, sums, gens, locs, strict=True):
+            order = np.lexsort((sm, mx))[:cap]
+            per_type.append([(float(mx[k]), float(sm[k]), int(gn[k]), int(lc[k])) for k in order])
+        merged = []
+        for rank in range(cap):
+            for lst in per_type:
+                if rank < len(lst):
+                    merged.append(lst[rank])
+            if len(merged) >= cap:
+                break
+        return [(m_, s_, out[g][2](k)) for m_, s_, g, k in merged[:cap]]
 
     def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
@@ -248,39 +259,39 @@ class _Search:
 
     def _two_opt_star(self):  # type: ignore[no-untyped-def]
         r, d, L = self.r, self.d, self.r.lengths
-        maxs, sums, makers = [], [], []
-        pref = [np.concatenate([[0.0], np.cumsum(d[np.asarray(rt)[:-1], np.asarray(rt)[1:]])])
-                for rt in r.routes]
-        for a in range(r.m):
-            ga = np.array(r.open_gaps(r.routes[a]))
-            if ga.size == 0:
-                continue
-            ra = np.asarray(r.routes[a])
-            for b in range(a + 1, r.m):
-                gb = np.array(r.open_gaps(r.routes[b]))
-                if gb.size == 0:
-                    continue
-                rb = np.asarray(r.routes[b])
-                i, j = np.meshgrid(ga, gb, indexing="ij")
-                i, j = i.ravel(), j.ravel()
-                new_a = pref[a][i - 1] + d[ra[i - 1], rb[j]] + (L[b] - pref[b][j])
-                new_b = pref[b][j - 1] + d[rb[j - 1], ra[i]] + (L[a] - pref[a][i])
-                trivial = ((i == 1) & (j == 1)) | ((i == len(ra) - 1) & (j == len(rb) - 1))
-                keep = ~trivial
-                i, j, new_a, new_b = i[keep], j[keep], new_a[keep], new_b[keep]
-                rest = self._max_except(np.full(i.shape, a), np.full(i.shape, b))
-                maxs.append(np.maximum(rest, np.maximum(new_a, new_b)))
-                sums.append(L.sum() - L[a] - L[b] + new_a + new_b)
-                makers.append(np.stack([np.full(i.shape, a), np.full(i.shape, b), i, j], axis=1))
-        if not maxs:
+        owner, gap, pref_before, pref_at, node_before, node_at, last = [], [], [], [], [], [], []
+        for h, rt in enumerate(r.routes):
+            ra = np.asarray(rt)
+            pref = np.concatenate([[0.0], np.cumsum(d[ra[:-1], ra[1:]])])
+            g = np.array(r.open_gaps(rt), dtype=np.intp)
+            owner.append(np.full(g.size, h))
+            gap.append(g)
+            pref_before.append(pref[g - 1])
+            pref_at.append(pref[g])
+            node_before.append(ra[g - 1])
+            node_at.append(ra[g])
+            last.append(np.full(g.size, len(rt) - 1))
+        if not gap:
             return np.zeros(0), np.zeros(0), None
-        params = np.concatenate(makers)
+        ow, gp = np.concatenate(owner), np.concatenate(gap)
+        pb, pa = np.concatenate(pref_before), np.concatenate(pref_at)
+        nb, na = np.concatenate(node_before), np.concatenate(node_at)
+        ln = np.concatenate(last)
+        x, y = np.nonzero(ow[:, None] < ow[None, :])
+        a, b = ow[x], ow[y]
+        new_a = pb[x] + d[nb[x], na[y]] + (L[b] - pa[y])
+        new_b = pb[y] + d[nb[y], na[x]] + (L[a] - pa[x])
+        trivial = ((gp[x] == 1) & (gp[y] == 1)) | ((gp[x] == ln[x]) & (gp[y] == ln[y]))
+        keep = ~trivial
+        x, y, a, b, new_a, new_b = x[keep], y[keep], a[keep], b[keep], new_a[keep], new_b[keep]
+        rest = self._max_except(a, b)
+        new_max = np.maximum(rest, np.maximum(new_a, new_b))
+        new_sum = L.sum() - L[a] - L[b] + new_a + new_b
 
         def make(k: int) -> _StarMaker:
-            a, b, x, y = (int(v) for v in params[k])
-            return _StarMaker(a, b, x, y)
+            return _StarMaker(int(a[k]), int(b[k]), int(gp[x[k]]), int(gp[y[k]]))
 
-        return np.concatenate(maxs), np.concatenate(sums), make
+        return new_max, new_sum, make
 
     # -------------------------------------------------------------- checks
     def feasible(self, new: dict[int, list[int]]) -> bool:
@@ -303,18 +314,32 @@ class _Search:
         seqs = [r.zone_events(new.get(h, r.routes[h])) for h in range(r.m)]
         return zone_order_acyclic(seqs)
 
+    def _pair_counts(self) -> NDArray[np.intp]:
+        """(m, m) crossings between every two current routes (cached until a move)."""
+        if self._pairs is None:
+            a, b, owner = self.r._all_segments()
+            ki, mi = crossing_pairs(a, b, a, b, self.r.vertical)
+            c = np.zeros((self.r.m, self.r.m), dtype=np.intp)
+            keep = owner[ki] < owner[mi]
+            np.add.at(c, (owner[ki][keep], owner[mi][keep]), 1)
+            self._pairs = c + c.T
+        return self._pairs
+
     def _crossings_ok(self, new: dict[int, list[int]], strict: bool = False) -> bool:
         r = self.r
         hs = list(new)
+        pairs = self._pair_counts()
+        inside = np.isin(np.arange(r.m), hs)
+        before = int(pairs[inside][:, ~inside].sum())
+        before += int(np.triu(pairs[np.ix_(inside, inside)], 1).sum())
+        polys = [r.path_of(new[h]) for h in hs]
+        a0 = np.vstack([p[:-1] for p in polys])
+        a1 = np.vstack([p[1:] for p in polys])
+        own = np.concatenate([np.full(p.shape[0] - 1, k) for k, p in enumerate(polys)])
         b0, b1 = r.others_segments(hs)
-
-        def count(polys: list[FloatArray]) -> int:
-            n = 0
-            for k, p in enumerate(polys):
-                n += int(crossing_mask(p[:-1], p[1:], b0, b1, r.vertical).sum())
-                for q in polys[k + 1 :]:
-                    n += int(crossing_mask(p[:-1], p[1:], q[:-1], q[1:], r.vertical).sum())
-            return n
+        after = int(crossing_pairs(a0, a1, b0, b1, r.vertical)[0].size)
+        ki, mi = crossing_pairs(a0, a1, a0, a1, r.vertical)
+        after += int(np.count_nonzero(own[ki] < own[mi]))
 
         def interleave(rts: dict[int, list[int]]) -> int:
             n = 0
@@ -326,9 +351,8 @@ class _Search:
                         n += 1
             return n
 
-        old = {h: r.routes[h] for h in hs}
-        before = count([r.polyline(h) for h in hs]) + interleave(old)
-        after = count([r.path_of(new[h]) for h in hs]) + interleave(new)
+        before += interleave({h: r.routes[h] for h in hs})
+        after += interleave(new)
         return after < before if strict else after <= before
 
     def untangle(self) -> int:
@@ -346,6 +370,7 @@ class _Search:
                 if self._crossings_ok(new, strict=True):
                     for h, route in new.items():
                         self.r.set_route(h, route)
+                    self._pairs = None
                     self._refresh_roles()
                     moves += 1
                     applied = True
@@ -381,6 +406,7 @@ class _Search:
                 if self.feasible(new):
                     for h, route in new.items():
                         self.r.set_route(h, route)
+                    self._pairs = None
                     self._refresh_roles()
                     moves += 1
                     applied = True

@@ -9,7 +9,8 @@ stop) -> ``slot`` (ground, stop).
 
 The depot of the paper is replaced by the UAV's slot: a vertical leg leaving
 the depot is moved above the slot, and where the shifted first (or last) leg
-would touch an obstacle the path goes through the depot instead. A son gets an
+would touch an obstacle (or a zone) the leg is planned afresh from the slot
+on the edge table. A son gets an
 ``entry`` and an ``exit`` waypoint where its path enters and leaves its zone's
 prism (a_h^c, b_h^c); a flyover father gets them where its path crosses into
 and out of the projection of the zone's top face. Consecutive duplicate points
@@ -230,9 +231,11 @@ def expand_route(
         inner = [np.asarray(c) for c in poly[1:-1]]
         if e == 0:
             inner = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
+            if inner is None:
+                inner = _slot_path(routes, air, b)
         elif e == n_edges - 1:
-            inner = _shift_from_depot(inner[::-1], d, air, np.asarray(poly[0]), field, uav,
-                                      sons)[::-1]
+            back = _shift_from_depot(inner[::-1], d, air, np.asarray(poly[0]), field, uav, sons)
+            inner = _slot_path(routes, air, a) if back is None else back[::-1]
         for c in inner:
             wps.append(RawWaypoint("corner", (float(c[0]), float(c[1]), float(c[2]))))
         if e < n_edges - 1:
@@ -252,11 +255,11 @@ def expand_route(
 
 def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float],
                       nxt: FloatArray, field: ObstacleField, uav: int,
-                      sons: Mapping[str, int]) -> list[FloatArray]:
+                      sons: Mapping[str, int]) -> list[FloatArray] | None:
     """Corners of a depot leg (ordered from the depot) as flown from the slot.
 
-    A climb above the depot moves above the slot; if the shifted legs are not
-    clear, the path goes level from the slot to the depot and then as planned.
+    A climb above the depot moves above the slot; None if the shifted legs are not
+    clear (the caller then plans the leg from the slot itself).
     """
     a = np.asarray(air, dtype=float)
     out = [c.copy() for c in inner]
@@ -266,4 +269,15 @@ def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[flo
     p0, p1 = np.array(chain[:-1]), np.array(chain[1:])
     if bool(field.segments_clear(p0, p1, uav, sons).all()):
         return out
-    return [depot.copy(), *[c.copy() for c in inner]]
+    return None
+
+
+def _slot_path(routes: Routes, air: tuple[float, float, float], p: int) -> list[FloatArray]:
+    """Corners of the shortest obstacle-free path from a slot (climbed) to route point ``p``,
+    computed on demand by adding the slot to the edge table."""
+    table = routes.table
+    k = int(table.add_points(np.asarray([air], dtype=float))[0])
+    if not np.isfinite(table.lengths[k, p]):
+        raise PlanningError(f"launch slot at {tuple(round(c, 1) for c in air)} m: no path to "
+                            f"{routes.info[p].label or 'its first waypoint'}")
+    return [np.asarray(c) for c in table.path(k, p)[1:-1]]

@@ -1,18 +1,189 @@
-"""``gcsplan upload``: not built yet (see the issue that adds it)."""
+"""``gcsplan upload``: put each UAV's mission and fence on its vehicle over MAVLink, and prove it.
+
+Reads the export folder's ``fleet.json`` and each UAV's QGroundControl ``.plan``, connects to one
+vehicle per UAV (``--connect`` URLs in manifest order, or ``--connect-base`` with one port per
+UAV), uploads mission and fence to all vehicles in parallel, reads both back and compares them
+with what was sent. One line per vehicle says verified or FAILED (with the vehicle's mission
+state: unknown after a failed upload); the exit status is 0 only if every vehicle verified.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-from ..errors import GcsplanError
+__all__ = ["FleetEntry", "read_fleet", "register", "run"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Declare the subcommand and its arguments."""
-    p = sub.add_parser("upload", help="(not built yet)")
+    p = sub.add_parser(
+        "upload",
+        help="upload and verify each UAV's mission and fence on its vehicle (MAVLink)",
+        description="Upload every UAV's mission and geofence from an export folder to its "
+        "vehicle over MAVLink (mission protocol), vehicles in parallel; read both back and "
+        "compare them with what was sent. Prints one verified/FAILED line per vehicle; exits 0 "
+        "only if all are verified.",
+    )
+    p.add_argument("out", metavar="OUT", help="export folder (with fleet.json), or its fleet.json")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "--connect",
+        nargs="+",
+        metavar="URL",
+        help="one connection per UAV in manifest order, or one shared by all (vehicles told "
+        "apart by sysid): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT",
+    )
+    where.add_argument(
+        "--connect-base",
+        metavar="URL",
+        help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k, "
+        "e.g. udpout:127.0.0.1:14540",
+    )
+    p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
+    p.add_argument("--no-fence", action="store_true", help="upload the missions only")
+    p.add_argument(
+        "--timeout", type=float, default=1.5, metavar="S", help="protocol timeout (s); default 1.5"
+    )
+    p.add_argument(
+        "--retries", type=int, default=5, metavar="N", help="resends per message; default 5"
+    )
+    p.add_argument(
+        "--attempts",
+        type=int,
+        default=2,
+        metavar="N",
+        help="whole upload-and-verify attempts after a timeout or mismatch; default 2",
+    )
+    p.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long to wait for each vehicle's heartbeat (s); default 5",
+    )
+    p.add_argument(
+        "--parallel", type=int, default=32, metavar="N", help="vehicles served at once; default 32"
+    )
+    p.add_argument(
+        "--progress",
+        choices=("auto", "plain", "none"),
+        default="auto",
+        help="progress on stderr: redrawn lines on a terminal (auto), plain lines, or none",
+    )
     p.set_defaults(run=run)
+
+
+@dataclass(frozen=True)
+class FleetEntry:
+    """One UAV of an export folder, as items ready to upload."""
+
+    uav: int
+    sysid: int
+    firmware: str | None
+    mission: tuple[Any, ...]
+    fence: tuple[Any, ...]
+    rally: tuple[Any, ...]
+
+
+def read_fleet(out: str | Path, only: list[int] | None = None) -> list[FleetEntry]:
+    """The upload lists of an export folder (manifest order), from ``fleet.json`` and ``.plan``.
+
+    ArduPilot plans get their home as item 0 (as QGroundControl and MAVSDK do on loading).
+
+    Raises
+    ------
+    FormatError
+        A missing or malformed manifest or plan file (the message names it).
+    ParameterError
+        ``only`` names a UAV the manifest does not have.
+    """
+    from mission_export.manifest import read_manifest
+    from mission_export.qgc_plan import read_qgc_plan
+
+    from ..errors import FormatError, ParameterError
+
+    path = Path(out)
+    if not path.exists():
+        raise FormatError(f"{path}: no such export folder (expected a folder with fleet.json)")
+    manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
+    ids = [u.id for u in manifest.uavs]
+    for uav in only or ():
+        if uav not in ids:
+            raise ParameterError(f"--uav {uav}: {manifest.path} has UAVs {ids}")
+    entries = []
+    for u in manifest.uavs:
+        if only and u.id not in only:
+            continue
+        plan = read_qgc_plan(manifest.file(u.id, "plan"))
+        entries.append(
+            FleetEntry(u.id, u.sysid, plan.firmware, plan.upload_items(), plan.fence, plan.rally)
+        )
+    return entries
+
+
+def _urls(args: argparse.Namespace, n: int) -> list[str]:
+    from mission_export.link.connection import parse_url
+
+    from ..errors import ParameterError
+
+    if args.connect_base is not None:
+        base = parse_url(args.connect_base)
+        return [base.with_port_offset(k).url for k in range(n)]
+    urls = [parse_url(u).url for u in args.connect]
+    if len(urls) == 1:
+        return urls * n
+    if len(urls) != n:
+        raise ParameterError(
+            f"--connect: {len(urls)} URLs for {n} UAVs; give one per UAV in manifest order, "
+            "or one shared by all"
+        )
+    return urls
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    raise GcsplanError("'gcsplan upload' is not built yet")
+    from mission_export.link.connection import ConnectionParams
+    from mission_export.link.fleet_upload import FleetUploadParams, VehiclePlan, upload_fleet
+    from mission_export.link.progress import ProgressDisplay
+    from mission_export.link.transfer import TransferParams
+
+    from ..errors import ParameterError
+
+    entries = read_fleet(args.out, args.uav)
+    if not entries:
+        raise ParameterError(f"{args.out}: the manifest has no UAVs")
+    urls = _urls(args, len(entries))
+    if args.parallel < 1:
+        raise ParameterError(f"--parallel: expected at least 1, got {args.parallel}")
+    params = FleetUploadParams(
+        transfer=TransferParams(timeout=args.timeout, retries=args.retries, attempts=args.attempts),
+        connection=ConnectionParams(heartbeat_timeout=args.heartbeat_timeout),
+        max_parallel=args.parallel,
+        with_fence=not args.no_fence,
+    )
+    plans = [
+        VehiclePlan(
+            f"uav {e.uav}",
+            e.sysid,
+            url,
+            e.mission,
+            e.fence,
+            e.rally,
+            skip_home_item=e.firmware == "ardupilot",
+        )
+        for e, url in zip(entries, urls, strict=True)
+    ]
+    display = None
+    if args.progress != "none":
+        tty = False if args.progress == "plain" else None
+        display = ProgressDisplay([p.name for p in plans], sys.stderr, tty=tty)
+    outcomes = upload_fleet(plans, params, display=display)
+    for o in outcomes:
+        print(o.line())
+    good = sum(o.ok for o in outcomes)
+    print(f"{good} of {len(outcomes)} vehicles verified")
+    return 0 if good == len(outcomes) else 1

@@ -15,7 +15,7 @@ import threading
 import time as _time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from gcsplan.errors import GcsplanError, ParameterError
 
@@ -50,6 +50,10 @@ class VehiclePlan:
         Mission items, ``seq`` 0..n-1, mission_type 0.
     fence : sequence of MissionItem
         Fence items (mission_type 1); an empty fence clears the vehicle's fence.
+    rally : sequence of MissionItem
+        Rally points (mission_type 2), uploaded only when there are some (PX4 has none).
+    skip_home_item : bool
+        Item 0 of the mission is an ArduPilot home; the read-back does not compare it.
     """
 
     name: str
@@ -57,6 +61,8 @@ class VehiclePlan:
     url: str
     mission: tuple[MissionItem, ...]
     fence: tuple[MissionItem, ...] = ()
+    rally: tuple[MissionItem, ...] = ()
+    skip_home_item: bool = False
 
     @property
     def label(self) -> str:
@@ -205,7 +211,10 @@ def _serve(
     progress("waiting for heartbeat", 0, 0)
     try:
         with opener(plan) as link:
-            client = MissionClient(link, params.transfer)
+            transfer = params.transfer
+            if plan.skip_home_item and not transfer.skip_home_item:
+                transfer = replace(transfer, skip_home_item=True)
+            client = MissionClient(link, transfer)
             try:
                 done = client.upload_verified(plan.mission, MissionType.MISSION, progress)
                 mission_state = MissionState.VERIFIED
@@ -225,6 +234,12 @@ def _serve(
                     return outcome()
                 fence_state = MissionState.UNKNOWN
                 return outcome(str(exc))
+            if plan.rally:
+                try:
+                    client.upload_verified(plan.rally, MissionType.RALLY, progress)
+                    notes.append(f"{len(plan.rally)} rally points verified")
+                except UploadFailed as exc:
+                    return outcome(str(exc))
             return outcome()
     except GcsplanError as exc:  # no heartbeat, cannot open the URL, ...
         return outcome(str(exc))

@@ -88,7 +88,7 @@ def test_connect_base_and_a_missing_vehicle(exported, capsys):
                 "--connect-base",
                 fleet.urls[0],
                 "--heartbeat-timeout",
-                "0.5",
+                "1",
                 "--progress",
                 "none",
             ]

@@ -32,6 +32,7 @@ from gcsplan.geodesy import LocalFrame, e7_to_deg
 from gcsplan.planning.model import FleetPlan
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .jsontext import dumps
 from .mission import UavMission
 
 __all__ = ["read_routes", "routes_document", "write_routes"]
@@ -42,10 +43,8 @@ _GEOMETRIES = {"Point", "LineString", "Polygon"}
 
 def _lonlat(frame: LocalFrame, xyz: np.ndarray) -> list[list[float]]:
     lat, lon, _ = frame.to_geodetic(np.atleast_2d(xyz))
-    return [
-        [round(float(a), _DECIMALS), round(float(b), _DECIMALS)]
-        for a, b in zip(np.atleast_1d(lon), np.atleast_1d(lat), strict=True)
-    ]
+    pairs = np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)])
+    return np.round(pairs, _DECIMALS).tolist()  # type: ignore[no-any-return]
 
 
 def _ring(frame: LocalFrame, coords: Sequence[tuple[float, float]]) -> list[list[float]]:
@@ -85,13 +84,12 @@ def routes_document(
         )
     for m in missions:
         line = []
-        for k, it in enumerate(m.items):
+        lat = np.round(e7_to_deg(np.array([it.x for it in m.items], dtype=np.int64)), _DECIMALS)
+        lon = np.round(e7_to_deg(np.array([it.y for it in m.items], dtype=np.int64)), _DECIMALS)
+        for k, (it, la, lo) in enumerate(zip(m.items, lat.tolist(), lon.tolist(), strict=True)):
             if not it.has_position or (m.has_home_item and k == 0):
                 continue
-            lonlat = [
-                round(float(e7_to_deg(it.y)), _DECIMALS),
-                round(float(e7_to_deg(it.x)), _DECIMALS),
-            ]
+            lonlat = [lo, la]
             line.append(lonlat)
             props = {
                 "layer": "waypoint",
@@ -152,13 +150,13 @@ def routes_document(
     if attr:
         doc["attribution"] = attr
     doc["features"] = feats
-    return json.loads(json.dumps(doc, allow_nan=False))  # plain lists, as a reader gives back
+    return doc
 
 
 def write_routes(path: str | os.PathLike[str], doc: dict[str, Any]) -> Path:
     """Write the collection atomically; returns the path."""
     p = Path(path)
-    atomic_write_text(p, json.dumps(doc, allow_nan=False, ensure_ascii=False) + "\n")
+    atomic_write_text(p, dumps(doc, depth=2, indent=1) + "\n")
     return p
 
 

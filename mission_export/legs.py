@@ -2,7 +2,7 @@
 
 Two pure pieces of maths behind :mod:`mission_export.sampling`:
 
-- :func:`split_chords` places pass-through points on a trajectory so that every straight chord
+- :func:`split_legs` places pass-through points on a trajectory so that every straight chord
   between consecutive points stays within a tolerance of the polynomial;
 - :func:`leg_time` and :func:`speed_for_time` are the speed model of a multicopter flying straight
   legs in a mission: at the start of each leg it changes from the speed it has to the newly
@@ -22,13 +22,14 @@ accelerates as modelled reproduces every planned arrival time.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gcsplan.planning.model import Trajectory
 
-__all__ = ["leg_time", "sample_spacing", "speed_for_time", "split_chords"]
+__all__ = ["leg_time", "sample_spacing", "speed_for_time", "split_chords", "split_legs"]
 
 FloatArray = NDArray[np.float64]
 
@@ -42,74 +43,121 @@ def sample_spacing(tolerance: float) -> float:
     return min(0.25, tolerance / 8.0)
 
 
-def _segment_distances(points: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
-    """Distance of each point to the segment from ``a`` to ``b`` (all ENU metres)."""
-    ab = b - a
-    den = float(ab @ ab)
-    if den <= 0.0:
-        return np.linalg.norm(points - a, axis=1)
-    s = np.clip((points - a) @ ab / den, 0.0, 1.0)
-    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
-
-
 def split_chords(
     trajectory: Trajectory, t0: float, t1: float, tolerance: float, speed_bound: float
 ) -> FloatArray:
     """Times in ``[t0, t1]`` (both included) whose chords follow the trajectory within tolerance.
 
+    One leg of :func:`split_legs`; see there.
+    """
+    return split_legs(trajectory, [(t0, t1)], tolerance, speed_bound)[0]
+
+
+def split_legs(
+    trajectory: Trajectory,
+    spans: Sequence[tuple[float, float]],
+    tolerance: float,
+    speed_bound: float,
+) -> list[FloatArray]:
+    """For each time span, the times whose straight chords follow the trajectory within tolerance.
+
     Parameters
     ----------
     trajectory : Trajectory
         The planned trajectory (ENU metres, seconds from mission start).
-    t0, t1 : float
-        The time span of one leg between two points that must be kept (seconds).
+    spans : sequence of (t0, t1)
+        The legs between points that must be kept (seconds); each is split on its own.
     tolerance : float
         Largest distance (m) between a chord and the polynomial.
     speed_bound : float
-        An upper bound of the speed on ``[t0, t1]`` (m/s), used to choose the sample step.
+        An upper bound of the speed (m/s): the sample step never needs to be finer than it gives.
 
     Returns
     -------
-    numpy.ndarray
-        Increasing times, first ``t0`` and last ``t1``.
+    list of numpy.ndarray
+        Per span, increasing times, first ``t0`` and last ``t1``.
 
     Notes
     -----
-    The trajectory is sampled so that consecutive samples are at most
-    :func:`sample_spacing` apart; chords are split Douglas-Peucker style at the sample farthest
-    from the chord until every sample is within ``tolerance - spacing/2``. Because each chord's
-    ends lie on the trajectory, the trajectory's projection onto the chord covers the whole
-    chord, so the bound also holds from every chord point to the trajectory: the two-way
-    (Hausdorff) distance is at most ``tolerance``.
+    Each span is sampled so that consecutive samples are at most :func:`sample_spacing` apart
+    (the step is chosen from a coarse pass, then checked). Chords are split Douglas-Peucker
+    style at the sample farthest from them until every sample is within ``tolerance -
+    spacing/2``; all chords of all spans are refined together, breadth first, one vectorised
+    pass per round. Because each chord's ends lie on the trajectory, the trajectory's
+    projection onto the chord covers the whole chord, so the bound also holds from every chord
+    point to the trajectory: the two-way (Hausdorff) distance is at most ``tolerance``.
     """
-    if not t1 > t0:
-        return np.array([t0, t1])
     spacing = sample_spacing(tolerance)
-    n = max(2, math.ceil((t1 - t0) * max(speed_bound, 1e-3) / spacing) + 1)
-    t = np.linspace(t0, t1, n)
-    p = trajectory.evaluate(t)
-    # The bound on speed may be loose or wrong: measure the real spacing and refine once.
-    gap = float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1))) if n > 1 else 0.0
-    if gap > spacing:
-        n = math.ceil((n - 1) * gap / spacing) + 1
-        t = np.linspace(t0, t1, n)
+    counts = _sample_counts(trajectory, spans, spacing, speed_bound)
+    while True:
+        t = np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(spans, counts, strict=True)])
         p = trajectory.evaluate(t)
-        gap = float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)))
-    limit = tolerance - 0.5 * gap
-    keep = [0, n - 1]
-    stack = [(0, n - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j - i < 2:
-            continue
-        d = _segment_distances(p[i + 1 : j], p[i], p[j])
-        k = int(np.argmax(d))
-        if d[k] > limit:
-            m = i + 1 + k
-            keep.append(m)
-            stack.append((i, m))
-            stack.append((m, j))
-    return t[np.sort(np.asarray(keep))]
+        ends = np.cumsum(counts)
+        starts = ends - counts
+        step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        step[ends[:-1] - 1] = 0.0  # between two spans: not a sample step
+        gaps = np.maximum.reduceat(np.r_[step, 0.0], starts)
+        if np.all(gaps <= spacing * 1.0001):
+            break
+        counts = np.where(gaps > spacing, np.ceil((counts - 1) * gaps / spacing) + 1, counts)
+        counts = counts.astype(int)
+    limit = tolerance - 0.5 * float(gaps.max(initial=0.0))
+    keep = np.unique(np.r_[starts, ends - 1])
+    # First on every 8th sample (cheap rounds while chords are long), then on all of them.
+    for stride in (8, 1):
+        active = np.arange(0, len(p), stride)
+        while True:
+            worst = _violations(p, keep, limit, active)
+            if len(worst) == 0:
+                break
+            # Only the chords just split can still be too far: recheck their samples only.
+            c = np.searchsorted(keep, worst, side="right") - 1
+            marks = np.zeros(len(p) + 1, dtype=np.int64)
+            np.add.at(marks, keep[c], 1)
+            np.add.at(marks, keep[c + 1] + 1, -1)
+            inside = np.cumsum(marks[:-1]) > 0
+            active = active[inside[active]]
+            keep = np.union1d(keep, worst)
+    return [t[keep[(keep >= a) & (keep < b)]] for a, b in zip(starts, ends, strict=True)]
+
+
+def _sample_counts(
+    trajectory: Trajectory, spans: Sequence[tuple[float, float]], spacing: float, bound: float
+) -> np.ndarray:
+    """Samples per span for a step of about ``spacing``, from a coarse pass every 0.5 s."""
+    counts = np.empty(len(spans), dtype=int)
+    for i, (t0, t1) in enumerate(spans):
+        m = max(2, math.ceil((t1 - t0) / 0.5) + 1)
+        counts[i] = m
+    t = np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(spans, counts, strict=True)])
+    p = trajectory.evaluate(t)
+    ends = np.cumsum(counts)
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    step[ends[:-1] - 1] = 0.0
+    coarse = np.maximum.reduceat(np.r_[step, 0.0], ends - counts)
+    dt = np.array([(b - a) / (c - 1) for (a, b), c in zip(spans, counts, strict=True)])
+    # The coarse step bounds the local speed; the margin covers its change between samples.
+    fine = np.minimum(1.25 * coarse + 0.5 * dt, bound * dt)
+    return np.maximum(2, np.ceil((counts - 1) * np.maximum(fine, 1e-9) / spacing) + 1).astype(int)
+
+
+def _violations(p: FloatArray, keep: np.ndarray, limit: float, idx: np.ndarray) -> np.ndarray:
+    """For each chord between consecutive ``keep`` indices farther than ``limit`` from one of its
+    samples ``idx``, the index of its farthest sample (vectorised over all chords)."""
+    seg = np.clip(np.searchsorted(keep, idx, side="right") - 1, 0, len(keep) - 2)
+    a, b = p[keep[seg]], p[keep[seg + 1]]
+    q = p[idx]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    s = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    d = np.linalg.norm(q - (a + s[:, None] * ab), axis=1)
+    bad = np.flatnonzero(d > limit)
+    if len(bad) == 0:
+        return np.empty(0, dtype=int)
+    # Farthest sample per violating chord: sort by (chord, distance) and take each chord's last.
+    order = bad[np.lexsort((d[bad], seg[bad]))]
+    last = np.r_[seg[order][1:] != seg[order][:-1], True]
+    return idx[order[last]]
 
 
 def leg_time(

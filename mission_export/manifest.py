@@ -30,6 +30,7 @@ from gcsplan.geodesy import e7_to_deg
 from gcsplan.planning.model import FleetPlan
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .jsontext import dumps
 from .mission import SyncPoint, UavMission
 
 __all__ = [
@@ -155,7 +156,7 @@ def manifest_document(
 def write_manifest(path: str | os.PathLike[str], doc: Mapping[str, Any]) -> Path:
     """Write ``fleet.json`` atomically; returns the path."""
     p = Path(path)
-    atomic_write_text(p, json.dumps(doc, indent=1, allow_nan=False, ensure_ascii=False) + "\n")
+    atomic_write_text(p, dumps(doc, depth=4, indent=1) + "\n")
     return p
 
 

@@ -112,6 +112,11 @@ class UavMission:
         return self.items
 
     @property
+    def mission_slice(self) -> tuple[MissionItem, ...]:
+        """The items without home as they stand in :attr:`items` (seq not renumbered)."""
+        return self.items[1:] if self.has_home_item else self.items
+
+    @property
     def home(self) -> MissionItem:
         """The home position as a mission item (row 0 of a ``.waypoints`` file)."""
         return home_item(self.home_e7, self.home_alt_amsl)

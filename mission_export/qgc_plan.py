@@ -34,11 +34,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gcsplan.errors import FormatError
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 from gcsplan.planning.plan_io import atomic_write_text
 
 from .items import MavCmd, MavFrame, MissionItem, MissionType, wire_float
+from .jsontext import dumps
 from .mission import FIRMWARE_TYPE, UavMission, home_item, upload_list
 
 __all__ = ["QgcPlan", "plan_document", "read_qgc_plan", "write_qgc_plan"]
@@ -83,34 +86,39 @@ def _num(v: float) -> float | None:
     return None if math.isnan(v) else v
 
 
-def _item_json(it: MissionItem) -> dict[str, Any]:
+def _item_json(it: MissionItem, lat: float, lon: float, jump: int) -> dict[str, Any]:
+    """One SimpleItem; ``lat``/``lon`` are its x/y in degrees, ``jump`` its doJumpId."""
     positional = it.has_position and it.frame != MavFrame.MISSION
-    if it.frame == MavFrame.MISSION:
-        x, y = float(it.x), float(it.y)
-    else:
-        x, y = float(e7_to_deg(it.x)), float(e7_to_deg(it.y))
+    x, y = (float(it.x), float(it.y)) if it.frame == MavFrame.MISSION else (lat, lon)
     out: dict[str, Any] = {}
     if positional:
         out["AMSLAltAboveTerrain"] = None
         out["Altitude"] = _num(it.z)
         out["AltitudeMode"] = _ALT_MODE.get(it.frame, 1)
-    out.update(
-        autoContinue=bool(it.autocontinue),
-        command=int(it.command),
-        doJumpId=it.seq + 1,
-        frame=int(it.frame),
-        params=[
-            _num(it.param1),
-            _num(it.param2),
-            _num(it.param3),
-            _num(it.param4),
-            x,
-            y,
-            _num(it.z),
-        ],
-        type="SimpleItem",
-    )
+    out["autoContinue"] = bool(it.autocontinue)
+    out["command"] = int(it.command)
+    out["doJumpId"] = jump
+    out["frame"] = int(it.frame)
+    out["params"] = [
+        _num(it.param1),
+        _num(it.param2),
+        _num(it.param3),
+        _num(it.param4),
+        x,
+        y,
+        _num(it.z),
+    ]
+    out["type"] = "SimpleItem"
     return out
+
+
+def _items_json(items: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
+    lat = np.asarray(e7_to_deg(np.array([it.x for it in items], dtype=np.int64))).tolist()
+    lon = np.asarray(e7_to_deg(np.array([it.y for it in items], dtype=np.int64))).tolist()
+    return [
+        _item_json(it, a, b, n)
+        for n, (it, a, b) in enumerate(zip(items, lat, lon, strict=True), start=1)
+    ]
 
 
 def _polygons(fence: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
@@ -144,7 +152,7 @@ def plan_document(mission: UavMission, hover_speed: float | None = None) -> dict
             "firmwareType": FIRMWARE_TYPE[mission.firmware],
             "globalPlanAltitudeMode": alt_mode,
             "hoverSpeed": speed if hover_speed is None else hover_speed,
-            "items": [_item_json(it) for it in mission.mission_items],
+            "items": _items_json(mission.mission_slice),
             "plannedHomePosition": [
                 float(e7_to_deg(mission.home_e7[0])),
                 float(e7_to_deg(mission.home_e7[1])),
@@ -161,8 +169,7 @@ def plan_document(mission: UavMission, hover_speed: float | None = None) -> dict
 def write_qgc_plan(path: str | os.PathLike[str], mission: UavMission) -> Path:
     """Write one UAV's ``.plan`` atomically; returns the path."""
     p = Path(path)
-    text = json.dumps(plan_document(mission), indent=4, allow_nan=False, ensure_ascii=False)
-    atomic_write_text(p, text + "\n")
+    atomic_write_text(p, dumps(plan_document(mission), depth=3) + "\n")
     return p
 
 

@@ -5,7 +5,7 @@ Mission items (:func:`uav_mission`)
     NAV_LAND at the slot. Waypoints keep every point of the plan that matters (slots, targets,
     father points, zone entries and exits, and every point where the UAV stops or holds) and add
     pass-through points where the straight chord would leave the polynomial by more than the
-    tolerance (:func:`mission_export.legs.split_chords`). Each leg's speed is the one with which
+    tolerance (:func:`mission_export.legs.split_legs`). Each leg's speed is the one with which
     a vehicle that accelerates at ``acceleration`` (:mod:`mission_export.legs`) flies the leg in
     its planned time; holds (param1) at service points and for a side father's hover.
 
@@ -27,7 +27,7 @@ Setpoints (:func:`setpoints_for_uav`)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
@@ -37,8 +37,8 @@ from gcsplan.geodesy import deg_to_e7, enu_to_ned
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .fence import fence_polygons
-from .items import MavCmd, MavFrame, MissionItem, SpeedType
-from .legs import leg_time, speed_for_time, split_chords
+from .items import MavCmd, MavFrame, MissionItem, SpeedType, wire_float
+from .legs import leg_time, speed_for_time, split_legs
 from .mission import FIRMWARES, SyncPoint, UavMission, home_item
 from .setpoints import Setpoints
 
@@ -165,10 +165,16 @@ def _nodes(uav: UavPlan, min_hold: float, tol: float) -> _Points:
         out.arr = np.append(out.arr, arr[j])
         out.dep = np.append(out.dep, dep[j])
         out.tags.append([_tag(w)])
-    for k in range(len(out.arr)):
-        if out.dep[k] - out.arr[k] >= min_hold and not _stationary(
-            tr, out.arr[k], out.dep[k], out.p[k], min(tol, _CONSISTENT_M)
-        ):
+    # Every hold: the trajectory stays on its point (sampled every 0.1 s, all holds at once).
+    held = np.flatnonzero(out.dep - out.arr >= min_hold)
+    if len(held):
+        counts = np.maximum(2, np.ceil((out.dep[held] - out.arr[held]) / 0.1).astype(int) + 1)
+        owner = np.repeat(held, counts)
+        frac = np.concatenate([np.linspace(0.0, 1.0, c) for c in counts])
+        t = out.arr[owner] + frac * (out.dep[owner] - out.arr[owner])
+        off = np.linalg.norm(tr.evaluate(t) - out.p[owner], axis=1)
+        if np.any(off > min(tol, _CONSISTENT_M)):
+            k = owner[int(np.argmax(off))]
             raise _fail(uav, f"the trajectory moves during the hold at {out.arr[k]:.2f} s")
     return out
 
@@ -208,20 +214,28 @@ def _points(uav: UavPlan, params: SamplingParams, speed_bound: float) -> _Points
             raise _fail(uav, f"the route does not {where} at its slot {tuple(home)} on the ground")
     _check_vertical(uav, 0, 1, nodes, tol, "climb")
     _check_vertical(uav, n - 2, n - 1, nodes, tol, "descend")
-    ps, arrs, deps = [nodes.p[:2]], [nodes.arr[:2]], [nodes.dep[:2]]
+    # Every leg but the takeoff and the landing gets pass-through points.
+    spans = [(nodes.dep[k], nodes.arr[k + 1]) for k in range(1, n - 2)]
+    inner = [t[1:-1] for t in split_legs(tr, spans, tol, speed_bound)]
+    times = [nodes.arr[:2]]
+    deps = [nodes.dep[:2]]
+    is_node = [np.ones(2, dtype=bool)]
     tags = [nodes.tags[0], nodes.tags[1]]
     for k in range(1, n - 1):  # the leg from node k to node k + 1
-        if k < n - 2:  # every leg but the landing gets pass-through points
-            t = split_chords(tr, nodes.dep[k], nodes.arr[k + 1], tol, speed_bound)[1:-1]
-            ps.append(tr.evaluate(t).reshape(-1, 3))
-            arrs.append(t)
-            deps.append(t)
-            tags.extend([] for _ in t)
-        ps.append(nodes.p[k + 1 : k + 2])
-        arrs.append(nodes.arr[k + 1 : k + 2])
+        if k < n - 2:
+            times.append(inner[k - 1])
+            deps.append(inner[k - 1])
+            is_node.append(np.zeros(len(inner[k - 1]), dtype=bool))
+            tags.extend([] for _ in inner[k - 1])
+        times.append(nodes.arr[k + 1 : k + 2])
         deps.append(nodes.dep[k + 1 : k + 2])
+        is_node.append(np.ones(1, dtype=bool))
         tags.append(nodes.tags[k + 1])
-    return _merge_close(_Points(np.vstack(ps), np.concatenate(arrs), np.concatenate(deps), tags))
+    arr, dep, node = np.concatenate(times), np.concatenate(deps), np.concatenate(is_node)
+    p = np.empty((len(arr), 3))
+    p[node] = nodes.p
+    p[~node] = tr.evaluate(arr[~node]).reshape(-1, 3)
+    return _merge_close(_Points(p, arr, dep, tags))
 
 
 def _merge_close(pts: _Points) -> _Points:
@@ -353,7 +367,22 @@ class _Builder:
         self, item: MissionItem, arr: float, dep: float, label: str, enu: np.ndarray | None = None
     ) -> int:
         seq = len(self.items)
-        self.items.append(replace(item, seq=seq, current=int(seq == 0)).on_wire())
+        self.items.append(
+            MissionItem(
+                seq=seq,
+                frame=item.frame,
+                command=item.command,
+                current=int(seq == 0),
+                autocontinue=item.autocontinue,
+                param1=wire_float(item.param1),
+                param2=wire_float(item.param2),
+                param3=wire_float(item.param3),
+                param4=wire_float(item.param4),
+                x=item.x,
+                y=item.y,
+                z=wire_float(item.z),
+            )
+        )
         self.arr.append(float(arr))
         self.dep.append(float(dep))
         self.labels.append(label)

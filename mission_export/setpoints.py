@@ -10,7 +10,9 @@ gives the same bytes.
 
 from __future__ import annotations
 
+import io
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +27,6 @@ __all__ = ["DECIMALS", "HEADER", "Setpoints", "read_setpoints", "setpoints_text"
 HEADER = "t_s,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,an_mps2,ae_mps2,ad_mps2,yaw_rad"
 #: Decimals written per column.
 DECIMALS = (6, 4, 4, 4, 4, 4, 4, 4, 4, 4, 6)
-_FMT = ",".join(f"%.{d}f" for d in DECIMALS) + "\n"
 
 FloatArray = NDArray[np.float64]
 
@@ -61,12 +62,45 @@ def _from_array(uav: int, a: FloatArray) -> Setpoints:
     return Setpoints(uav=uav, t=a[:, 0], pos=a[:, 1:4], vel=a[:, 4:7], acc=a[:, 7:10], yaw=a[:, 10])
 
 
+def _fixed_columns(a: FloatArray, decimals: tuple[int, ...]) -> str:
+    """Rows of ``a`` as comma-separated fixed-point decimals, one line each (vectorised).
+
+    Each value is rounded to ``round(x * 10**d)`` and written without leading zeros; the text
+    is what ``"%.{d}f"`` would give for the rounded value.
+    """
+    n = a.shape[0]
+    blocks, masks = [], []
+    for j, d in enumerate(decimals):
+        k = np.rint(a[:, j] * 10.0**d).astype(np.int64)
+        mag = np.abs(k)
+        ip, fp = np.divmod(mag, 10**d)
+        width = max(1, len(str(int(ip.max(initial=0)))))
+        pw_i = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
+        pw_f = 10 ** np.arange(d - 1, -1, -1, dtype=np.int64)
+        chars = np.empty((n, width + d + 3), dtype=np.uint8)
+        keep = np.ones(chars.shape, dtype=bool)
+        chars[:, 0] = ord("-")
+        keep[:, 0] = k < 0
+        chars[:, 1 : width + 1] = ord("0") + (ip[:, None] // pw_i) % 10
+        keep[:, 1 : width + 1] = ip[:, None] >= pw_i
+        keep[:, width] = True  # at least one integer digit
+        chars[:, width + 1] = ord(".")
+        chars[:, width + 2 : width + 2 + d] = ord("0") + (fp[:, None] // pw_f) % 10
+        chars[:, -1] = ord("\n") if j == len(decimals) - 1 else ord(",")
+        if d == 0:
+            keep[:, width + 1] = False
+        blocks.append(chars)
+        masks.append(keep)
+    chars = np.hstack(blocks)
+    return chars[np.hstack(masks)].tobytes().decode("ascii")
+
+
 def setpoints_text(sp: Setpoints) -> str:
     """The CSV text of a setpoint stream."""
-    a = _round(sp.as_array())
+    a = sp.as_array()
     if not np.all(np.isfinite(a)):
         raise ValueError(f"UAV {sp.uav}: setpoints hold a non-finite value")
-    return HEADER + "\n" + (_FMT * len(a)) % tuple(a.ravel().tolist())
+    return HEADER + "\n" + _fixed_columns(a, DECIMALS)
 
 
 def write_setpoints(path: str | os.PathLike[str], sp: Setpoints) -> Path:
@@ -90,25 +124,34 @@ def read_setpoints(path: str | os.PathLike[str], uav: int = 0) -> Setpoints:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise FormatError(f"{p}: not UTF-8 text") from None
-    lines = text.split("\n")
-    if lines[0] != HEADER:
-        raise FormatError(f"{p}: line 1: expected the header {HEADER!r}, got {lines[0][:80]!r}")
-    if lines[-1] == "":
-        lines.pop()
-    rows = []
-    for i, line in enumerate(lines[1:], start=2):
-        fields = line.split(",")
-        if len(fields) != len(DECIMALS):
-            raise FormatError(
-                f"{p}: line {i}: expected 11 comma-separated values, got {len(fields)}"
-            )
-        try:
-            rows.append([float(f) for f in fields])
-        except ValueError:
-            raise FormatError(f"{p}: line {i}: a value is not a number: {line[:80]!r}") from None
-    if not rows:
+    head, _, body = text.partition("\n")
+    if head != HEADER:
+        raise FormatError(f"{p}: line 1: expected the header {HEADER!r}, got {head[:80]!r}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            a = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
+    except ValueError:
+        a = None  # find the line and say what is wrong with it
+    if a is None or a.shape[1] != len(DECIMALS):
+        rows = []
+        for i, line in enumerate(body.split("\n"), start=2):
+            if not line:
+                continue
+            fields = line.split(",")
+            if len(fields) != len(DECIMALS):
+                raise FormatError(
+                    f"{p}: line {i}: expected 11 comma-separated values, got {len(fields)}"
+                )
+            try:
+                rows.append([float(f) for f in fields])
+            except ValueError:
+                raise FormatError(
+                    f"{p}: line {i}: a value is not a number: {line[:80]!r}"
+                ) from None
+        a = np.array(rows, dtype=float).reshape(-1, len(DECIMALS))
+    if len(a) == 0:
         raise FormatError(f"{p}: no setpoints after the header")
-    a = np.array(rows, dtype=float)
     if not np.all(np.isfinite(a)):
         raise FormatError(f"{p}: a value is not finite (nan or inf)")
     dt = np.diff(a[:, 0])

@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from gcsplan.errors import FormatError
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
@@ -53,17 +56,19 @@ def wpl_rows(mission: UavMission) -> tuple[MissionItem, ...]:
     return tuple(replace(it, seq=i, current=int(i == 0)) for i, it in enumerate(rows))
 
 
-def wpl_text(rows: tuple[MissionItem, ...] | list[MissionItem]) -> str:
-    """The file text of rows (row 0 must be home)."""
+def wpl_text(rows: Sequence[MissionItem]) -> str:
+    """The file text of rows (row 0 must be home); seq and current come from the row position."""
+    lat = np.asarray(e7_to_deg(np.array([it.x for it in rows], dtype=np.int64))).tolist()
+    lon = np.asarray(e7_to_deg(np.array([it.y for it in rows], dtype=np.int64))).tolist()
     out = [HEADER]
-    for it in rows:
+    for n, (it, la, lo) in enumerate(zip(rows, lat, lon, strict=True)):
         if it.frame in _GLOBAL_FRAMES:
-            lat, lon = f"{e7_to_deg(it.x):.8f}", f"{e7_to_deg(it.y):.8f}"
+            pos = f"{la:.8f}\t{lo:.8f}"
         else:
-            lat, lon = str(it.x), str(it.y)
+            pos = f"{it.x}\t{it.y}"
         out.append(
-            f"{it.seq}\t{it.current}\t{it.frame}\t{it.command}\t{_g(it.param1)}\t{_g(it.param2)}"
-            f"\t{_g(it.param3)}\t{_g(it.param4)}\t{lat}\t{lon}\t{_g(it.z)}\t{it.autocontinue}"
+            f"{n}\t{int(n == 0)}\t{it.frame}\t{it.command}\t{_g(it.param1)}\t{_g(it.param2)}"
+            f"\t{_g(it.param3)}\t{_g(it.param4)}\t{pos}\t{_g(it.z)}\t{it.autocontinue}"
         )
     return "\n".join(out) + "\n"
 
@@ -71,7 +76,7 @@ def wpl_text(rows: tuple[MissionItem, ...] | list[MissionItem]) -> str:
 def write_wpl(path: str | os.PathLike[str], mission: UavMission) -> Path:
     """Write one UAV's ``.waypoints`` file atomically; returns the path."""
     p = Path(path)
-    atomic_write_text(p, wpl_text(wpl_rows(mission)))
+    atomic_write_text(p, wpl_text([mission.home, *mission.mission_slice]))
     return p
 
 
@@ -108,7 +113,8 @@ def read_wpl(path: str | os.PathLike[str]) -> tuple[MissionItem, ...]:
         raise FormatError(f"{p}: not UTF-8 text") from None
     if lines[0].strip() != HEADER:
         raise FormatError(f"{p}: line 1: expected {HEADER!r}, got {lines[0][:40]!r}")
-    rows = []
+    rows: list[MissionItem] = []
+    degrees: list[tuple[int, float, float]] = []
     for n, line in enumerate(lines[1:], start=2):
         if not line.strip() or line.startswith("#"):
             continue
@@ -124,9 +130,10 @@ def read_wpl(path: str | os.PathLike[str]) -> tuple[MissionItem, ...]:
         if frame in _GLOBAL_FRAMES:
             if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
                 raise FormatError(f"{where}: position {lat}, {lon} is not a latitude, longitude")
-            x, y = int(deg_to_e7(lat)), int(deg_to_e7(lon))
+            x, y = -1, -1  # converted below, all rows at once
         else:
             x, y = round(lat), round(lon)
+        degrees.append((len(rows), lat, lon))
         rows.append(
             MissionItem(
                 seq=seq,
@@ -145,6 +152,12 @@ def read_wpl(path: str | os.PathLike[str]) -> tuple[MissionItem, ...]:
         )
     if not rows:
         raise FormatError(f"{p}: no rows after the header (row 0 must be the home position)")
+    glob = [(k, la, lo) for k, la, lo in degrees if rows[k].frame in _GLOBAL_FRAMES]
+    if glob:
+        idx, la, lo = zip(*glob, strict=True)
+        xs, ys = np.asarray(deg_to_e7(la)).tolist(), np.asarray(deg_to_e7(lo)).tolist()
+        for k, x, y in zip(idx, xs, ys, strict=True):
+            rows[k] = replace(rows[k], x=x, y=y)
     return tuple(rows)
 
 

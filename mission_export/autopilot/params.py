@@ -8,10 +8,12 @@ from dataclasses import dataclass, field
 from gcsplan.errors import ParameterError
 
 from ..link.lossy import LossParams
+from ..link.signing import SigningParams
 from .dynamics import DynamicsParams
 from .executor import ExecutorParams
 from .flavours import get_flavour
 from .mission_store import STORAGE_BEHAVIOURS, StoreParams
+from .offboard import OffboardParams
 
 __all__ = ["DEFAULT_HOME", "VehicleParams", "parse_endpoint"]
 
@@ -59,6 +61,11 @@ class VehicleParams:
         Record the true state every this many simulated seconds (None: no trace).
     endurance : float
         Battery endurance in flight, seconds (SYS_STATUS battery_remaining).
+    offboard : OffboardParams
+        Offboard setpoint following and its loss failsafe (:mod:`.offboard`).
+    signing : SigningParams or None
+        MAVLink 2 signing: with a key the vehicle signs what it sends and refuses every
+        message that is not signed with it (:mod:`mission_export.link.signing`).
     """
 
     sysid: int = 1
@@ -80,6 +87,8 @@ class VehicleParams:
     seed: int = 0
     trace_interval: float | None = None
     endurance: float = 1800.0
+    offboard: OffboardParams = field(default_factory=OffboardParams)
+    signing: SigningParams | None = None
 
     def __post_init__(self) -> None:
         for name in ("sysid", "compid"):

@@ -38,12 +38,14 @@ from gcsplan.geodesy import LocalFrame
 from ..clock import Clock, SystemClock
 from ..items import MissionType
 from ..link.mav import mavlink
+from ..link.signing import enable_vehicle_signing
 from .commands import DEFAULT_COMMANDS, CommandHandler, CommandRequest
 from .control import FlightControl
 from .dynamics import PointMass
 from .executor import MissionExecutor, MissionState
 from .flavours import FlightMode, get_flavour
 from .mission_store import MissionStore
+from .offboard import OffboardController
 from .params import VehicleParams
 from .peer import MavPeer
 from .tasks import Goto, Hover, Land, ReturnToLaunch, Task
@@ -140,6 +142,9 @@ class Vehicle(FlightControl, MavPeer):
         }
         self.mode_entry: dict[FlightMode, Callable[[Vehicle], Task]] = {}
         self.step_hooks: list[Callable[[Vehicle, float], None]] = []
+        self.offboard = OffboardController(self, params.offboard)
+        if params.signing is not None:
+            enable_vehicle_signing(self, params.signing)
         self.log.info(
             "%s vehicle %d on %s:%d (%s), home %.6f, %.6f, %.1f m AMSL",
             self.flavour.name,

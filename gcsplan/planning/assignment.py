@@ -197,9 +197,12 @@ def _place_fathers(routes: Routes, spec: ZoneSpec, son: int) -> None:
     def acyclic(h: int, pos: int) -> bool:
         return _acyclic_zone(routes, h, pos, spec.id)
 
-    def crossings(h: int, pos: int, point: int) -> int:
-        r = routes.routes[h]
-        return routes.crossings([(r[pos - 1], point), (point, r[pos])], h)
+    def crossings(opts: list[tuple[int, int, int]]) -> object:
+        legs = []
+        for h, pos, point in opts:
+            r = routes.routes[h]
+            legs.append((h, [(r[pos - 1], point), (point, r[pos])]))
+        return routes.crossing_counts(legs)
 
     gaps = [routes.open_gaps(r) for r in routes.routes]
     choices = choose_fathers(

@@ -94,6 +94,7 @@ class EdgeTable:
         self._groups: list[_Group] = []
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
+        self._inside: BoolArray | None = None
         self.add_points(points, zones)
 
     # ------------------------------------------------------------------ public
@@ -183,6 +184,7 @@ class EdgeTable:
         best = np.where(direct_ok, d3, np.inf)
         method = np.full(i.shape[0], _DIRECT)
         group_of = np.full(i.shape[0], -1)
+        source = i.copy()
         rest = np.flatnonzero(~direct_ok)
         if rest.size:
             ri, rj = i[rest], j[rest]
@@ -190,11 +192,12 @@ class EdgeTable:
             zlo, zhi = np.minimum(zi, zj), np.maximum(zi, zj)
             dz = zhi - zlo
             # gradient paths
-            lg, gg = self._graph_lengths(ri, rj, self._active(ri, rj, zlo, zhi))
+            lg, gg, sg = self._graph_lengths(ri, rj, self._active(ri, rj, zlo, zhi))
             cand_g = np.hypot(lg, dz)
             # climb-first paths, only where the endpoints differ in altitude
             cand_c = np.full(rest.size, np.inf)
             gc = np.full(rest.size, -1)
+            sc = np.full(rest.size, -1)
             climb = np.flatnonzero(dz > 1e-9)
             if climb.size:
                 ci, cj = ri[climb], rj[climb]
@@ -204,27 +207,44 @@ class EdgeTable:
                 leg_b = np.c_[p[low, :2], top]
                 leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b)
                 act = self._active(ci, cj, top, top)
-                lc, gcc = self._graph_lengths(ci, cj, act)
+                lc, gcc, scc = self._graph_lengths(ci, cj, act)
                 cand_c[climb] = np.where(leg_ok, lc + dz[climb], np.inf)
                 gc[climb] = gcc
+                sc[climb] = scc
             use_c = cand_c < cand_g
             best[rest] = np.where(use_c, cand_c, cand_g)
             method[rest] = np.where(use_c, _CLIMB, _GRADIENT)
             group_of[rest] = np.where(use_c, gc, gg)
+            source[rest] = np.where(use_c, sc, sg)
         self.lengths[i, j] = best
         self.lengths[j, i] = best
-        for a, b_, m, g in zip(i.tolist(), j.tolist(), method.tolist(), group_of.tolist(),
-                               strict=True):
-            self._recipe[(b_, a)] = (m, g, a)  # stored as (low, high); source is ``a``
+        for a, b_, m, g, src in zip(i.tolist(), j.tolist(), method.tolist(), group_of.tolist(),
+                                    source.tolist(), strict=True):
+            self._recipe[(b_, a)] = (m, g, src)  # key (low, high); ``src`` started the search
 
     def _graph_lengths(
         self, i: IntArray, j: IntArray, active: BoolArray
-    ) -> tuple[FloatArray, IntArray]:
-        """2D shortest path lengths for pairs (source ``i``, target ``j``) per active set."""
+    ) -> tuple[FloatArray, IntArray, IntArray]:
+        """2D shortest path lengths for pairs (i, j), one graph search per active set.
+
+        Returns lengths, the search (group) of each pair, and which endpoint was the
+        source (the side with fewer distinct points in each group).
+        """
         out = np.full(i.shape[0], np.inf)
         gid = np.full(i.shape[0], -1)
+        srcs = i.copy()
         if i.shape[0] == 0:
-            return out, gid
+            return out, gid, srcs
+        # a pair with an end inside an active blocker has no path: skip its search
+        inside = self._point_inside()
+        dead = np.any((inside[i] | inside[j]) & active, axis=1)
+        if dead.all():
+            return out, gid, srcs
+        if dead.any():
+            live = np.flatnonzero(~dead)
+            o2, g2, s2 = self._graph_lengths(i[live], j[live], active[live])
+            out[live], gid[live], srcs[live] = o2, g2, s2
+            return out, gid, srcs
         packed = np.packbits(active, axis=1)
         keys, first, inverse = np.unique(packed, axis=0, return_index=True, return_inverse=True)
         inverse = inverse.ravel()
@@ -250,14 +270,30 @@ class EdgeTable:
             blocked = np.bincount(owner[hit], minlength=n_e) > 0
             data = np.where(blocked, np.inf, w)[edge_of]
             graph = csr_matrix((data, indices, indptr), shape=(n_nodes, n_nodes))
-            src = np.unique(i[members])
-            dist, pred = dijkstra(graph, directed=True, indices=src + c, return_predecessors=True)
-            rowmap = {int(s_): r for r, s_ in enumerate(src)}
+            a_, b_ = i[members], j[members]
+            ua, ub = np.unique(a_), np.unique(b_)
+            if ub.size < ua.size:
+                a_, b_, ua = b_, a_, ub
+            dist, pred = dijkstra(graph, directed=True, indices=ua + c, return_predecessors=True)
+            rowmap = {int(s_): r for r, s_ in enumerate(ua)}
             self._groups.append(_Group(rowmap, pred))
-            r = np.searchsorted(src, i[members])
-            out[members] = dist[r, j[members] + c]
+            r = np.searchsorted(ua, a_)
+            out[members] = dist[r, b_ + c]
             gid[members] = len(self._groups) - 1
-        return out, gid
+            srcs[members] = a_
+        return out, gid, srcs
+
+    def _point_inside(self) -> BoolArray:
+        """(points, blockers): which blockers contain each mission point in 2D (cached)."""
+        n = len(self)
+        cached = self._inside
+        if cached is None or cached.shape[0] != n:
+            b = self.vis.blockers
+            mat = np.zeros((n, len(b)), dtype=bool)
+            pi, ki = b.hits(self.points[:, :2], self.points[:, :2])
+            mat[pi, ki] = True
+            self._inside = cached = mat
+        return cached
 
     def _all_edges(self) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray]:
         """Every candidate edge (corner and point edges) with one CSR blocker list."""

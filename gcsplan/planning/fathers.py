@@ -22,12 +22,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from shapely.geometry import Polygon
+from shapely.geometry import Point, Polygon
 from shapely.geometry.polygon import orient
 
 from .obstacles import ObstacleField
 
-__all__ = ["FaceCandidate", "FatherChoice", "choose_fathers", "face_candidates"]
+__all__ = [
+    "FaceCandidate",
+    "FatherChoice",
+    "ZoneGeometry",
+    "all_face_candidates",
+    "choose_fathers",
+    "face_candidates",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -81,8 +88,17 @@ def _sides(poly: Polygon) -> list[tuple[int, FloatArray, FloatArray]]:
     return out
 
 
-def _free(field: ObstacleField, pts: FloatArray) -> bool:
-    return not bool(field.inside(pts).any())
+@dataclass(frozen=True)
+class ZoneGeometry:
+    """What father placement needs of a zone: footprint (ENU m), floor and ceiling (m),
+    the barycentre of its targets (ENU m) and r_c."""
+
+    id: str
+    footprint: Polygon
+    floor: float
+    ceiling: float
+    barycentre: tuple[float, float, float]
+    needed: int
 
 
 def face_candidates(
@@ -97,46 +113,81 @@ def face_candidates(
     offset: float = 3.0,
     spacing: float = 5.0,
 ) -> list[FaceCandidate]:
-    """Open faces of a zone with their father points (see the module docstring)."""
-    b = np.asarray(barycentre, dtype=float)
-    z = float(np.clip(b[2], floor, ceiling))
-    out: list[FaceCandidate] = []
-    for k, p, q in _sides(footprint):
-        d = q - p
-        length = float(np.linalg.norm(d))
-        tangent = d / length
-        normal = np.array([tangent[1], -tangent[0]])  # outward for a CCW ring
-        t = float(np.clip(np.dot(b[:2] - p, tangent), 0.1 * length, 0.9 * length))
-        foot = p + t * tangent
-        centre = foot + offset * normal
-        inner = foot - 0.05 * normal
-        sight = field.segments_clear(
-            np.array([[centre[0], centre[1], z]]),
-            np.array([[inner[0], inner[1], z]]),
-            uav=-1,
-            sons={zone_id: -1},
-        )
-        if not sight[0] or not _free(field, np.array([[centre[0], centre[1], z]])):
+    """Open faces of one zone with their father points (see the module docstring)."""
+    zone = ZoneGeometry(zone_id, footprint, floor, ceiling,
+                        tuple(float(c) for c in barycentre), needed)  # type: ignore[arg-type]
+    return all_face_candidates([zone], field, offset=offset, spacing=spacing)[zone_id]
+
+
+def all_face_candidates(
+    zones: Sequence[ZoneGeometry],
+    field: ObstacleField,
+    *,
+    offset: float = 3.0,
+    spacing: float = 5.0,
+) -> dict[str, list[FaceCandidate]]:
+    """Open faces of several zones at once: one segment query for every line of sight,
+    one point query for every father point of every face and father count."""
+    faces: list[tuple[str, str, str, FloatArray, FloatArray, FloatArray | None,
+                      FloatArray | None, int]] = []
+    sight_a, sight_b = [], []
+    for zone in zones:
+        b = np.asarray(zone.barycentre, dtype=float)
+        z = float(np.clip(b[2], zone.floor, zone.ceiling))
+        for k, p, q in _sides(zone.footprint):
+            d = q - p
+            length = float(np.linalg.norm(d))
+            tangent = d / length
+            normal = np.array([tangent[1], -tangent[0]])  # outward for a CCW ring
+            t = float(np.clip(np.dot(b[:2] - p, tangent), 0.1 * length, 0.9 * length))
+            foot = p + t * tangent
+            centre = np.array([*(foot + offset * normal), z])
+            faces.append((zone.id, f"side-{k}", "hover", centre, tangent, p, q, zone.needed))
+            sight_a.append(centre)
+            sight_b.append(np.array([*(foot - 0.05 * normal), z]))
+        if Point(float(b[0]), float(b[1])).within(zone.footprint):
+            top = np.array([b[0], b[1], zone.ceiling + offset])
+            faces.append((zone.id, "top", "flyover", top, _long_axis(zone.footprint), None, None,
+                          zone.needed))
+            sight_a.append(np.array([b[0], b[1], zone.ceiling + 1e-3]))
+            sight_b.append(top)
+    out: dict[str, list[FaceCandidate]] = {zone.id: [] for zone in zones}
+    if not faces:
+        return out
+    # a line of sight is blocked by any prism but the zone it looks into
+    si, ki = field.segment_hits(np.array(sight_a), np.array(sight_b))
+    clear = np.ones(len(faces), dtype=bool)
+    own = np.array([field.zone_ids[k] == faces[f][0] for f, k in zip(si, ki, strict=True)],
+                   dtype=bool)
+    clear[si[~own]] = False
+    pts, owner, count = [], [], []
+    for f, (_, _, _, centre, direction, p, q, needed) in enumerate(faces):
+        for c in range(1, max(needed, 1) + 1):
+            offs = (np.arange(c) - (c - 1) / 2.0) * spacing
+            xy = centre[None, :2] + offs[:, None] * direction[None, :]
+            if p is not None and q is not None:
+                dd = q - p
+                sp = (xy - p) @ dd / float(dd @ dd)
+                if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
+                    break
+            pts.append(np.c_[xy, np.full(c, centre[2])])
+            owner += [f] * c
+            count += [c] * c
+    allp = np.vstack(pts) if pts else np.zeros((0, 3))
+    free = ~field.inside(allp)
+    owner_a, count_a = np.array(owner), np.array(count)
+    for f, (zid, name, mode, _, _, _, _, needed) in enumerate(faces):
+        if not clear[f]:
             continue
-        pts = _spread(field, centre, tangent, z, needed, spacing, (p, q, normal, offset))
-        if pts:
-            out.append(FaceCandidate(zone_id, f"side-{k}", "hover", pts))
-    # top face, flown over at ceiling + offset
-    top = np.array([b[0], b[1], ceiling + offset])
-    if footprint.contains(_pt(b)) and _free(field, top[None]):
-        rise = field.segments_clear(np.array([[b[0], b[1], ceiling + 1e-3]]), top[None], uav=None)
-        if rise[0]:
-            axis = _long_axis(footprint)
-            pts = _spread(field, top[:2], axis, top[2], needed, spacing, None)
-            if pts:
-                out.append(FaceCandidate(zone_id, "top", "flyover", pts))
+        groups = []
+        for c in range(1, max(needed, 1) + 1):
+            sel = (owner_a == f) & (count_a == c)
+            if not sel.any() or not free[sel].all():
+                break
+            groups.append(tuple((float(x), float(y), float(zz)) for x, y, zz in allp[sel]))
+        if groups:
+            out[zid].append(FaceCandidate(zid, name, mode, tuple(groups)))
     return out
-
-
-def _pt(b: FloatArray):  # type: ignore[no-untyped-def]
-    from shapely.geometry import Point
-
-    return Point(float(b[0]), float(b[1]))
 
 
 def _long_axis(poly: Polygon) -> FloatArray:
@@ -145,33 +196,6 @@ def _long_axis(poly: Polygon) -> FloatArray:
     e = e1 if np.linalg.norm(e1) >= np.linalg.norm(e2) else e2
     n = float(np.linalg.norm(e))
     return e / n if n > 0 else np.array([1.0, 0.0])
-
-
-def _spread(
-    field: ObstacleField,
-    centre: FloatArray,
-    direction: FloatArray,
-    z: float,
-    needed: int,
-    spacing: float,
-    side: tuple[FloatArray, FloatArray, FloatArray, float] | None,
-) -> tuple[tuple[tuple[float, float, float], ...], ...]:
-    """Father points for 1..needed fathers sharing a face; stops at the first count not free."""
-    groups = []
-    for q in range(1, max(needed, 1) + 1):
-        offs = (np.arange(q) - (q - 1) / 2.0) * spacing
-        xy = centre[None, :] + offs[:, None] * direction[None, :]
-        pts = np.c_[xy, np.full(q, z)]
-        if side is not None:  # stay in front of the face
-            p, qq, _normal, _off = side
-            d = qq - p
-            s = (xy - p) @ d / float(d @ d)
-            if np.any((s < 0.0) | (s > 1.0)):
-                break
-        if not _free(field, pts):
-            break
-        groups.append(tuple((float(x), float(y), float(zz)) for x, y, zz in pts))
-    return tuple(groups)
 
 
 def choose_fathers(
@@ -184,7 +208,7 @@ def choose_fathers(
     face_points: Sequence[Sequence[Sequence[int]]],
     son_block_length: float,
     acyclic: Callable[[int, int], bool],
-    crossings: Callable[[int, int, int], int] | None = None,
+    crossings: Callable[[list[tuple[int, int, int]]], object] | None = None,
 ) -> list[FatherChoice]:
     """The r_c fathers of a zone by eq. 3 (Euclidean insertion cost + Δv_c).
 
@@ -200,38 +224,43 @@ def choose_fathers(
     son_block_length : Δv_c, metres.
     acyclic : ``(uav, position) -> bool``, whether inserting the zone there keeps the
         zone order acyclic.
-    crossings : ``(uav, position, point) -> int``, how many other paths the new legs
-        would cross; a UAV's option that crosses ranks after every one that does not.
+    crossings : ``[(uav, position, point), ...] -> counts``, how many other paths the new
+        legs of each option would cross; an option that crosses ranks after every one that
+        does not.
 
     Returns
     -------
     list of FatherChoice, best first; fewer than ``needed`` if not enough UAVs qualify.
     """
-    options: list[tuple[int, float, int, int, int]] = []  # (crosses, cost, uav, face, pos)
+    cands: list[tuple[float, int, int, int, int]] = []  # (cost, uav, face, pos, point)
     for h, route in enumerate(routes):
         if h == son or not gaps[h]:
             continue
         r = np.asarray(route)
         g = np.asarray(gaps[h])
+        ok = np.array([acyclic(h, int(k)) for k in g], dtype=bool)
+        if not ok.any():
+            continue
+        g = g[ok]
         wa, wb = points[r[g - 1]], points[r[g]]
         base = np.linalg.norm(wb - wa, axis=1)
         for f in range(len(faces)):
             point = face_points[f][0][0]
             x = points[point]
             cost = np.linalg.norm(wb - x, axis=1) + np.linalg.norm(x - wa, axis=1) - base
-            best: tuple[int, float, int, int, int] | None = None
-            for k in np.argsort(cost, kind="stable"):
-                pos = int(g[k])
-                if not acyclic(h, pos):
-                    continue
-                n = crossings(h, pos, point) if crossings is not None else 0
-                cand = (min(n, 1), float(cost[k]) + son_block_length, h, f, pos)
-                if best is None or cand < best:
-                    best = cand
-                if n == 0:
-                    break
-            if best is not None:
-                options.append(best)
+            for k in range(g.size):
+                cands.append((float(cost[k]) + son_block_length, h, f, int(g[k]), point))
+    counts = (
+        crossings([(h, pos, point) for _, h, _, pos, point in cands])
+        if crossings is not None and cands
+        else np.zeros(len(cands), dtype=np.intp)
+    )
+    best: dict[tuple[int, int], tuple[int, float, int, int, int]] = {}
+    for (cost, h, f, pos, _), n in zip(cands, np.asarray(counts).tolist(), strict=True):
+        key = (min(int(n), 1), cost, h, f, pos)
+        if (h, f) not in best or key < best[(h, f)]:
+            best[(h, f)] = key
+    options = list(best.values())
     options.sort()
     chosen: list[tuple[int, float, int, int, int]] = []
     used: set[int] = set()

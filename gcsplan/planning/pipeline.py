@@ -29,7 +29,7 @@ from ..errors import PlanningError
 from ..scenario.model import Scenario
 from .assignment import ZoneSpec, assign
 from .edges import EdgeTable
-from .fathers import FaceCandidate, face_candidates
+from .fathers import ZoneGeometry, all_face_candidates
 from .improve import improve_routes
 from .legs import RawWaypoint, expand_route
 from .model import FatherRole, FleetPlan, UavPlan, ZonePlan
@@ -81,23 +81,20 @@ def _zone_members(scenario: Scenario) -> dict[str, list[str]]:
 
 
 def _check_points(scenario: Scenario, field: ObstacleField, members: dict[str, list[str]]) -> None:
+    """The depot and every target outside every inflated obstacle (a target may be in its own
+    zone), in one vectorised query."""
     where = {t: z for z, ids in members.items() for t in ids}
-    depot = np.asarray(scenario.depot.position, dtype=float)[None, :]
-    hit = field.which(depot)
-    if hit[0] is not None:
+    pts = np.array([scenario.depot.position] + [t.position for t in scenario.targets], float)
+    pi, ki = field._point_hits(pts)
+    own = [None] + [where.get(t.id) for t in scenario.targets]
+    for p, k in sorted(zip(pi.tolist(), ki.tolist(), strict=True)):
+        if field.zone_ids[k] is not None and field.zone_ids[k] == own[p]:
+            continue
+        what = "depot" if p == 0 else f"target {scenario.targets[p - 1].id}"
         raise PlanningError(
-            f"depot at {tuple(round(c, 1) for c in depot[0])} m lies inside {hit[0]} "
-            f"(inflated by {field.margin:g} m)"
+            f"{what} at {tuple(round(float(c), 1) for c in pts[p])} m lies inside "
+            f"{field.ids[k]} (obstacles inflated by {field.margin:g} m)"
         )
-    for t in scenario.targets:
-        z = where.get(t.id)
-        uav, sons = (-1, {z: -1}) if z else (None, None)
-        hit = field.which(np.asarray(t.position, dtype=float)[None, :], uav, sons)
-        if hit[0] is not None:
-            raise PlanningError(
-                f"target {t.id} at {tuple(round(c, 1) for c in t.position)} m lies inside "
-                f"{hit[0]} (obstacles inflated by {field.margin:g} m)"
-            )
 
 
 def stage_edges(scenario: Scenario) -> tuple[ObstacleField, EdgeTable, list[PointInfo],
@@ -119,15 +116,14 @@ def stage_edges(scenario: Scenario) -> tuple[ObstacleField, EdgeTable, list[Poin
         PointInfo("target", where.get(t.id), t.id) for t in scenario.targets
     ]
     zone_of: list[str | None] = [None] + [where.get(t.id) for t in scenario.targets]
-    faces: dict[str, list[FaceCandidate]] = {}
-    spacing = scenario.planning.slot_spacing
+    geo = []
     for z in scenario.zones:
-        if z.id not in members:
-            continue
-        bary = np.mean([scenario.target(t).position for t in members[z.id]], axis=0)
-        faces[z.id] = face_candidates(
-            z.id, z.footprint, z.floor, z.ceiling, bary, z.fathers, field_, spacing=spacing
-        )
+        if z.id in members:
+            bary = np.mean([scenario.target(t).position for t in members[z.id]], axis=0)
+            geo.append(ZoneGeometry(z.id, z.footprint, z.floor, z.ceiling,
+                                    (float(bary[0]), float(bary[1]), float(bary[2])),
+                                    int(z.fathers)))
+    faces = all_face_candidates(geo, field_, spacing=scenario.planning.slot_spacing)
     face_points: dict[str, list[list[list[int]]]] = {}
     for zid, fl in faces.items():
         face_points[zid] = []
@@ -182,7 +178,8 @@ def stage_slots(scenario: Scenario, field_: ObstacleField, routes: Routes
     """Launch slots for every UAV and the untimed waypoint sequences."""
     m = routes.m
     depot = np.asarray(scenario.depot.position, dtype=float)
-    slots = slot_positions(depot, m, scenario.planning.slot_spacing, field_, extra=8)
+    extra = max(3, min(8, 64 // m))  # spare slots give the assignment room to avoid crossings
+    slots = slot_positions(depot, m, scenario.planning.slot_spacing, field_, extra=extra)
     which = assign_slots(slots, [routes.polyline(h) for h in range(m)], depot, routes.vertical)
     zgeo: dict[str, tuple[Polygon, float, float]] = {
         z.id: (z.footprint, z.floor, z.ceiling) for z in scenario.zones

@@ -99,11 +99,24 @@ def crossing_pairs(
 def crossing_mask(
     a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray, vertical: float
 ) -> NDArray[np.bool_]:
-    """(K, M) boolean matrix of :func:`crossing_pairs`."""
-    out = np.zeros((a0.shape[0], b0.shape[0]), dtype=bool)
-    k, m = crossing_pairs(a0, a1, b0, b1, vertical)
-    out[k, m] = True
-    return out
+    """(K, M) boolean matrix of :func:`crossing_pairs`, computed densely (no prefilter):
+    the faster choice when most bounding boxes overlap, as for legs leaving one depot."""
+    d1 = (a1 - a0)[:, None, :]
+    d2 = (b1 - b0)[None, :, :]
+    w = b0[None, :, :2] - a0[:, None, :2]
+    den = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
+    l1 = np.hypot(d1[..., 0], d1[..., 1])
+    l2 = np.hypot(d2[..., 0], d2[..., 1])
+    ok = np.abs(den) > 1e-9 * l1 * l2 + 1e-12
+    safe = np.where(ok, den, 1.0)
+    t = (w[..., 0] * d2[..., 1] - w[..., 1] * d2[..., 0]) / safe
+    u = (w[..., 0] * d1[..., 1] - w[..., 1] * d1[..., 0]) / safe
+    et = 1e-3 / np.maximum(l1, 1e-12)
+    eu = 1e-3 / np.maximum(l2, 1e-12)
+    hit = ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
+    za = a0[:, None, 2] + t * d1[..., 2]
+    zb = b0[None, :, 2] + u * d2[..., 2]
+    return np.asarray(hit & (np.abs(za - zb) < vertical))
 
 
 def zone_order_acyclic(sequences: Iterable[Sequence[str]]) -> bool:
@@ -150,6 +163,22 @@ def _interleave(a: tuple[float, float], b: tuple[float, float] | None) -> bool:
     return i1 != i2
 
 
+def _interleave_many(a: tuple[float, float], b0: FloatArray, b1: FloatArray) -> NDArray[np.bool_]:
+    """:func:`_interleave` of one pair of bearings against many."""
+    two_pi = 2 * np.pi
+    span = (a[1] - a[0]) % two_pi
+    tol = 1e-9
+    if span < tol:
+        return np.zeros(b0.shape, dtype=bool)
+    t0 = (b0 - a[0]) % two_pi
+    t1 = (b1 - a[0]) % two_pi
+
+    def on_ray(t: FloatArray) -> NDArray[np.bool_]:
+        return np.asarray((t < tol) | (np.abs(t - span) < tol) | (t > two_pi - tol))
+
+    return np.asarray(~on_ray(t0) & ~on_ray(t1) & ((t0 < span) != (t1 < span)))
+
+
 @dataclass
 class Routes:
     """Per-UAV routes over an edge table (UAV ``h`` is index ``h``, id ``h + 1``)."""
@@ -168,6 +197,7 @@ class Routes:
         self._poly: dict[int, FloatArray] = {}
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
         self._bearing: dict[int, float | None] = {}
+        self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
         self._edge_dist: dict = {}  # type: ignore[type-arg]
         self.lengths = np.array([self.route_length(r) for r in self.routes])
 
@@ -196,6 +226,7 @@ class Routes:
         self.lengths[h] = self.route_length(route)
         self._poly.pop(h, None)
         self._segs = None
+        self._bear_cache = None
 
     def insert(self, h: int, pos: int, point: int) -> None:
         """Insert ``point`` before position ``pos`` of route ``h``."""
@@ -272,13 +303,36 @@ class Routes:
             keep = rown[mi] != uav_of[cown[ki]]
             seg = np.unique(ki[keep])
             out += np.bincount(cown[seg], minlength=len(cands)).astype(np.intp)
-        for c, (h, legs) in enumerate(cands):
-            if legs and (legs[0][0] == 0 or legs[-1][1] == 0):
+        touch = [c for c, (_, legs) in enumerate(cands)
+                 if legs and (legs[0][0] == 0 or legs[-1][1] == 0)]
+        if touch:
+            out_b, in_b, live = self._route_bearings()
+            for c in touch:
+                h, legs = cands[c]
                 r = self.routes[h]
                 first = legs[0][1] if legs[0][0] == 0 else r[1]
                 last = legs[-1][0] if legs[-1][1] == 0 else r[-2]
-                out[c] += self.depot_interleavings(h, [0, first, last, 0])
+                mine = self.depot_angles([0, first, last, 0])
+                if mine is None:
+                    continue
+                hit = _interleave_many(mine, out_b, in_b) & live
+                hit[h] = False
+                out[c] += int(hit.sum())
         return out
+
+    def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """Out and in bearings (rad) of every route at the depot, and which routes have them."""
+        if self._bear_cache is None:
+            o = np.zeros(self.m)
+            i = np.zeros(self.m)
+            live = np.zeros(self.m, dtype=bool)
+            for g in range(self.m):
+                ang = self.depot_angles(self.routes[g])
+                if ang is not None:
+                    o[g], i[g] = ang
+                    live[g] = True
+            self._bear_cache = (o, i, live)
+        return self._bear_cache
 
     def bearing(self, p: int) -> float | None:
         """Bearing (rad) from the depot of the first leg of the path depot -> ``p``."""

@@ -85,7 +85,7 @@ def assign_slots(
     crossings of those legs with each other and with the rest of the routes, then
     the summed 2D offsets (Hungarian start, then pairwise swaps).
     """
-    from .routes import crossing_mask  # local: routes imports nothing from here
+    from .routes import crossing_mask, crossing_pairs  # local: routes imports nothing here
 
     d = np.asarray(depot, dtype=float)
     m, k = len(polylines), slots.shape[0]
@@ -117,9 +117,10 @@ def assign_slots(
     fixed = np.zeros((m, k))
     if inner0:
         a0, a1, own = np.vstack(inner0), np.vstack(inner1), np.concatenate(owner)
-        hit = crossing_mask(flat0, flat1, a0, a1, vertical).reshape(m, k, 2, -1)
-        mine = own[None, None, None, :] == np.arange(m)[:, None, None, None]
-        fixed = (hit & ~mine).sum(axis=(2, 3)).astype(float)
+        ki, mi = crossing_pairs(flat0, flat1, a0, a1, vertical)
+        uav_of = np.repeat(np.arange(m), 2 * k)
+        keep = own[mi] != uav_of[ki]
+        fixed = np.bincount(ki[keep] // 2, minlength=m * k).reshape(m, k).astype(float)
     mutual = crossing_mask(flat0, flat1, flat0, flat1, vertical).reshape(m, k, 2, m, k, 2)
     mutual = mutual.sum(axis=(2, 5)).astype(float)  # (m, k, m, k)
     for h in range(m):

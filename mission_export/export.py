@@ -37,7 +37,7 @@ from .geojson import routes_document, write_routes
 from .manifest import manifest_document, write_manifest
 from .mission import UavMission
 from .qgc_plan import write_qgc_plan
-from .sampling import SamplingParams, fleet_missions, setpoints_for_uav
+from .sampling import SamplingParams, fleet_missions, is_idle, setpoints_for_uav
 from .setpoints import write_setpoints
 from .wpl import write_wpl
 
@@ -60,11 +60,13 @@ class ExportParams:
 
 @dataclass(frozen=True)
 class ExportResult:
-    """What was written: the folder, its files (relative names, sorted) and the missions."""
+    """What was written: the folder, its files (relative names, sorted), the missions, and the
+    ids of idle UAVs (nothing to fly, no files)."""
 
     out: Path
     files: tuple[str, ...]
     missions: tuple[UavMission, ...]
+    idle: tuple[int, ...] = ()
 
     @property
     def warnings(self) -> tuple[str, ...]:
@@ -84,10 +86,12 @@ def uav_file_names(uav: int) -> dict[str, str]:
 def check_plan(plan: FleetPlan) -> None:
     """Refuse (ExportError) a plan that cannot be flown as exported.
 
-    A plan without UAVs, a UAV without a trajectory, a limit the plan itself reports broken
-    (``max_speed``, ``max_acceleration``, ``metrics["limit_violations"]``), or a trajectory that
-    breaks the cruise speed, the acceleration limit or (for a son inside its zone) the
-    challenging-zone speed when sampled every 0.05 s.
+    A plan without UAVs (or only idle ones, see :func:`~mission_export.sampling.is_idle`;
+    idle UAVs are left out of the export), a UAV with a route but no trajectory, a limit the
+    plan itself reports broken (``max_speed``, ``max_acceleration``,
+    ``metrics["limit_violations"]``), or a trajectory that breaks the cruise speed, the
+    acceleration limit or (for a son inside its zone) the challenging-zone speed when sampled
+    every 0.05 s.
     """
     s = plan.scenario
     if not plan.uavs:
@@ -100,7 +104,11 @@ def check_plan(plan: FleetPlan) -> None:
         raise ExportError(f"the plan has duplicate UAV ids {sorted(ids)}")
     v_lim = s.cruise_speed * (1 + _LIMIT_SLACK)
     a_lim = s.max_acceleration * (1 + _LIMIT_SLACK)
+    if all(is_idle(u) for u in plan.uavs):
+        raise ExportError("no UAV of the plan has anything to fly")
     for u in plan.uavs:
+        if is_idle(u):
+            continue
         if u.trajectory is None:
             raise ExportError(
                 f"UAV {u.id}: the plan has no trajectory for it (plan trajectories first)"
@@ -228,6 +236,7 @@ def export_fleet(
             start_utc=None if start is None else _iso_utc(start),
             sysids=params.sysids,
             fleet_files={"routes": "routes.geojson"},
+            idle=[u.id for u in plan.uavs if is_idle(u)],
         )
         write_manifest(tmp / "fleet.json", doc)
         mask = _umask()
@@ -239,7 +248,8 @@ def export_fleet(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return ExportResult(out=out, files=written, missions=missions)
+    idle = tuple(u.id for u in plan.uavs if is_idle(u))
+    return ExportResult(out=out, files=written, missions=missions, idle=idle)
 
 
 def _iso_utc(t: datetime) -> str:

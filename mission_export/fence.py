@@ -81,9 +81,8 @@ def fence_polygons(plan: FleetPlan, uav: UavPlan) -> tuple[FencePolygon, ...]:
             if np.any(inside):
                 skipped = "the planned path flies over it"
         lat, lon, _ = frame.to_geodetic(np.column_stack([ring, np.zeros(len(ring))]))
-        ring_e7 = tuple(
-            (int(a), int(b)) for a, b in zip(deg_to_e7(lat), deg_to_e7(lon), strict=True)
-        )
+        la, lo = np.atleast_1d(deg_to_e7(lat)), np.atleast_1d(deg_to_e7(lon))
+        ring_e7 = tuple((int(a), int(b)) for a, b in zip(la, lo, strict=True))
         out.append(FencePolygon(id=pid, kind=kind, ring_e7=ring_e7, skipped=skipped))
     return tuple(out)
 
@@ -94,7 +93,7 @@ def fence_items(polygons: tuple[FencePolygon, ...]) -> tuple[MissionItem, ...]:
     One item per vertex, frame MAV_FRAME_GLOBAL, param1 = the polygon's vertex count, z = 0,
     autocontinue 0: what QGroundControl and MAVSDK produce from a ``.plan`` geoFence.
     """
-    items = []
+    items: list[MissionItem] = []
     for poly in polygons:
         if poly.skipped:
             continue

@@ -44,7 +44,8 @@ _GEOMETRIES = {"Point", "LineString", "Polygon"}
 def _lonlat(frame: LocalFrame, xyz: np.ndarray) -> list[list[float]]:
     lat, lon, _ = frame.to_geodetic(np.atleast_2d(xyz))
     pairs = np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)])
-    return np.round(pairs, _DECIMALS).tolist()  # type: ignore[no-any-return]
+    out: list[list[float]] = np.round(pairs, _DECIMALS).tolist()
+    return out
 
 
 def _ring(frame: LocalFrame, coords: Sequence[tuple[float, float]]) -> list[list[float]]:
@@ -138,11 +139,11 @@ def routes_document(
             "ceiling_m": o.ceiling,
         }
         feats.append(_feature({"type": "Polygon", "coordinates": rings}, props, attr))
-    for tid, p in s.targets.items():
+    for tid, tp in s.targets.items():
         feats.append(
             _feature(
-                {"type": "Point", "coordinates": _lonlat(frame, np.array(p))[0]},
-                {"layer": "target", "id": tid, "height_m": p[2]},
+                {"type": "Point", "coordinates": _lonlat(frame, np.array(tp))[0]},
+                {"layer": "target", "id": tid, "height_m": tp[2]},
                 attr,
             )
         )

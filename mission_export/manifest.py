@@ -3,7 +3,8 @@
 Top level: ``format`` ("gcsplan-fleet"), ``version``, ``scenario``, ``origin`` (lat, lon, alt),
 ``mission_start_utc`` (ISO 8601 or null), the export options (``firmware``, ``alt_frame``,
 ``sync``, ``tolerance_m``, ``setpoint_rate_hz``, ``speed_model``), ``mission_time_s``,
-``attribution`` (when the plan carries one), ``files`` (fleet-wide files), ``zones`` and ``uavs``.
+``attribution`` (when the plan carries one), ``files`` (fleet-wide files), ``idle_uavs`` (UAVs
+of the plan with nothing to fly, which get no files), ``zones`` and ``uavs``.
 
 Per UAV: ``id``, ``sysid`` (MAVLink system id, default the id), ``home`` (``lat``, ``lon``,
 ``alt_amsl``, ``enu``), ``files`` (``plan``, ``waypoints``, ``setpoints``, names relative to the
@@ -113,6 +114,7 @@ def manifest_document(
     start_utc: str | None = None,
     sysids: Mapping[int, int] | None = None,
     fleet_files: Mapping[str, str] | None = None,
+    idle: Sequence[int] = (),
 ) -> dict[str, Any]:
     """The ``fleet.json`` object (see the module docstring)."""
     s = plan.scenario
@@ -137,6 +139,7 @@ def manifest_document(
         "mission_time_s": max((m.flight_time for m in missions), default=0.0),
         "attribution": s.attribution,
         "files": dict(fleet_files or {}),
+        "idle_uavs": list(idle),
         "zones": [
             {
                 "id": z.id,

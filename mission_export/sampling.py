@@ -42,7 +42,7 @@ from .legs import leg_time, speed_for_time, split_legs
 from .mission import FIRMWARES, SyncPoint, UavMission, home_item
 from .setpoints import Setpoints
 
-__all__ = ["SamplingParams", "fleet_missions", "setpoints_for_uav", "uav_mission"]
+__all__ = ["SamplingParams", "fleet_missions", "is_idle", "setpoints_for_uav", "uav_mission"]
 
 #: Waypoint kinds that always become mission waypoints.
 KEPT_KINDS = frozenset({"slot", "depot", "target", "father", "entry", "exit"})
@@ -254,7 +254,7 @@ def _merge_close(pts: _Points) -> _Points:
 
 def _sync_targets(plan: FleetPlan, uav: UavPlan) -> list[tuple[str, str, str | None, float, float]]:
     """(zone, role, mode, entry, exit) for every zone in which this UAV is son or father."""
-    out = []
+    out: list[tuple[str, str, str | None, float, float]] = []
     for z in plan.zones:
         if z.son is None or z.entry is None or z.exit is None:
             continue
@@ -570,7 +570,7 @@ def _assemble(
     b.add(land, pts.arr[n - 1], pts.arr[n - 1], "land", home)
     sync_points = []
     for sy in syncs:
-        seq, dseq = seq_at.get(sy.k, (0, None))
+        wp_seq, delay_seq = seq_at.get(sy.k, (0, None))  # every sync point has an item
         sync_points.append(
             SyncPoint(
                 zone=sy.zone,
@@ -578,9 +578,9 @@ def _assemble(
                 mode=sy.mode,
                 entry=sy.entry,
                 exit=sy.exit,
-                seq=seq,
+                seq=wp_seq,
                 arrival=float(pts.arr[sy.k]),
-                delay_seq=dseq,
+                delay_seq=delay_seq,
                 delay_until_utc=None if sy.utc is None else sy.utc.strftime("%Y-%m-%dT%H:%M:%SZ"),
                 release=sy.release,
             )
@@ -609,9 +609,17 @@ def _assemble(
     )
 
 
+def is_idle(uav: UavPlan) -> bool:
+    """Whether a UAV has nothing to fly: no trajectory and a route that never leaves its slot."""
+    if uav.trajectory is not None:
+        return False
+    home = np.asarray(uav.home, dtype=float)
+    return all(np.linalg.norm(np.asarray(w.enu) - home) < 0.5 for w in uav.waypoints)
+
+
 def fleet_missions(plan: FleetPlan, params: SamplingParams) -> tuple[UavMission, ...]:
-    """:func:`uav_mission` for every UAV of the plan, in plan order."""
-    return tuple(uav_mission(plan, u, params) for u in plan.uavs)
+    """:func:`uav_mission` for every UAV of the plan that flies (:func:`is_idle`), in plan order."""
+    return tuple(uav_mission(plan, u, params) for u in plan.uavs if not is_idle(u))
 
 
 def setpoints_for_uav(uav: UavPlan, rate: float = 20.0, min_speed: float = 0.3) -> Setpoints:

@@ -118,8 +118,8 @@ def read_setpoints(path: str | os.PathLike[str], uav: int = 0) -> Setpoints:
     except OSError as exc:
         raise FormatError(f"{p}: cannot read setpoints ({exc.strerror})") from None
     if b"\r" in raw:
-        line = raw[: raw.index(b"\r")].count(b"\n") + 1
-        raise FormatError(f"{p}: line {line} ends with CR (CRLF); setpoint files use LF line ends")
+        at = raw[: raw.index(b"\r")].count(b"\n") + 1
+        raise FormatError(f"{p}: line {at} ends with CR (CRLF); setpoint files use LF line ends")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -156,6 +156,6 @@ def read_setpoints(path: str | os.PathLike[str], uav: int = 0) -> Setpoints:
         raise FormatError(f"{p}: a value is not finite (nan or inf)")
     dt = np.diff(a[:, 0])
     if np.any(dt <= 0):
-        line = int(np.argmax(dt <= 0)) + 3
-        raise FormatError(f"{p}: line {line}: time does not increase")
+        at = int(np.argmax(dt <= 0)) + 3
+        raise FormatError(f"{p}: line {at}: time does not increase")
     return _from_array(uav, a)

@@ -102,9 +102,9 @@ def read_wpl(path: str | os.PathLike[str]) -> tuple[MissionItem, ...]:
     except OSError as exc:
         raise FormatError(f"{p}: cannot read ({exc.strerror})") from None
     if b"\r" in raw:
-        line = raw[: raw.index(b"\r")].count(b"\n") + 1
+        at = raw[: raw.index(b"\r")].count(b"\n") + 1
         raise FormatError(
-            f"{p}: line {line} ends with CR LF; waypoint files must use LF line ends "
+            f"{p}: line {at} ends with CR LF; waypoint files must use LF line ends "
             "(MAVSDK rejects CR LF)"
         )
     try:

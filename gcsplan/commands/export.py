@@ -10,7 +10,7 @@ from typing import Any
 __all__ = ["register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "export",
@@ -112,15 +112,20 @@ def _plan_from(source: str | None, uavs: int | None) -> Any:
                 "when planning a scenario folder"
             )
         return plan
+    import importlib
+
     try:
-        from ..planning.pipeline import plan_mission
+        pipeline = importlib.import_module("gcsplan.planning.pipeline")
     except ModuleNotFoundError as exc:
         if exc.name != "gcsplan.planning.pipeline":
             raise
+        pipeline = None
+    plan_mission = getattr(pipeline, "plan_mission", None)
+    if plan_mission is None:
         raise ExportError(
             "planning a scenario from 'gcsplan export' is not available in this build; plan it "
             "with 'gcsplan plan DIR --json PLAN.json', then run 'gcsplan export PLAN.json'"
-        ) from None
+        )
     from ..scenario.load import load_scenario, shipped_scenarios
 
     target: Any = source
@@ -167,6 +172,8 @@ def run(args: argparse.Namespace) -> int:
             f"{m.uav:>4} {len(m.items):>6} {m.flight_time:>9.1f} {m.climb_rate:>10.2f} "
             f"{fast:>12.2f}  {', '.join(roles.get(m.uav, [])) or '-'}"
         )
+    if result.idle:
+        print("idle (nothing to fly, no files): UAV " + ", ".join(map(str, result.idle)))
     print("wrote: " + " ".join(result.files))
     if plan.scenario.attribution:
         print(f"data: {plan.scenario.attribution}")

@@ -10,6 +10,7 @@ import pytest
 
 from gcsplan.cli import main
 from gcsplan.errors import ExportError
+from gcsplan.planning.model import UavPlan, Waypoint
 from gcsplan.planning.plan_io import save_plan
 from mission_export import export as export_mod
 from mission_export.export import export_fleet
@@ -192,3 +193,22 @@ def test_cli_bad_plan_file(tmp_path, capsys):
     bad.write_text("{not json")
     assert main(["export", str(bad), "--out", str(tmp_path / "out")]) == 2
     assert f"{bad}: invalid JSON" in capsys.readouterr().err
+
+
+def test_idle_uav_gets_no_files(tmp_path, hand_plan):
+    """A UAV that never leaves its slot (no trajectory) is listed as idle and gets no files."""
+    idle = UavPlan(
+        id=4,
+        waypoints=(Waypoint("slot", (15.0, 0.0, 0.0), 0.0, 0.0),),
+        path_length=0.0,
+        flight_time=0.0,
+        home=(15.0, 0.0, 0.0),
+    )
+    plan = dataclasses.replace(hand_plan, uavs=(*hand_plan.uavs, idle))
+    result = export_fleet(plan, tmp_path / "out")
+    assert result.idle == (4,) and set(result.files) == EXPECTED
+    doc = json.loads((tmp_path / "out" / "fleet.json").read_text())
+    assert doc["idle_uavs"] == [4] and [u["id"] for u in doc["uavs"]] == [1, 2, 3]
+    only_idle = dataclasses.replace(hand_plan, uavs=(idle,))
+    with pytest.raises(ExportError, match="no UAV of the plan has anything to fly"):
+        export_fleet(only_idle, tmp_path / "out2")

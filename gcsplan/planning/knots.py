@@ -36,9 +36,10 @@ class Knot:
     (v = a = j = 0); ``sync`` times must never move; ``leg_limit`` (m/s) and
     ``leg_zone`` describe the leg that starts here (``leg_zone`` is the zone id
     when it is the son's leg inside its zone); ``velocity`` is prescribed (m/s,
-    ENU, with zero acceleration and jerk) at cruise knots and pinned vertices;
-    ``origin`` says who made the knot: the plan, the collision repair or the
-    limit repair (``"ramp"``: a cruise knot).
+    ENU) at ramp knots and pinned vertices, with ``acceleration`` (m/s^2, zero
+    when None) and zero jerk; ``origin`` says who made the knot: the plan, the
+    collision repair or the limit repair (``"ramp"``: the phase changes of a
+    speed profile).
     """
 
     waypoint: Waypoint
@@ -48,6 +49,7 @@ class Knot:
     leg_zone: str | None = None
     velocity: Vec3 | None = None
     origin: Literal["plan", "collision", "ramp"] = "plan"
+    acceleration: Vec3 | None = None
 
 
 def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -98,6 +100,8 @@ def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray
     for i, k in enumerate(knots):
         if k.velocity is not None and not k.rest:
             deriv[i, 0] = k.velocity
+            if k.acceleration is not None:
+                deriv[i, 1] = k.acceleration
     coef = solve_min_snap(tau, p, fixed, deriv)
     # Interleave hold segments (constant position) before the leg that leaves each held knot.
     has_hold = hold > 0

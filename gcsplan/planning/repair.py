@@ -105,15 +105,17 @@ def _straight_legs(knots: Sequence[Knot]) -> NDArray[np.bool_]:
     n = np.linalg.norm(d, axis=1)
     rest = np.array([k.rest for k in knots])
     has_v = np.array([k.velocity is not None and not k.rest for k in knots])
-    vel = np.array([k.velocity if k.velocity is not None else (0.0, 0.0, 0.0) for k in knots])
+    zero = (0.0, 0.0, 0.0)
+    vel = np.array([k.velocity if k.velocity is not None else zero for k in knots])
+    acc = np.array([k.acceleration if k.acceleration is not None else zero for k in knots])
     u = d / np.maximum(n, 1e-300)[:, None]
 
     def along(v: FloatArray) -> NDArray[np.bool_]:
         off = np.linalg.norm(np.cross(v, u), axis=1)
         return off <= 1e-9 * (1.0 + np.linalg.norm(v, axis=1))  # type: ignore[no-any-return]
 
-    start_ok = rest[:-1] | (has_v[:-1] & along(vel[:-1]))
-    end_ok = rest[1:] | (has_v[1:] & along(vel[1:]))
+    start_ok = rest[:-1] | (has_v[:-1] & along(vel[:-1]) & along(acc[:-1]))
+    end_ok = rest[1:] | (has_v[1:] & along(vel[1:]) & along(acc[1:]))
     return (n > 0) & start_ok & end_ok  # type: ignore[no-any-return]
 
 
@@ -367,61 +369,89 @@ class _Retimer:
             self.tries[q] = n + 1
         return plan
 
+    def _replan(
+        self, route: Sequence[Knot], pl: IntervalPlan, start: float | None, end: float | None
+    ) -> IntervalPlan:
+        return plan_interval(
+            route,
+            pl.first,
+            pl.last,
+            pl.open_end,
+            pl.design,
+            self.amax,
+            self.params.min_cruise,
+            start,
+            end,
+        )
+
+    def _share(self, route: Sequence[Knot], plans: dict[int, IntervalPlan]) -> dict[int, float]:
+        """Speeds at the flown-through synchronisation points between re-timed intervals.
+
+        Keyed by the interval before the point. Each is the fastest speed both
+        intervals allow there (a forward sweep for what the earlier interval can
+        reach, a backward one for the later), which leaves both the most time to
+        spare; the plans are then re-made to meet those speeds exactly, filling
+        their time by slower cruising. A point where that fails stays free.
+        """
+        keys = [
+            q
+            for q in sorted(plans)
+            if q + 1 in plans
+            and not route[plans[q].last].rest
+            and straight_through(route, plans[q].last) is not None
+        ]
+        speed: dict[int, float] = {}
+        for q in keys:  # forward: what the earlier interval can reach, given its own start
+            top_end = self._replan(route, plans[q], speed.get(q - 1), None).top_end
+            speed[q] = min(top_end, plans[q + 1].top_start)
+        for q in reversed(keys):  # backward: what the later one allows, given its own end
+            top_start = self._replan(route, plans[q + 1], None, speed.get(q + 1)).top_start
+            speed[q] = min(speed[q], top_start)
+        for _ in range(len(keys) + 1):
+            failed = False
+            for q in sorted(plans):
+                start, end = speed.get(q - 1), speed.get(q)
+                if start is None and end is None:
+                    continue
+                exact = self._replan(route, plans[q], start, end)
+                if exact.sigma <= 1.0:
+                    plans[q] = exact
+                    continue
+                speed.pop(q - 1, None)  # cannot meet them: leave its ends free
+                speed.pop(q, None)
+                failed = True
+                break
+            if not failed:
+                break
+        return speed
+
     def run(self, route: list[Knot], sol: _Solved, bad: NDArray[np.bool_]) -> list[Knot]:
         """Re-time every violating interval and its neighbours across flown-through sync points."""
         intervals = _intervals(route)
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
+        # Intervals joined by a flown-through synchronisation point share its speed: re-time
+        # the whole chain they form with a violating one.
         todo = set(violating)
-        for q in violating:
+        stack = list(violating)
+        while stack:
+            q = stack.pop()
             a, b, _ = intervals[q]
-            if q > 0 and not route[a].rest:
-                todo.add(q - 1)
-            if q + 1 < len(intervals) and not route[b].rest:
-                todo.add(q + 1)
+            for n, joint in ((q - 1, a), (q + 1, b)):
+                if 0 <= n < len(intervals) and n not in todo and not route[joint].rest:
+                    todo.add(n)
+                    stack.append(n)
         plans: dict[int, IntervalPlan] = {}
         for q in todo:
             plan = self.plan(route, q, intervals[q], sol, q in violating)
             if plan is not None:
                 plans[q] = plan
-        # Agree on the speed at flown-through synchronisation points between two re-timed
-        # intervals, and prescribe it there (along the path, when it runs straight through).
+        # Prescribe a common speed where two re-timed intervals meet at a flown-through
+        # synchronisation point (along the path, which runs straight through it).
         shared: dict[int, Vec3] = {}
-        for q in sorted(plans):
-            if q + 1 not in plans:
-                continue
-            left, right = plans[q], plans[q + 1]
-            b = left.last
+        for q, u in self._share(route, plans).items():
+            b = plans[q].last
             direction = straight_through(route, b)
-            if route[b].rest or direction is None:
-                continue
-            u = min(left.end_speed, right.start_speed)
-            l2 = plan_interval(
-                route,
-                left.first,
-                left.last,
-                left.open_end,
-                left.design,
-                self.amax,
-                self.params.min_cruise,
-                None,
-                u / left.sigma,
-            )
-            r2 = plan_interval(
-                route,
-                right.first,
-                right.last,
-                right.open_end,
-                right.design,
-                self.amax,
-                self.params.min_cruise,
-                u / right.sigma,
-                None,
-            )
-            if l2.sigma <= 1.0 and r2.sigma <= 1.0:
-                plans[q], plans[q + 1] = l2, r2
-                u = min(l2.end_speed, r2.start_speed)
-            else:  # the tighter side cannot slow down there: the looser side adapts
-                u = left.end_speed if left.sigma >= right.sigma else right.start_speed
+            assert direction is not None
             shared[b] = _vec(direction * u)
         for q in sorted(plans, reverse=True):  # back to front: earlier indices stay valid
             pl = plans[q]

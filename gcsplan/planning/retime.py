@@ -17,7 +17,8 @@ at a flown-through synchronisation point).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -25,7 +26,7 @@ from numpy.typing import NDArray
 
 from .knots import Knot, Vec3, knot_arrays
 from .model import Waypoint
-from .speed_profile import RAMP_PEAK, KnotPlan, Profile, corner_limits, place_knots, profile
+from .speed_profile import RAMP_MEAN, KnotPlan, Profile, corner_limits, place_knots, profile
 
 __all__ = [
     "MIN_LEG_TIME",
@@ -94,6 +95,12 @@ class IntervalPlan:
     knots: KnotPlan
     have: float
     need: float
+    fixed_start: float | None = None
+    fixed_end: float | None = None
+    top_start: float = 0.0
+    """Fastest speed (m/s) the interval can have at its first knot (before any filling)."""
+    top_end: float = 0.0
+    """Fastest speed (m/s) the interval can have at its last knot."""
 
     @property
     def sigma(self) -> float:
@@ -119,20 +126,23 @@ def plan_interval(
     design: Design,
     max_acceleration: float,
     min_cruise: float,
-    start_cap: float | None = None,
-    end_cap: float | None = None,
+    start_speed: float | None = None,
+    end_speed: float | None = None,
 ) -> IntervalPlan:
-    """The stretched speed profile of knots ``first..last`` at ``design``.
+    """The speed profile of knots ``first..last`` at ``design``, filling the interval's time.
 
-    ``start_cap`` and ``end_cap`` (m/s, before stretching) bound the speed at the
-    interval's ends, so that two neighbouring intervals can agree on it.
+    Without ``start_speed`` / ``end_speed`` the fastest profile is stretched
+    uniformly. With them (m/s), the interval must start / end at exactly that
+    speed, and the time is filled by lowering the cruise speeds instead, so that
+    two neighbouring intervals can meet at a common speed. ``sigma > 1`` flags a
+    profile that does not fit (or cannot meet a given end speed).
     """
     keep = [first, *(i for i in range(first + 1, last) if knots[i].origin != "ramp"), last]
     sub = tuple(knots[i] for i in keep)
     p, arr, dep = knot_arrays(sub)
     hold = dep - arr
     caps = np.array([k.leg_limit for k in sub[:-1]]) * design.speed
-    acc = design.accel * max_acceleration / RAMP_PEAK
+    peak_acc = design.accel * max_acceleration
     # Turn angles at the interval's ends involve the legs just outside it.
     lo = [knots[first - 1]] if first > 0 else []
     hi = [knots[last + 1]] if last + 1 < len(knots) else []
@@ -140,23 +150,80 @@ def plan_interval(
     pe = np.array([k.waypoint.enu for k in ext], dtype=float)
     ce = np.array([k.leg_limit for k in ext[:-1]]) * design.speed
     re = np.array([k.rest for k in ext])
-    knot_caps, zone = corner_limits(pe, re, ce, acc * design.corner)
+    knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
     cut = slice(len(lo), len(lo) + len(sub))
-    knot_caps, zone = knot_caps[cut].copy(), zone[cut]
-    if start_cap is not None:
-        knot_caps[0] = min(knot_caps[0], start_cap)
-    if end_cap is not None:
-        knot_caps[-1] = min(knot_caps[-1], end_cap)
+    knot_caps, turn = knot_caps[cut].copy(), turn[cut]
     length = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    prof = profile(length, caps, knot_caps, acc)
+    acc = RAMP_MEAN * peak_acc
     have = float(arr[-1] - dep[0] - np.sum(hold[1:-1]))
+    exact = start_speed is not None or end_speed is not None
+
+    def make(scale: float) -> Profile:
+        kc = knot_caps * scale
+        if start_speed is not None:
+            kc[0] = start_speed
+        if end_speed is not None:
+            kc[-1] = end_speed
+        return profile(length, caps * scale, kc, acc, turn)
+
+    prof = make(1.0)
+    top = (float(prof.speed[0]), float(prof.speed[-1]))
     need = float(np.sum(np.maximum(prof.leg_times, MIN_LEG_TIME)))
+    reached = (start_speed is None or prof.speed[0] >= start_speed * (1 - 1e-9)) and (
+        end_speed is None or prof.speed[-1] >= end_speed * (1 - 1e-9)
+    )
     total = max(have, need) if open_end else have
-    if total > 0:
-        kp = place_knots(p, prof, zone, total, min_cruise, MIN_LEG_TIME)
-    else:  # no motion time at all: too short for any profile
-        kp = KnotPlan(np.zeros(len(sub)), (), float("inf"))
-    return IntervalPlan(first, last, open_end, design, sub, prof, kp, have, need)
+    if total <= 0 or not reached or (exact and need > total):
+        kp = KnotPlan(
+            np.zeros(len(sub)), (), float("inf") if total <= 0 or not reached else need / total
+        )
+        return IntervalPlan(
+            first, last, open_end, design, sub, prof, kp, have, need, start_speed, end_speed, *top
+        )
+    if exact and need < total:
+        prof = _fill(make, total)
+        if abs(_duration(prof) - total) > 1e-6 * total:  # cannot slow down that much
+            kp = KnotPlan(np.zeros(len(sub)), (), float("inf"))
+            return IntervalPlan(
+                first,
+                last,
+                open_end,
+                design,
+                sub,
+                prof,
+                kp,
+                have,
+                need,
+                start_speed,
+                end_speed,
+                *top,
+            )
+    kp = place_knots(p, prof, total, min_cruise, MIN_LEG_TIME)
+    return IntervalPlan(
+        first, last, open_end, design, sub, prof, kp, have, need, start_speed, end_speed, *top
+    )
+
+
+def _fill(make: Callable[[float], Profile], total: float) -> Profile:
+    """The profile whose cruise speeds are scaled down just enough to last ``total`` s."""
+    lo, hi = 1e-3, 1.0  # log-bisection on the speed scale; duration falls as it grows
+    best = make(hi)
+    if _duration(make(lo)) < total:
+        return make(lo)  # cannot slow down enough this way (the caller checks)
+    for _ in range(40):
+        mid = math.sqrt(lo * hi)
+        prof = make(mid)
+        if _duration(prof) > total:
+            lo = mid
+        else:
+            hi, best = mid, prof
+        if hi / lo < 1 + 1e-6:
+            break
+    return best
+
+
+def _duration(prof: Profile) -> float:
+    return float(np.sum(np.maximum(prof.leg_times, MIN_LEG_TIME)))
 
 
 def _vec(v: FloatArray) -> Vec3:
@@ -177,21 +244,22 @@ def build_interval(
     hold = dep - arr
     h_incl = np.concatenate([[0.0], np.cumsum(hold[1:])])  # holds of knots 1..j
     t0 = float(dep[0])
-    first = sub[0] if start_velocity is None else replace(sub[0], velocity=start_velocity)
+    # The ends' prescribed speeds hold for this pass only: set (or clear) them anew.
+    first = sub[0] if sub[0].rest else replace(sub[0], velocity=start_velocity, acceleration=None)
     out = [first]
-    inserted: dict[int, list[tuple[FloatArray, float, FloatArray]]] = {}
-    for leg, pos, t, vel in kp.inserted:
-        inserted.setdefault(leg, []).append((pos, t, vel))
+    inserted: dict[int, list[tuple[FloatArray, float, FloatArray, FloatArray]]] = {}
+    for leg, pos, t, vel, acc in kp.inserted:
+        inserted.setdefault(leg, []).append((pos, t, vel, acc))
     last = len(sub) - 1
     for j in range(1, last + 1):
         k = sub[j - 1]
-        for pos, t, vel in inserted.get(j - 1, []):
+        for pos, t, vel, acc in inserted.get(j - 1, []):
             when = t0 + t + float(h_incl[j - 1])
             w = Waypoint("vertex", _vec(pos), when, when, zone=k.leg_zone)
-            out.append(Knot(w, False, False, k.leg_limit, k.leg_zone, _vec(vel), "ramp"))
+            out.append(Knot(w, False, False, k.leg_limit, k.leg_zone, _vec(vel), "ramp", _vec(acc)))
         kj = sub[j]
         if j == last and not plan.open_end:
-            out.append(kj if end_velocity is None else replace(kj, velocity=end_velocity))
+            out.append(kj if kj.rest else replace(kj, velocity=end_velocity, acceleration=None))
             continue
         arrival = t0 + float(kp.knot_times[j]) + float(h_incl[j - 1])
         w = replace(kj.waypoint, arrival=arrival, departure=arrival + float(hold[j]))

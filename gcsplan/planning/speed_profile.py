@@ -5,50 +5,70 @@ trajectory breaks a speed or acceleration limit between two synchronisation
 points: the interval keeps its total time, and the time is shared out again the
 way a vehicle would fly the path. A *speed profile* along the polyline stops at
 rest knots, slows down before corners (where the polynomial has to turn), never
-exceeds each leg's speed cap, and accelerates at a bounded rate. Its minimum duration is then
-stretched uniformly to fill the interval (speeds times sigma, accelerations
-times sigma^2, sigma <= 1), which keeps every ratio to the limits.
+exceeds each leg's speed cap, and changes speed by *S-curve ramps*. Its minimum
+duration is then stretched uniformly to fill the interval (speeds times sigma,
+accelerations times sigma^2, sigma <= 1), which keeps every ratio to the limits.
 
-The profile's velocity ramps are meant to be flown by quintic-smoothstep ramps
-between knots of prescribed velocity (acceleration and jerk zero): such a ramp
-from ``u0`` to ``u1`` over time ``T`` peaks at ``RAMP_PEAK * |u1 - u0| / T``.
-:func:`profile` therefore plans with ``accel / RAMP_PEAK`` as the mean
-acceleration, and :func:`place_knots` puts *cruise knots* (prescribed velocity
-along the leg) at both ends of each cruise phase, so that a rest-to-rest leg
-becomes ramp - constant speed - ramp, flown exactly along the straight leg.
+An S-curve ramp from ``u0`` to ``u1`` over ``T`` seconds raises the acceleration
+smoothly (cubic smoothstep, a quarter of ``T``), holds it, and lowers it again:
+its peak acceleration is ``|u1 - u0| / (RAMP_MEAN * T)`` with ``RAMP_MEAN =
+0.75``, and, its velocity being antisymmetric about the middle, it covers
+``(u0 + u1) T / 2`` like a constant-acceleration ramp of the mean acceleration.
+:func:`profile` is thus the classical constant-acceleration profile at
+``RAMP_MEAN * a_peak``. :func:`place_knots` turns it into knots of prescribed
+velocity and acceleration (jerk zero) at the phase changes: each phase is then
+one degree-7 segment that reproduces it exactly, and straight legs are flown
+exactly along the straight line.
 
 Units: metres, seconds; nothing here knows about UAVs or waypoints.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["RAMP_PEAK", "KnotPlan", "Profile", "corner_limits", "place_knots", "profile"]
+__all__ = [
+    "RAMP_MEAN",
+    "TURN_FACTOR",
+    "KnotPlan",
+    "Profile",
+    "corner_limits",
+    "place_knots",
+    "profile",
+]
 
 FloatArray = NDArray[np.float64]
 
-RAMP_PEAK = 1.875
-"""Peak over mean acceleration of a quintic-smoothstep velocity ramp (max of 30 s^2 (1-s)^2)."""
+RAMP_MEAN = 0.75
+"""Mean over peak acceleration of an S-curve ramp (jerk phases of a quarter each)."""
+
+_JERK = 0.25
+"""Fraction of a ramp's time spent raising (and again lowering) the acceleration."""
+
+_MIN_GAP = 0.01
+"""Seconds: the shortest segment next to a leg's end knot that a placed knot may leave."""
+
+TURN_FACTOR = 1.875**2
+"""Allowance for the polynomial's swing through a flown-through corner (see corner_limits)."""
 
 
 def corner_limits(
     points: FloatArray, rest: NDArray[np.bool_], caps: FloatArray, accel: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Speed cap at every knot, and the length of the turning zone either side of it.
+    """Speed cap at every knot, and how long its turning zone is per (m/s)^2 of speed.
 
-    A rest knot has speed 0. An inner pass-through knot where the path turns by
-    ``theta`` is limited so that the velocity vector can swing by
-    ``2 u sin(theta / 2)`` within the time spent in a turning zone no longer than
-    half of each adjacent leg, at a smooth-ramp acceleration: ``u <=
-    sqrt(accel * d / (RAMP_PEAK * sin(theta / 2)))``, ``d`` the half of the shorter
-    leg. The turning zone (no cruise knot may sit in it) is ``RAMP_PEAK u^2
-    sin(theta / 2) / accel`` long. End knots that are not at rest take the cap of
-    their leg.
+    A rest knot has speed 0. At an inner flown-through knot where the path turns
+    by ``theta`` the velocity vector must swing by ``2 u sin(theta / 2)`` inside a
+    turning zone flown at constant speed; the polynomial does this with peaks up
+    to about ``TURN_FACTOR`` times the mean, so the zone reaches ``turn * u^2``
+    metres either side of the knot, ``turn = TURN_FACTOR sin(theta / 2) / accel``,
+    and ``u`` is capped so that the zone fits in half of the shorter adjacent leg.
+    End knots that are not at rest take the cap of their leg.
 
     Parameters
     ----------
@@ -59,7 +79,12 @@ def corner_limits(
     caps : ndarray, shape (n,)
         Speed cap of each leg, m/s.
     accel : float
-        Mean acceleration the profile plans with, m/s^2.
+        Peak acceleration allowed for turning, m/s^2.
+
+    Returns
+    -------
+    knot_caps, turn : ndarray, shape (n + 1,)
+        Speed caps (m/s) and zone coefficients (s^2/m, 0 where the path runs straight).
     """
     legs = np.diff(points, axis=0)
     length = np.linalg.norm(legs, axis=1)
@@ -67,43 +92,56 @@ def corner_limits(
     u = np.empty(n + 1)
     u[0], u[-1] = caps[0], caps[-1]
     u[1:-1] = np.minimum(caps[:-1], caps[1:])
-    zone = np.zeros(n + 1)
+    turn = np.zeros(n + 1)
     if n > 1:
         d_in, d_out = legs[:-1], legs[1:]
         norm = np.maximum(length[:-1] * length[1:], 1e-300)
         cos = np.clip(np.einsum("ij,ij->i", d_in, d_out) / norm, -1.0, 1.0)
         half_sin = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos)))
+        turn[1:-1] = np.where(half_sin > 1e-9, TURN_FACTOR * half_sin / accel, 0.0)
         room = 0.5 * np.minimum(length[:-1], length[1:])
-        turning = half_sin > 1e-9
-        lim = np.sqrt(accel * room / (RAMP_PEAK * np.where(turning, half_sin, 1.0)))
-        u[1:-1] = np.where(turning, np.minimum(u[1:-1], lim), u[1:-1])
-        zone[1:-1] = np.where(turning, RAMP_PEAK * u[1:-1] ** 2 * half_sin / accel, 0.0)
+        lim = np.sqrt(room / np.where(turn[1:-1] > 0, turn[1:-1], 1.0))
+        u[1:-1] = np.where(turn[1:-1] > 0, np.minimum(u[1:-1], lim), u[1:-1])
     u = np.where(rest, 0.0, u)
-    zone = np.where(rest, 0.0, zone)
-    return u, zone
+    turn = np.where(rest, 0.0, turn)
+    return u, turn
 
 
 @dataclass(frozen=True)
 class Profile:
-    """A minimum-time speed profile along a polyline (constant-acceleration phases).
+    """A speed profile along a polyline.
 
-    Per knot: ``speed`` (m/s). Per leg: ``peak`` cruise speed (m/s), distances of the
-    acceleration, cruise and deceleration phases (m) and their durations (s).
+    Each leg is flown: turning zone of its start knot at that knot's speed, a ramp
+    to the leg's ``cruise`` speed, the cruise, a ramp to the end knot's speed, the
+    end knot's turning zone. Per knot: ``speed`` (m/s) and ``zone`` (m either
+    side). Per leg: ``cruise`` (m/s; above both end speeds, or below them where the
+    leg slows down to fill its time), the distances of the first ramp, the cruise
+    and the second ramp (m, zones excluded) and their durations (s); ``accel`` is
+    the mean acceleration of a ramp (m/s^2).
     """
 
     speed: FloatArray
-    peak: FloatArray
-    d_acc: FloatArray
+    zone: FloatArray
+    cruise: FloatArray
+    d_in: FloatArray
     d_cruise: FloatArray
-    d_dec: FloatArray
-    t_acc: FloatArray
+    d_out: FloatArray
+    t_in: FloatArray
     t_cruise: FloatArray
-    t_dec: FloatArray
+    t_out: FloatArray
+    accel: float
+
+    @property
+    def t_zone(self) -> FloatArray:
+        """Time spent in each knot's turning zone on each side, s."""
+        u = self.speed
+        return np.where(self.zone > 0, self.zone / np.where(u > 0, u, 1.0), 0.0)  # type: ignore[no-any-return]
 
     @property
     def leg_times(self) -> FloatArray:
         """Duration of each leg, s."""
-        return self.t_acc + self.t_cruise + self.t_dec  # type: ignore[no-any-return]
+        tz = self.t_zone
+        return tz[:-1] + self.t_in + self.t_cruise + self.t_out + tz[1:]  # type: ignore[no-any-return]
 
     @property
     def duration(self) -> float:
@@ -111,97 +149,160 @@ class Profile:
         return float(np.sum(self.leg_times))
 
 
-def profile(length: ArrayLike, caps: ArrayLike, knot_caps: ArrayLike, accel: float) -> Profile:
-    """The fastest profile with these speed caps and acceleration (forward-backward passes).
+def profile(
+    length: ArrayLike,
+    caps: ArrayLike,
+    knot_caps: ArrayLike,
+    accel: float,
+    turn: ArrayLike | None = None,
+) -> Profile:
+    """The profile with these speed caps, turning zones and mean ramp acceleration.
+
+    Forward and backward passes over the knots give the fastest speed at each (a
+    leg's turning zones do not count for changing speed); each leg then cruises at
+    its cap, or as fast as it can get between its end speeds. A cap below an end
+    speed makes the leg slow down to it in the middle (as far as the leg's length
+    allows): that is how a profile with given end speeds fills a longer time.
 
     Parameters
     ----------
     length : array_like, shape (n,)
         Leg lengths, m.
     caps : array_like, shape (n,)
-        Largest speed on each leg, m/s (> 0).
+        Cruise speed cap of each leg, m/s (> 0).
     knot_caps : array_like, shape (n + 1,)
         Largest speed at each knot, m/s (0 at a stop).
     accel : float
-        Acceleration and deceleration, m/s^2 (> 0).
+        Mean acceleration of a ramp, m/s^2 (> 0).
+    turn : array_like, shape (n + 1,), optional
+        Turning-zone coefficient of each knot (zone = turn * speed^2 m each side);
+        none by default.
     """
     ln = np.asarray(length, dtype=float)
     v = np.asarray(caps, dtype=float)
-    uu = [float(x) for x in np.asarray(knot_caps, dtype=float)]
-    dd = [2.0 * accel * float(x) for x in ln]
+    cap = np.asarray(knot_caps, dtype=float)
+    tc = np.zeros(cap.size) if turn is None else np.asarray(turn, dtype=float)
+    z_cap = tc * cap**2
+    room = np.maximum(0.0, ln - z_cap[:-1] - z_cap[1:])
+    uu = [float(x) for x in cap]
+    dd = [2.0 * accel * float(x) for x in room]
     n = ln.size
     for k in range(1, n + 1):  # how fast the vehicle can be at knot k coming from k - 1
         uu[k] = min(uu[k], math.sqrt(uu[k - 1] ** 2 + dd[k - 1]))
-    for k in range(n - 1, -1, -1):  # ... and still stop in time for knot k + 1
+    for k in range(n - 1, -1, -1):  # ... and still slow down in time for knot k + 1
         uu[k] = min(uu[k], math.sqrt(uu[k + 1] ** 2 + dd[k]))
     u = np.array(uu)
+    zone = tc * u**2  # no larger than with the caps: the ramps keep their room
+    ramp_len = np.maximum(0.0, ln - zone[:-1] - zone[1:])
     u0, u1 = u[:-1], u[1:]
-    peak = np.minimum(v, np.sqrt(0.5 * (2.0 * accel * ln + u0**2 + u1**2)))
-    peak = np.maximum(peak, np.maximum(u0, u1))
-    d_acc = (peak**2 - u0**2) / (2.0 * accel)
-    d_dec = (peak**2 - u1**2) / (2.0 * accel)
-    d_cruise = np.maximum(0.0, ln - d_acc - d_dec)
-    t_acc = (peak - u0) / accel
-    t_dec = (peak - u1) / accel
-    t_cruise = np.where(peak > 0, d_cruise / np.where(peak > 0, peak, 1.0), 0.0)
-    return Profile(u, peak, d_acc, d_cruise, d_dec, t_acc, t_cruise, t_dec)
+    fastest = np.sqrt(0.5 * (2.0 * accel * ramp_len + u0**2 + u1**2))
+    slowest = np.sqrt(np.maximum(0.0, 0.5 * (u0**2 + u1**2) - accel * ramp_len))
+    cruise = np.maximum(slowest, np.minimum(v, fastest))
+    d_in = np.abs(cruise**2 - u0**2) / (2.0 * accel)
+    d_out = np.abs(cruise**2 - u1**2) / (2.0 * accel)
+    d_cruise = np.maximum(0.0, ramp_len - d_in - d_out)
+    t_in = np.abs(cruise - u0) / accel
+    t_out = np.abs(cruise - u1) / accel
+    t_cruise = np.where(cruise > 0, d_cruise / np.where(cruise > 0, cruise, 1.0), 0.0)
+    return Profile(u, zone, cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out, accel)
 
 
 @dataclass(frozen=True)
 class KnotPlan:
-    """Times for the given knots and the cruise knots to insert, after stretching a profile.
+    """Times for the given knots and the knots to insert, after stretching a profile.
 
     ``knot_times`` (n + 1,) are seconds from the start of the polyline. Each inserted
-    knot is ``(leg, position, time, velocity)``: on leg ``leg``, at ``position`` (3,)
-    m, reached at ``time`` s, with ``velocity`` (3,) m/s and zero acceleration.
-    ``sigma`` is the stretch (<= 1 when the profile fits in the time given).
+    knot is ``(leg, position, time, velocity, acceleration)``: on leg ``leg``, at
+    ``position`` (3,) m, reached at ``time`` s, with ``velocity`` (3,) m/s and
+    ``acceleration`` (3,) m/s^2 (jerk zero). ``sigma`` is the stretch (<= 1 when the
+    profile fits in the time given).
     """
 
     knot_times: FloatArray
-    inserted: tuple[tuple[int, FloatArray, float, FloatArray], ...]
+    inserted: tuple[tuple[int, FloatArray, float, FloatArray, FloatArray], ...]
     sigma: float
+
+
+def _ramp_points(u0: float, u1: float, duration: float) -> list[tuple[float, float, float, float]]:
+    """``(time, distance, speed, acceleration)`` at the inner phase changes of an S-curve ramp.
+
+    The ramp goes from ``u0`` to ``u1`` (m/s) in ``duration`` s; times and distances
+    are from its start.
+    """
+    if duration <= 0:
+        return []
+    t1 = _JERK * duration
+    t2 = duration - 2.0 * t1
+    a_r = (u1 - u0) / (RAMP_MEAN * duration)
+    # Smoothstep rise of the acceleration: + a_r t1 / 2 in speed, u0 t1 + 0.15 a_r t1^2 in distance.
+    v1 = u0 + 0.5 * a_r * t1
+    s1 = u0 * t1 + 0.15 * a_r * t1 * t1
+    v2 = v1 + a_r * t2
+    s2 = s1 + v1 * t2 + 0.5 * a_r * t2 * t2
+    return [(t1, s1, v1, a_r), (t1 + t2, s2, v2, a_r)]
 
 
 def place_knots(
     points: FloatArray,
     prof: Profile,
-    zone: FloatArray,
     total: float,
     min_cruise: float,
     min_leg_time: float,
 ) -> KnotPlan:
-    """Stretch ``prof`` to last ``total`` seconds; knot times and cruise knots.
+    """Stretch ``prof`` to last ``total`` seconds; knot times and the knots to insert.
 
-    A leg whose cruise phase, outside the turning zones of its end knots, is
-    longer than ``min_cruise`` metres gets a cruise knot at each end of that
-    phase; a leg that speeds up and slows down without cruising gets one at its
-    speed peak (none within ``min_cruise / 4`` of the leg's ends).
-    Every leg lasts at least ``min_leg_time`` seconds before stretching (a
-    zero-length leg between two knots still needs a segment).
+    On every leg, knots go at the edges of the turning zones, at the phase changes
+    of its ramps and at both ends of its cruise (one knot at the speed peak or dip
+    when it cruises less than ``min_cruise`` metres): each with its velocity and
+    acceleration along the leg, none within 0.01 s of the leg's ends. Every leg
+    lasts at least ``min_leg_time`` seconds before stretching (a zero-length leg
+    between two knots still needs a segment).
     """
     legs = np.diff(points, axis=0)
     length = np.linalg.norm(legs, axis=1)
     leg_t = np.maximum(prof.leg_times, min_leg_time)
     sigma = float(np.sum(leg_t)) / total
-    inserted: list[tuple[int, FloatArray, float, FloatArray]] = []
     start = np.concatenate([[0.0], np.cumsum(leg_t)])
-    s0 = np.maximum(prof.d_acc, zone[:-1])
-    s1 = np.minimum(prof.d_acc + prof.d_cruise, length - zone[1:])
-    for i in np.flatnonzero((prof.peak > 0) & (length > 0)):
-        up, li, da = float(prof.peak[i]), float(length[i]), float(prof.d_acc[i])
-        a, b = float(s0[i]), float(s1[i])
-        if b - a > min_cruise:
-            where = [a, b]  # both ends of the cruise phase
-        else:
-            # No real cruise: one knot at the speed peak, if the leg speeds up and slows down.
-            mid = da + 0.5 * float(prof.d_cruise[i])
-            rises = up - max(float(prof.speed[i]), float(prof.speed[i + 1])) > 0.05 * up
-            inside = zone[i] < mid < li - zone[i + 1]
-            where = [mid] if rises and inside else []
+    tz = prof.t_zone
+    inserted: list[tuple[int, FloatArray, float, FloatArray, FloatArray]] = []
+    for i in np.flatnonzero((prof.cruise > 0) & (length > 0)):
+        li, up = float(length[i]), float(prof.cruise[i])
+        u0, u1 = float(prof.speed[i]), float(prof.speed[i + 1])
+        z0, t0 = float(prof.zone[i]), float(tz[i])
+        da, dc = float(prof.d_in[i]), float(prof.d_cruise[i])
+        ta, tc, td = float(prof.t_in[i]), float(prof.t_cruise[i]), float(prof.t_out[i])
+        # Groups of knots that only make sense together (a ramp's two phase changes).
+        groups: list[list[tuple[float, float, float, float]]] = []  # (time, dist, speed, acc)
+        if z0 > 0:
+            groups.append([(t0, z0, u0, 0.0)])
+        groups.append([(t0 + t, z0 + s, v, a) for t, s, v, a in _ramp_points(u0, up, ta)])
+        if dc > min_cruise:
+            groups += [[(t0 + ta, z0 + da, up, 0.0)], [(t0 + ta + tc, z0 + da + dc, up, 0.0)]]
+        elif (up - u0) * (up - u1) > 0 and min(abs(up - u0), abs(up - u1)) > 0.05 * up:
+            # The speed peaks (or dips) without a real cruise: one knot there.
+            groups.append([(t0 + ta + 0.5 * tc, z0 + da + 0.5 * dc, up, 0.0)])
+        t_dec0, s_dec0 = t0 + ta + tc, z0 + da + dc
+        groups.append([(t_dec0 + t, s_dec0 + s, v, a) for t, s, v, a in _ramp_points(up, u1, td)])
+        if prof.zone[i + 1] > 0:
+            groups.append([(t_dec0 + td, s_dec0 + float(prof.d_out[i]), u1, 0.0)])
+        t_end = t_dec0 + td + float(tz[i + 1])
+        t_gap = min(_MIN_GAP, 0.02 * t_end)
         direction = legs[i] / li
-        for s in where:
-            if min(s, li - s) < 0.25 * min_cruise:
-                continue  # the leg's end knot already moves at about this speed
-            t = float(start[i]) + float(prof.t_acc[i]) + (s - da) / up
-            inserted.append((int(i), points[i] + direction * s, t / sigma, direction * up * sigma))
+        last = 0.0
+        for group in groups:
+            # A group is placed whole or not at all, each knot clear of the leg's ends and
+            # of the knot before it.
+            times = [t for t, _, _, _ in group]
+            ok = bool(group) and all(0.0 < s < li for _, s, _, _ in group)
+            ok = ok and times[0] > last + t_gap and times[-1] < t_end - t_gap
+            ok = ok and all(b - a > t_gap for a, b in itertools.pairwise(times))
+            if not ok:
+                continue
+            for t, s, v, a in group:
+                at = (float(start[i]) + t) / sigma
+                vel = direction * v * sigma
+                inserted.append(
+                    (int(i), points[i] + direction * s, at, vel, direction * a * sigma**2)
+                )
+            last = times[-1]
     return KnotPlan(start / sigma, tuple(inserted), sigma)

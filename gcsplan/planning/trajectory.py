@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .knots import Knot
-from .model import FleetPlan, UavPlan, ZonePlan
+from .model import FleetPlan, Trajectory, UavPlan, ZonePlan
 from .repair import RepairParams, fit_route
 from .separation import pair_separations
 
@@ -147,6 +147,11 @@ def route_knots(
     return knots
 
 
+def _where(u: UavPlan) -> tuple[float, float, float]:
+    """Where a UAV that does not fly stays: its only waypoint, or its slot."""
+    return u.waypoints[0].enu if u.waypoints else u.home
+
+
 class _Blocker:
     """Penetration depth into what blocks one UAV: its obstacle field, and the ground."""
 
@@ -169,8 +174,18 @@ class _Blocker:
         return f"{'zone' if kind == 'zone' else kind.replace('_', '-')} {which}"
 
 
+def _parked(point: Sequence[float], until: float) -> Trajectory:
+    """A UAV that never leaves its slot, as a constant trajectory (for the separation check)."""
+    coef = np.zeros((3, 1, 8))
+    coef[:, 0, 0] = point
+    return Trajectory(start_time=0.0, segment_times=np.array([max(until, 1e-3)]), coefficients=coef)
+
+
 def build_trajectories(
-    scenario: Scenario, plan: FleetPlan, params: TrajectoryParams | None = None
+    scenario: Scenario,
+    plan: FleetPlan,
+    params: TrajectoryParams | None = None,
+    field: ObstacleField | None = None,
 ) -> FleetPlan:
     """A new plan with a repaired, limit-checked trajectory for every UAV.
 
@@ -182,6 +197,21 @@ def build_trajectories(
     ``warnings`` (pairs closer than the safety margin), ``separation`` (closest
     pair and time) and ``trajectory_repairs`` (per UAV).
 
+    A UAV whose route never leaves its slot (fewer than two waypoints) keeps
+    ``trajectory=None`` and zero maxima; it still counts, parked, in the separation.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario the plan was made for (limits, obstacles, safety margin).
+    plan : FleetPlan
+        Routes and schedule from the planning core.
+    params : TrajectoryParams, optional
+        Sampling, tolerances and repair bounds.
+    field : ObstacleField, optional
+        The scenario's inflated obstacles if the caller has them already (built
+        from ``scenario`` otherwise).
+
     Raises
     ------
     PlanningError
@@ -189,17 +219,21 @@ def build_trajectories(
         moving a synchronisation time (the message names UAV, place or time, limit
         and value).
     """
-    from .obstacles import ObstacleField  # the planning core's geometry
-
     prm = params or TrajectoryParams()
     start = time.perf_counter()
-    field = ObstacleField.from_scenario(scenario)
+    if field is None:
+        from .obstacles import ObstacleField  # the planning core's geometry
+
+        field = ObstacleField.from_scenario(scenario)
     sons = {z.id: z.son for z in plan.zones if z.son is not None}
     fleet = scenario.fleet
     repair_params = prm.repair()
     uavs = []
     repairs: list[dict[str, Any]] = []
     for u in plan.uavs:
+        if len(u.waypoints) < 2:
+            uavs.append(replace(u, trajectory=None, max_speed=0.0, max_acceleration=0.0))
+            continue
         knots = route_knots(u, plan.zones, fleet.cruise_speed, fleet.challenging_speed)
         blocker = _Blocker(field, u.id, sons)
         fit = fit_route(
@@ -227,12 +261,9 @@ def build_trajectories(
             }
         )
     margin = scenario.planning.safety_margin
-    pairs = pair_separations(
-        [u.id for u in uavs],
-        [u.trajectory for u in uavs if u.trajectory is not None],
-        prm.separation_step,
-        refine_below=margin,
-    )
+    end = max((u.trajectory.end_time for u in uavs if u.trajectory is not None), default=0.0)
+    flown = [u.trajectory if u.trajectory is not None else _parked(_where(u), end) for u in uavs]
+    pairs = pair_separations([u.id for u in uavs], flown, prm.separation_step, margin)
     metrics = dict(plan.metrics)
     warnings = list(metrics.get("warnings", []))
     for s in pairs:
@@ -255,7 +286,7 @@ def build_trajectories(
     return replace(
         plan,
         uavs=tuple(uavs),
-        mission_time=max(u.flight_time for u in uavs),
+        mission_time=max((u.flight_time for u in uavs), default=0.0),
         min_separation=pairs[0].distance if pairs else None,
         timings=timings,
         metrics=metrics,

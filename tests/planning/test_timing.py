@@ -1,0 +1,139 @@
+"""Section 5 timing re-derived independently from the planned waypoints, and eq. 2 / alpha(k)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from gcsplan.planning.assignment import alpha_schedule, eq2_cost
+from gcsplan.planning.pipeline import plan_routes
+from gcsplan.scenario.load import load_scenario
+
+
+@pytest.fixture(scope="module")
+def cases(city_factory):
+    """Plans of random cities and of the shipped paper-synthetic scenario."""
+    out = []
+    for seed in (2, 5, 11, 17):
+        sc = city_factory(seed, n_targets=9, uavs=4, altitude=(12.0, 40.0) if seed % 2 else 20.0)
+        out.append((sc, plan_routes(sc)))
+    sc = load_scenario("paper-synthetic")
+    out.append((sc, plan_routes(sc)))
+    return out
+
+
+def _sync_points(plan):
+    """Per UAV: list of (zone, entry index, exit index) in route order."""
+    out = {}
+    for u in plan.uavs:
+        ev = []
+        for k, w in enumerate(u.waypoints):
+            if w.kind == "entry":
+                ev.append([w.zone, k, None])
+            elif w.kind == "exit":
+                ev[-1][2] = k
+            elif w.kind == "father" and w.stop and w.zone is not None:
+                zp = plan.zone(w.zone)
+                if any(f.uav == u.id and f.mode == "hover" for f in zp.fathers):
+                    ev.append([w.zone, k, k])
+        out[u.id] = ev
+    return out
+
+
+def test_entry_times_follow_eq7_8_with_the_cap(cases):
+    """Each zone's entry is max over its UAVs of t_prev + service + d / (v_cruise / 2)."""
+    for sc, plan in cases:
+        cap = sc.fleet.cruise_speed / 2
+        sync = _sync_points(plan)
+        for zp in sorted((z for z in plan.zones if z.son is not None), key=lambda z: z.entry):
+            arrivals = []
+            for uid, events in sync.items():
+                wps = plan.uav(uid).waypoints
+                for n, (zone, i_in, _) in enumerate(events):
+                    if zone != zp.id:
+                        continue
+                    i0 = 0 if n == 0 else events[n - 1][2]
+                    t0 = wps[i0].departure if n else 0.0
+                    p = np.array([w.enu for w in wps[i0 : i_in + 1]])
+                    d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
+                    service = sum(w.departure - w.arrival for w in wps[i0 + 1 : i_in])
+                    arrivals.append(t0 + service + d / cap)
+            assert len(arrivals) == 1 + len(zp.fathers)
+            assert zp.entry == pytest.approx(max(arrivals), abs=1e-6)
+
+
+def test_zone_duration_is_eq4(cases):
+    """exit - entry = 2 d_in / v_chall + service inside, d_in along the son's path."""
+    for sc, plan in cases:
+        for zp in plan.zones:
+            if zp.son is None:
+                continue
+            wps = plan.uav(zp.son).waypoints
+            i = next(k for k, w in enumerate(wps) if w.kind == "entry" and w.zone == zp.id)
+            j = next(k for k, w in enumerate(wps) if w.kind == "exit" and w.zone == zp.id)
+            p = np.array([w.enu for w in wps[i : j + 1]])
+            d_in = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
+            service = sum(sc.target(w.id).service_time for w in wps[i:j] if w.kind == "target")
+            expected = 2 * d_in / sc.fleet.challenging_speed + service
+            assert zp.exit - zp.entry == pytest.approx(expected, rel=1e-12)
+
+
+def test_eq10_one_mean_speed_between_sync_points(cases):
+    """Between two synchronisation points every leg of a UAV has the same mean speed."""
+    for _, plan in cases:
+        sync = _sync_points(plan)
+        for u in plan.uavs:
+            if len(u.waypoints) < 2:
+                continue
+            cuts = sorted({0, len(u.waypoints) - 1, *(k for e in sync[u.id] for k in e[1:])})
+            for a, b in itertools.pairwise(cuts):
+                speeds = []
+                for w0, w1 in itertools.pairwise(u.waypoints[a : b + 1]):
+                    if w0.zone is not None and w1.zone is not None and w0.zone == w1.zone \
+                            and any(zp.son == u.id and zp.id == w0.zone for zp in plan.zones):
+                        continue  # inside the son's own zone: v_chall / 2, checked elsewhere
+                    d = np.linalg.norm(np.subtract(w1.enu, w0.enu))
+                    speeds.append(d / (w1.arrival - w0.departure))
+                if speeds and not any(
+                    w.kind == "father" and w.stop and w.zone for w in u.waypoints[a + 1 : b]
+                ):
+                    assert max(speeds) == pytest.approx(min(speeds), rel=1e-9)
+
+
+def test_uavs_after_their_last_zone_fly_at_half_cruise(cases):
+    """From the last synchronisation point to landing the mean speed is v_cruise / 2."""
+    for sc, plan in cases:
+        sync = _sync_points(plan)
+        for u in plan.uavs:
+            if len(u.waypoints) < 2:
+                continue
+            start = sync[u.id][-1][2] if sync[u.id] else 0
+            w = u.waypoints
+            p = np.array([x.enu for x in w[start:]])
+            d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
+            hold = sum(x.departure - x.arrival for x in w[start + 1 : -1])
+            moving = w[-1].arrival - w[start].departure - hold
+            assert d / moving == pytest.approx(sc.fleet.cruise_speed / 2, rel=1e-9)
+
+
+def test_alpha_schedule_is_quadratic_with_its_ends_and_peak():
+    """alpha(1) = alpha(n) = alpha_min, peak alpha_max mid-way, constant second difference."""
+    for n in (3, 8, 15, 90):
+        a = np.array([alpha_schedule(k, n, 0.1, 1.0) for k in range(1, n + 1)])
+        assert a[0] == pytest.approx(0.1) and a[-1] == pytest.approx(0.1)
+        assert a.max() == pytest.approx(1.0, abs=0.5 / n if n % 2 == 0 else 1e-12)
+        assert np.allclose(np.diff(a, 2), np.diff(a, 2)[0])
+
+
+def test_eq2_cost_by_hand():
+    """f_p for lengths [100, 0] adding 50 m to UAV 1 at alpha = 2, computed by hand."""
+    lengths = np.array([100.0, 0.0])
+    new = np.array([100.0, 50.0])
+    expected = (np.std(new, ddof=1) / 2 + 2 * 50) / new.mean()
+    assert eq2_cost(lengths, 1, 50.0, 2.0) == pytest.approx(expected)
+    # a small alpha prefers the even split, a large one the small increase
+    low = [eq2_cost(lengths, g, inc, 0.05) for g, inc in ((0, 10.0), (1, 60.0))]
+    high = [eq2_cost(lengths, g, inc, 20.0) for g, inc in ((0, 10.0), (1, 60.0))]
+    assert int(np.argmin(low)) == 1 and int(np.argmin(high)) == 0

@@ -25,7 +25,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .routes import FatherSlot, Routes, _interleave, crossing_pairs, zone_order_acyclic
+from .routes import (
+    FatherSlot,
+    Routes,
+    _interleave,
+    _interleave_many,
+    crossing_pairs,
+    zone_order_acyclic,
+)
 
 __all__ = ["ImproveParams", "improve_routes", "untangle_routes"]
 
@@ -329,7 +336,8 @@ class _Search:
         r = self.r
         hs = list(new)
         pairs = self._pair_counts()
-        inside = np.isin(np.arange(r.m), hs)
+        inside = np.zeros(r.m, dtype=bool)
+        inside[hs] = True
         before = int(pairs[inside][:, ~inside].sum())
         before += int(np.triu(pairs[np.ix_(inside, inside)], 1).sum())
         polys = [r.path_of(new[h]) for h in hs]
@@ -341,13 +349,18 @@ class _Search:
         ki, mi = crossing_pairs(a0, a1, a0, a1, r.vertical)
         after += int(np.count_nonzero(own[ki] < own[mi]))
 
+        out_b, in_b, live = r._route_bearings()
+        others = live & ~inside
+
         def interleave(rts: dict[int, list[int]]) -> int:
             n = 0
-            for k, h in enumerate(hs):
-                n += r.depot_interleavings(h, rts[h], skip=hs)
-                mine = r.depot_angles(rts[h])
-                for g in hs[k + 1 :]:
-                    if mine is not None and _interleave(mine, r.depot_angles(rts[g])):
+            angles = [r.depot_angles(rts[h]) for h in hs]
+            for k, mine in enumerate(angles):
+                if mine is None:
+                    continue
+                n += int((_interleave_many(mine, out_b, in_b) & others).sum())
+                for other in angles[k + 1 :]:
+                    if _interleave(mine, other):
                         n += 1
             return n
 
@@ -381,41 +394,53 @@ class _Search:
 
     def _interleavings(self) -> int:
         r = self.r
-        ang = [r.depot_angles(rt) for rt in r.routes]
-        return sum(
-            1
-            for a in range(r.m)
-            for b in range(a + 1, r.m)
-            if ang[a] is not None and _interleave(ang[a], ang[b])  # type: ignore[arg-type]
-        )
+        out_b, in_b, live = r._route_bearings()
+        n = 0
+        for a in np.flatnonzero(live):
+            hit = _interleave_many((float(out_b[a]), float(in_b[a])), out_b, in_b) & live
+            n += int(hit[a + 1 :].sum())
+        return n
 
     # -------------------------------------------------------------- loop
     def run(self) -> int:
+        """Best-improvement rounds; in each round, after the best feasible move, further
+        listed moves on untouched routes are applied while they still improve."""
         moves = 0
         t_end = None if self.p.time_limit is None else time.perf_counter() + self.p.time_limit
         for _ in range(self.p.max_iterations):
             if t_end is not None and time.perf_counter() > t_end:
                 break
-            applied = False
+            applied = 0
             tries = 0
+            touched: set[int] = set()
             for _nm, _ns, maker in self.candidates():
                 new = maker.build(self.r)
-                if new is None:
+                if new is None or touched & set(new):
+                    continue
+                if applied and not self._still_better(new):
                     continue
                 tries += 1
+                if tries > self.p.tries_per_iteration:
+                    break
                 if self.feasible(new):
                     for h, route in new.items():
                         self.r.set_route(h, route)
                     self._pairs = None
                     self._refresh_roles()
+                    touched |= set(new)
                     moves += 1
-                    applied = True
-                    break
-                if tries >= self.p.tries_per_iteration:
-                    break
+                    applied += 1
             if not applied:
                 break
         return moves
+
+    def _still_better(self, new: dict[int, list[int]]) -> bool:
+        """Whether a move, re-evaluated on the current routes, improves the objective."""
+        lengths = self.r.lengths.copy()
+        for h, route in new.items():
+            lengths[h] = self.r.route_length(route)
+        cur = self._key(self.r.lengths)
+        return bool(self._better(np.array([lengths.max()]), np.array([lengths.sum()]), cur)[0])
 
     def _refresh_roles(self) -> None:
         r = self.r

@@ -198,6 +198,8 @@ class Routes:
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
         self._bearing: dict[int, float | None] = {}
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
+        self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
+        self._events: dict[tuple[int, ...], tuple[str, ...]] = {}
         self._edge_dist: dict = {}  # type: ignore[type-arg]
         self.lengths = np.array([self.route_length(r) for r in self.routes])
 
@@ -271,9 +273,10 @@ class Routes:
 
     def others_segments(self, h: int | Iterable[int]) -> tuple[FloatArray, FloatArray]:
         """Segments (starts, ends) of every route except ``h`` (one UAV or several)."""
-        skip = [h] if isinstance(h, int) else list(h)
+        skip = np.zeros(self.m, dtype=bool)
+        skip[[h] if isinstance(h, int) else list(h)] = True
         a, b, owner = self._all_segments()
-        keep = ~np.isin(owner, skip)
+        keep = ~skip[owner]
         return a[keep], b[keep]
 
     def crossings(self, legs: Sequence[tuple[int, int]], h: int) -> int:
@@ -391,6 +394,17 @@ class Routes:
 
     def open_gaps(self, route: Sequence[int]) -> list[int]:
         """Positions ``k`` (insert between route[k-1] and route[k]) outside son blocks."""
+        key = tuple(route)
+        hit = self._gaps.get(key)
+        if hit is not None:
+            return list(hit)
+        out = self._open_gaps(route)
+        if len(self._gaps) > 4096:
+            self._gaps.clear()
+        self._gaps[key] = tuple(out)
+        return out
+
+    def _open_gaps(self, route: Sequence[int]) -> list[int]:
         out = []
         for k in range(1, len(route)):
             za, zb = self.block_zone(route[k - 1]), self.block_zone(route[k])
@@ -401,6 +415,15 @@ class Routes:
 
     def zone_events(self, route: Sequence[int]) -> list[str]:
         """Zones visited by a route in order (a son block or a father point each)."""
+        key = tuple(route)
+        hit = self._events.get(key)
+        if hit is None:
+            if len(self._events) > 4096:
+                self._events.clear()
+            hit = self._events[key] = tuple(self._zone_events(route))
+        return list(hit)
+
+    def _zone_events(self, route: Sequence[int]) -> list[str]:
         out: list[str] = []
         for p in route:
             inf = self.info[p]

@@ -1,0 +1,481 @@
+"""Offboard streaming to a whole fleet from one process, on one clock.
+
+:class:`FleetStreamer` flies every UAV's setpoint track (:mod:`.offboard_source`) on its vehicle:
+
+1. connect (one :class:`~.connection.MavConnection` per distinct URL, each with its own signing
+   link id; the connection sends our GCS HEARTBEAT at 1 Hz) and wait for every vehicle's
+   HEARTBEAT;
+2. stream each vehicle its first setpoint for ``prestream`` seconds (PX4 refuses OFFBOARD
+   unless setpoints already arrive);
+3. per vehicle, in parallel: MAV_CMD_DO_SET_MODE to offboard (PX4 OFFBOARD, ArduPilot GUIDED),
+   then MAV_CMD_COMPONENT_ARM_DISARM, each COMMAND_LONG resent until its COMMAND_ACK
+   (:class:`~.command.CommandMachine`). If any vehicle refuses, none flies: the engaged ones are
+   disarmed and put in HOLD;
+4. t = 0 is one tick of the fleet clock, ``start_delay`` after the last vehicle engaged, for
+   every vehicle; tick ``k`` then streams each vehicle its track at mission time
+   ``(k - k0) / rate`` (:mod:`.offboard_schedule`: absolute deadlines, no drift);
+5. ``end_settle`` after its last setpoint a vehicle is switched to LAND (its track ends on the
+   ground) or HOLD, and streaming to it stops once it acknowledged.
+
+SET_POSITION_TARGET_LOCAL_NED, as sent (common.xml): ``time_boot_ms`` ms since the streamer
+started, on the fleet clock (uint32); ``coordinate_frame`` MAV_FRAME_LOCAL_NED (metres NED about
+the vehicle's home, which is where the exported setpoints are: each UAV's slot); ``type_mask``
+:data:`TYPE_MASK` = 0x0800, bit by bit:
+
+- bits 0-2 (1, 2, 4): x, y, z ignored? 0: the position is used;
+- bits 3-5 (8, 16, 32): vx, vy, vz ignored? 0: velocity feed-forward;
+- bits 6-8 (64, 128, 256): afx, afy, afz ignored? 0: acceleration feed-forward;
+- bit 9 (512): FORCE_SET? 0: af* are accelerations, not forces;
+- bit 10 (1024): yaw ignored? 0: yaw from the setpoints file (0 = north, +pi/2 = east);
+- bit 11 (2048): yaw rate ignored? 1.
+
+Loss. A vehicle is lost when no HEARTBEAT came for ``heartbeat_timeout`` seconds, or when, after
+it was seen flying offboard, it leaves that mode or disarms by itself (a failsafe, a pilot).
+It is reported at once, and then ``on_loss``:
+
+- ``"continue"``: the others fly on. A silent vehicle keeps getting its setpoints (if only its
+  telemetry died it flies on; if its uplink died too, its own offboard-loss failsafe holds it);
+  one that left offboard is no longer streamed to;
+- ``"hold-all"``: every vehicle still flying is switched to HOLD by a mode change
+  (MAV_CMD_DO_SET_MODE, ACK checked): its autopilot brakes to a stop and hovers whatever
+  happens to the link afterwards, which a streamed constant setpoint could not promise. A
+  vehicle that does not acknowledge instead gets a constant setpoint at its last reported
+  position. The streamer then ends and leaves the fleet hovering for a pilot to take over.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time as _time
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+from gcsplan.errors import GcsplanError, LinkError, ParameterError, check_option
+
+from ..clock import Clock, ScaledClock, SystemClock
+from .connection import ConnectionParams, MavConnection, parse_url, real_seconds
+from .mav import mavlink
+from .offboard_report import StreamReport, VehicleOutcome
+from .offboard_schedule import StreamScheduler
+from .offboard_session import Phase, VehicleSession
+from .offboard_source import SetpointTrack
+from .progress import ProgressDisplay
+from .signing import SigningParams, connection_signing
+
+__all__ = ["ON_LOSS", "TYPE_MASK", "FleetStreamer", "StreamParams", "stream_fleet"]
+
+M = mavlink
+#: type_mask of every setpoint sent: all of position, velocity, acceleration and yaw; no yaw rate.
+TYPE_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+#: Choices of what the others do when one vehicle is lost.
+ON_LOSS = ("continue", "hold-all")
+_POLL_REAL = 0.02  # real seconds between two looks at the vehicles
+_log = logging.getLogger("mission_export.link.offboard")
+
+
+@dataclass(frozen=True)
+class StreamParams:
+    """How the fleet is streamed (seconds are fleet-clock seconds).
+
+    Parameters
+    ----------
+    rate : float
+        Setpoints per second per vehicle (>= 20 recommended; PX4 drops out below 2).
+    prestream : float
+        Seconds of setpoints before the switch to offboard (PX4 wants more than 1).
+    start_delay : float
+        Seconds from the last vehicle engaged to the common t = 0.
+    heartbeat_timeout : float
+        Seconds without a vehicle HEARTBEAT after which it is lost.
+    on_loss : str
+        ``"continue"`` or ``"hold-all"`` (module docstring).
+    command_timeout : float
+        Seconds to wait for a COMMAND_ACK before resending.
+    command_retries : int
+        Resends of a command before giving up.
+    end_settle : float
+        Seconds after its last setpoint before a vehicle is switched to LAND or HOLD.
+    finish_timeout : float
+        Seconds to wait, after the end action, for a landing vehicle to disarm.
+    connection : ConnectionParams
+        Our ids, heartbeat rate and the time to wait for each vehicle's first heartbeat.
+    """
+
+    rate: float = 20.0
+    prestream: float = 1.5
+    start_delay: float = 1.0
+    heartbeat_timeout: float = 3.0
+    on_loss: str = "continue"
+    command_timeout: float = 1.0
+    command_retries: int = 3
+    end_settle: float = 1.0
+    finish_timeout: float = 30.0
+    connection: ConnectionParams = field(default_factory=ConnectionParams)
+
+    def __post_init__(self) -> None:
+        for name in ("rate", "heartbeat_timeout", "command_timeout", "finish_timeout"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"stream {name}: expected a number > 0, got {value!r}")
+        for name in ("prestream", "start_delay", "end_settle"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ParameterError(f"stream {name}: expected seconds >= 0, got {value!r}")
+        if not (isinstance(self.command_retries, int) and self.command_retries >= 0):
+            raise ParameterError(
+                f"stream command_retries: expected >= 0, got {self.command_retries!r}"
+            )
+        check_option("--on-loss", self.on_loss, ON_LOSS)
+
+
+class FleetStreamer:
+    """Stream setpoint tracks to their vehicles (module docstring); :meth:`run` does it all.
+
+    Parameters
+    ----------
+    tracks : sequence of SetpointTrack
+        One per UAV.
+    urls : sequence of str
+        One connection URL per track (the same URL may serve several sysids).
+    params : StreamParams
+        Rates, timeouts, loss policy.
+    clock : Clock
+        The fleet clock (a ScaledClock at speedup K streams K times faster in real time).
+    display : ProgressDisplay, optional
+        Per-vehicle state lines.
+    signing : SigningParams, optional
+        Sign everything and accept only signed messages; connection ``i`` uses link id i + 1.
+    """
+
+    def __init__(
+        self,
+        tracks: Sequence[SetpointTrack],
+        urls: Sequence[str],
+        params: StreamParams | None = None,
+        clock: Clock | None = None,
+        display: ProgressDisplay | None = None,
+        signing: SigningParams | None = None,
+    ) -> None:
+        if len(tracks) != len(urls):
+            raise ParameterError(f"{len(urls)} connection URLs for {len(tracks)} UAVs")
+        if not tracks:
+            raise ParameterError("nothing to stream: no UAVs")
+        seen: dict[tuple[str, int], str] = {}
+        for tr, url in zip(tracks, urls, strict=True):
+            key = (parse_url(url).url, tr.sysid)
+            if key in seen:
+                raise ParameterError(
+                    f"{tr.name} and {seen[key]} both use sysid {tr.sysid} on {key[0]}"
+                )
+            seen[key] = tr.name
+        self.tracks = list(tracks)
+        self.urls = [parse_url(u).url for u in urls]
+        self.p = params or StreamParams()
+        self.clock: Clock = clock or SystemClock()
+        self.display = display
+        self.signing = signing
+        self.sessions: list[VehicleSession] = []
+        self.k0: int | None = None
+        self.held_all: str | None = None
+        self._boot = self.clock.monotonic()
+        self._connections: dict[str, MavConnection] = {}
+        self._scheduler = StreamScheduler(self.clock, self.p.rate, self._tick)
+        self._pool = ThreadPoolExecutor(
+            max_workers=max(4, 2 * len(tracks)), thread_name_prefix="cmd"
+        )
+        self._pending: dict[int, Future[None]] = {}
+
+    # ----------------------------------------------------------------- the whole flight
+    def run(self) -> StreamReport:
+        """Connect, engage, fly, end; never raises for one vehicle's trouble (see the report)."""
+        aborted: str | None = None
+        try:
+            self._connect()
+            self._scheduler.start()
+            self._show()
+            self._wait(self.p.prestream)
+            aborted = self._engage()
+            if aborted is None:
+                self._fly()
+        finally:
+            self._scheduler.stop()
+            self._pool.shutdown(wait=True)
+            for s in self.sessions:
+                s.close()
+            for conn in self._connections.values():
+                conn.close()
+            if self.display is not None:
+                self.display.close()
+        if self._scheduler.error is not None:
+            raise LinkError(f"the setpoint stream stopped: {self._scheduler.error!r}")
+        return self._report(aborted)
+
+    def mission_time(self) -> float | None:
+        """Seconds since the common t = 0 (None before it is set)."""
+        if self.k0 is None:
+            return None
+        return self.clock.monotonic() - self._scheduler.deadline(self.k0)
+
+    # ----------------------------------------------------------------- connecting
+    def _connect(self) -> None:
+        for i, url in enumerate(dict.fromkeys(self.urls)):
+            hook = None
+            if self.signing is not None:
+                hook = connection_signing(self.signing.with_link_id(i + 1))
+            self._connections[url] = MavConnection(url, self.p.connection, self.clock, hook)
+        waits = {
+            tr.name: self._pool.submit(self._connections[url].wait_vehicle, tr.sysid)
+            for tr, url in zip(self.tracks, self.urls, strict=True)
+        }
+        missing = []
+        for tr, url in zip(self.tracks, self.urls, strict=True):
+            try:
+                info = waits[tr.name].result()
+            except GcsplanError as exc:
+                missing.append(f"{tr.name}: {exc}{self._signing_hint(url)}")
+                continue
+            self.sessions.append(VehicleSession(tr, self._connections[url], info, url))
+        if missing:
+            raise LinkError("; ".join(missing))
+
+    def _signing_hint(self, url: str) -> str:
+        signer = getattr(self._connections[url].mavfile, "gcsplan_signer", None)
+        if signer is None or not signer.rejected:
+            return ""
+        return f" ({signer.rejected} packets refused by signing: does the vehicle have the key?)"
+
+    # ----------------------------------------------------------------- streaming
+    def _tick(self, k: int) -> None:
+        k0, rate = self.k0, self.p.rate
+        boot_ms = round((self.clock.monotonic() - self._boot) * 1000) & 0xFFFFFFFF
+        for s in self.sessions:
+            if not s.streaming:
+                continue
+            r = s.row(k, k0, rate)
+            s.connection.send(
+                M.MAVLink_set_position_target_local_ned_message(
+                    boot_ms,
+                    s.track.sysid,
+                    s.info.compid,
+                    M.MAV_FRAME_LOCAL_NED,
+                    TYPE_MASK,
+                    *r,
+                    0.0,
+                )
+            )
+            s.sent += 1
+
+    # ----------------------------------------------------------------- engaging
+    def _engage(self) -> str | None:
+        for s in self.sessions:
+            s.phase = Phase.ENGAGING
+        self._show()
+        jobs = [(s, self._pool.submit(self._engage_one, s)) for s in self.sessions]
+        failed = []
+        for s, job in jobs:
+            try:
+                job.result()
+                s.phase = Phase.FLYING
+                self._event(s, f"engaged ({s.mode_name})")
+            except GcsplanError as exc:
+                s.phase = Phase.FAILED
+                failed.append(f"{s.track.name}: {exc}")
+                self._event(s, f"FAILED to engage: {exc}")
+        if not failed:
+            self.k0 = self._scheduler.index_at(self.clock.monotonic() + self.p.start_delay) + 1
+            _log.info("t = 0 at fleet clock %.3f s", self._scheduler.deadline(self.k0))
+            return None
+        # Nobody flies a partial fleet: sons and fathers need each other.
+        for s, _ in jobs:
+            if s.phase is Phase.FLYING:
+                s.phase = Phase.FAILED
+            self._pending[id(s)] = self._pool.submit(self._stand_down, s)
+        for job in list(self._pending.values()):
+            job.result()
+        return "engaging failed (" + "; ".join(failed) + "); nobody took off"
+
+    def _engage_one(self, s: VehicleSession) -> None:
+        p = self.p
+        s.set_mode(s.flavour.offboard, p.command_timeout, p.command_retries)
+        s.arm(p.command_timeout, p.command_retries)
+        s.engaged_at = self.clock.monotonic()
+
+    def _stand_down(self, s: VehicleSession) -> None:
+        p = self.p
+        for step in (
+            lambda: s.arm(p.command_timeout, p.command_retries, arm=False),
+            lambda: s.set_mode(s.flavour.hold, p.command_timeout, p.command_retries),
+        ):
+            try:
+                step()
+            except GcsplanError as exc:
+                self._event(s, f"stand-down: {exc}")
+        s.streaming = False
+
+    # ----------------------------------------------------------------- flying
+    def _fly(self) -> None:
+        last_end = max(s.track.end for s in self.sessions)
+        deadline = last_end + self.p.end_settle + self.p.finish_timeout + 10.0
+        while True:
+            self._look()
+            tau = self.mission_time() or 0.0
+            active = [s for s in self.sessions if s.phase in (Phase.FLYING, Phase.ENDING)]
+            if not active and not self._pending:
+                return
+            if self.held_all and not self._pending:
+                return
+            if tau > deadline:
+                for s in active:
+                    self._event(s, f"still {s.phase.value} at t = {tau:.1f} s: giving up")
+                    s.phase = Phase.FAILED
+                return
+            for s in active:
+                if s.phase is Phase.FLYING and tau > s.track.end + self.p.end_settle:
+                    self._end(s)
+            self._pause()
+
+    def _look(self) -> None:
+        tau = self.mission_time()
+        for s in self.sessions:
+            for text in s.poll(self.p.heartbeat_timeout):
+                self._event(s, text)
+            if s.phase is Phase.FLYING:
+                self._check(s)
+            elif s.phase is Phase.ENDING and id(s) not in self._pending and not s.telemetry.armed:
+                s.phase = Phase.DONE
+                self._event(s, "landed and disarmed" if s.end_action == "land" else "done")
+            if (
+                s.phase is Phase.ENDING
+                and s.end_action == "land"
+                and tau is not None
+                and tau > s.track.end + self.p.end_settle + self.p.finish_timeout
+            ):
+                s.phase = Phase.FAILED
+                self._event(s, f"did not disarm within {self.p.finish_timeout:g} s of landing")
+        for key, job in list(self._pending.items()):
+            if job.done():
+                del self._pending[key]
+        self._show()
+
+    def _check(self, s: VehicleSession) -> None:
+        tel = s.telemetry
+        engaged = s.engaged_at if s.engaged_at is not None else math.inf
+        if s.in_offboard and tel.armed and tel.heartbeat_at >= engaged:
+            s.seen_offboard = True
+        why = None
+        if s.lost and s.lost.startswith("no heartbeat") and not s.reported:
+            why = s.lost
+        elif s.seen_offboard and not (s.in_offboard and tel.armed) and not s.reported:
+            why = f"left offboard by itself (now {s.mode_name}{'' if tel.armed else ', disarmed'})"
+            s.lost = why
+            s.streaming = False
+            s.phase = Phase.HOLDING if tel.armed else Phase.FAILED
+        if why is None:
+            return
+        s.reported = True
+        self._event(s, f"LOST: {why}")
+        _log.warning("%s lost: %s", s.label, why)
+        if self.p.on_loss == "hold-all" and self.held_all is None:
+            self.held_all = f"{s.track.name} lost ({why})"
+            for other in self.sessions:
+                if other.phase is Phase.FLYING:
+                    other.phase = Phase.HOLDING
+                    self._pending[id(other)] = self._pool.submit(self._hold, other)
+
+    def _hold(self, s: VehicleSession) -> None:
+        p = self.p
+        try:
+            s.set_mode(s.flavour.hold, p.command_timeout, p.command_retries)
+            s.streaming = False
+            self._event(s, "holding (HOLD mode)")
+        except GcsplanError as exc:
+            s.hold_here()
+            self._event(s, f"HOLD refused ({exc}): streaming a constant setpoint where it is")
+
+    def _end(self, s: VehicleSession) -> None:
+        last = s.track.rows([s.track.end])[0]
+        s.end_action = "land" if last[2] > -0.3 else "hold"
+        s.phase = Phase.ENDING
+        self._pending[id(s)] = self._pool.submit(self._end_one, s)
+
+    def _end_one(self, s: VehicleSession) -> None:
+        p = self.p
+        mode = s.flavour.land if s.end_action == "land" else s.flavour.hold
+        try:
+            s.set_mode(mode, p.command_timeout, p.command_retries)
+            s.streaming = False
+            self._event(s, f"track finished: {s.end_action.upper()}")
+            if s.end_action == "hold":
+                s.phase = Phase.DONE
+        except GcsplanError as exc:
+            s.hold_here()
+            s.phase = Phase.FAILED
+            self._event(s, f"end of track: {exc}; holding its last setpoint")
+
+    # ----------------------------------------------------------------- helpers
+    def _wait(self, seconds: float) -> None:
+        end = self.clock.monotonic() + seconds
+        while self.clock.monotonic() < end:
+            self._look()
+            self._pause(end - self.clock.monotonic())
+
+    def _pause(self, at_most: float = math.inf) -> None:
+        if isinstance(self.clock, SystemClock | ScaledClock):
+            _time.sleep(max(0.0, min(_POLL_REAL, real_seconds(self.clock, at_most))))
+        else:
+            self.clock.sleep(min(0.05, max(at_most, 0.0)))
+
+    def _event(self, s: VehicleSession, text: str) -> None:
+        tau = self.mission_time()
+        when = f"t={tau:+.1f} s" if tau is not None else "before t=0"
+        s.events.append((self.clock.monotonic(), f"{text} ({when})"))
+        _log.info("%s: %s (%s)", s.label, text, when)
+
+    def _show(self) -> None:
+        if self.display is None:
+            return
+        tau = self.mission_time()
+        for s in self.sessions:
+            tel = s.telemetry
+            text = f"{s.phase.value} [{s.mode_name}{', armed' if tel.armed else ''}]"
+            if s.lost:
+                text += f" LOST: {s.lost}"
+            total = max(1, round(s.track.end))
+            done = 0 if tau is None else min(total, max(0, round(tau)))
+            self.display.update(s.track.name, text, done, total)
+
+    def _report(self, aborted: str | None) -> StreamReport:
+        outcomes = [
+            VehicleOutcome(
+                s.track.name,
+                s.track.sysid,
+                s.url,
+                s.phase.value,
+                s.lost,
+                tuple(text for _, text in s.events),
+                s.sent,
+            )
+            for s in self.sessions
+        ]
+        return StreamReport(
+            outcomes,
+            aborted=aborted,
+            held_all=self.held_all,
+            ticks=self._scheduler.ticks,
+            skipped=self._scheduler.skipped,
+            max_late=self._scheduler.max_late,
+        )
+
+
+def stream_fleet(
+    tracks: Sequence[SetpointTrack],
+    urls: Sequence[str],
+    params: StreamParams | None = None,
+    clock: Clock | None = None,
+    display: ProgressDisplay | None = None,
+    signing: SigningParams | None = None,
+) -> StreamReport:
+    """Build a :class:`FleetStreamer` and run it; returns its report."""
+    return FleetStreamer(tracks, urls, params, clock, display, signing).run()

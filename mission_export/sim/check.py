@@ -18,7 +18,7 @@ challenging-zone speed); landed and disarmed. :func:`check_flight` returns a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -243,20 +243,35 @@ class FlightCheck:
         return out
 
 
-def _zone_rows(plan: FleetPlan, z: ZonePlan, tracks: Mapping[int, Track], p: CheckParams):
-    s = plan.scenario
-    summary = next(zs for zs in s.zones if zs.id == z.id)
+Signed = Callable[[np.ndarray], np.ndarray]
+
+
+def _prism(foot: Polygon, floor: float, ceiling: float) -> Signed:
+    return lambda q: prism_signed(foot, floor, ceiling, q)
+
+
+def _column(foot: Polygon) -> Signed:
+    return lambda q: ring_signed(foot, q[:, :2])
+
+
+def _sphere(centre: np.ndarray, radius: float) -> Signed:
+    return lambda q: np.linalg.norm(q - centre, axis=1) - radius
+
+
+def _zone_rows(
+    plan: FleetPlan, z: ZonePlan, tracks: Mapping[int, Track], p: CheckParams
+) -> list[ZoneRow]:
+    summary = next(zs for zs in plan.scenario.zones if zs.id == z.id)
     foot = Polygon(summary.footprint)
     tol = p.zone_tolerance
-    rows = []
     assert z.entry is not None and z.exit is not None
+    rows = []
     members: list[tuple[int, str]] = [] if z.son is None else [(z.son, "son")]
     members += [(f.uav, f"{f.mode} father") for f in z.fathers]
     for uav, role in members:
-        tr = tracks[uav]
         lo, hi = z.entry, z.exit
         if role == "son":
-            f = prism_signed(foot, summary.floor, summary.ceiling, tr.position)
+            region = _prism(foot, summary.floor, summary.ceiling)
         elif role == "hover father":
             father = next(fr for fr in z.fathers if fr.uav == uav)
             wp = next(
@@ -265,10 +280,11 @@ def _zone_rows(plan: FleetPlan, z: ZonePlan, tracks: Mapping[int, Track], p: Che
             )
             if wp is not None:
                 lo, hi = wp.arrival, wp.departure
-            f = np.linalg.norm(tr.position - np.asarray(father.point), axis=1) - p.father_radius
+            region = _sphere(np.asarray(father.point, dtype=float), p.father_radius)
         else:
-            f = ring_signed(foot, tr.position[:, :2])
-        span = matching(inside_intervals(tr.t, f), lo, hi, tol)
+            region = _column(foot)
+        tr = tracks[uav]
+        span = matching(inside_intervals(tr.t, tr.position, region), lo, hi, tol)
         flown_in, flown_out = (None, None) if span is None else span
         rows.append(ZoneRow(z.id, uav, role, lo, hi, flown_in, flown_out, tol))
     return rows

@@ -69,6 +69,9 @@ class SimParams:
         Mission protocol timeouts and retries (real seconds).
     connection : ConnectionParams
         Ground station identity and heartbeat (real time).
+    trace_interval : float or None
+        Record each vehicle's true state every this many simulated seconds (ground truth for
+        tests; ``vehicle.trace``); None records none.
     """
 
     speedup: float = 40.0
@@ -79,6 +82,7 @@ class SimParams:
     status_interval: float = 60.0
     transfer: TransferParams = field(default_factory=TransferParams)
     connection: ConnectionParams = field(default_factory=ConnectionParams)
+    trace_interval: float | None = None
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.speedup <= 200.0:
@@ -110,6 +114,7 @@ def vehicle_params(inputs: SimInputs, uav: UavInput, params: SimParams) -> Vehic
         flavour=flavour,
         home=uav.home,
         position_rate=params.position_rate,
+        trace_interval=params.trace_interval,
     )
     return base.with_limits(
         max_speed=params.vehicle_speed_factor * inputs.plan.scenario.cruise_speed,

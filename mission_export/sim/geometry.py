@@ -2,12 +2,14 @@
 
 The track is known only at its samples; between two samples the vehicle is taken to move in a
 straight line at constant speed. Region membership is a signed function of position (negative
-inside, zero on the boundary, positive outside) evaluated at the samples, and each boundary
-crossing is timed by linear interpolation of that function between the two samples around it,
-so the crossing times do not depend on where the samples happen to fall.
+inside, zero on the boundary, positive outside); each boundary crossing is located on the
+straight path between the two samples around it by bisection, so the crossing times do not
+depend on where the samples happen to fall.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import shapely
@@ -47,25 +49,41 @@ def prism_signed(footprint: Polygon, floor: float, ceiling: float, p: FloatArray
     return np.maximum.reduce([sd, floor - p[:, 2], p[:, 2] - ceiling])
 
 
-def inside_intervals(t: FloatArray, f: FloatArray) -> list[Interval]:
-    """Time intervals where ``f < 0``, with crossings interpolated between samples.
+def inside_intervals(
+    t: FloatArray,
+    p: FloatArray,
+    signed: Callable[[FloatArray], FloatArray],
+    iterations: int = 40,
+) -> list[Interval]:
+    """Time intervals where the track is inside a region (``signed(points) < 0``).
 
+    Each crossing is found on the straight path between the two samples around it by
+    bisection on ``signed`` (``iterations`` halvings, all crossings at once), so it is exact
+    for a vehicle moving in a straight line between samples whatever the shape of the region.
     A track that starts (ends) inside gives an interval starting (ending) at its first (last)
     sample time.
     """
     if t.shape[0] == 0:
         return []
-    inside = f < 0
+    inside = signed(p) < 0
     change = np.flatnonzero(inside[1:] != inside[:-1])
-    f0, f1 = f[change], f[change + 1]
-    frac = np.clip(f0 / np.where(f0 == f1, 1.0, f0 - f1), 0.0, 1.0)
-    tc = t[change] + frac * (t[change + 1] - t[change])
-    edges = list(tc)
+    lo = np.zeros(change.size)
+    hi = np.ones(change.size)
+    a, b = p[change], p[change + 1]
+    was_inside = inside[change]
+    for _ in range(iterations if change.size else 0):
+        mid = 0.5 * (lo + hi)
+        now_inside = signed(a + mid[:, None] * (b - a)) < 0
+        same = now_inside == was_inside
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    tc = t[change] + 0.5 * (lo + hi) * (t[change + 1] - t[change])
+    edges = [float(x) for x in tc]
     if inside[0]:
         edges.insert(0, float(t[0]))
     if inside[-1]:
         edges.append(float(t[-1]))
-    return [(float(edges[i]), float(edges[i + 1])) for i in range(0, len(edges) - 1, 2)]
+    return [(edges[i], edges[i + 1]) for i in range(0, len(edges) - 1, 2)]
 
 
 def matching(intervals: list[Interval], lo: float, hi: float, slack: float) -> Interval | None:

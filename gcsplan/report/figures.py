@@ -269,14 +269,30 @@ def top_view(plan: FleetPlan) -> Any:
     return fig
 
 
-def _prism_faces(ring: Any, holes: Any, floor: float, ceiling: float) -> list[np.ndarray]:
-    """Walls and roof of a vertical prism as 3D polygons (roof triangulated around holes)."""
-    faces = []
+def _corners(xy: np.ndarray, min_turn_deg: float = 20.0) -> np.ndarray:
+    """Vertices of a closed ring (no closing point) where it turns by more than a few degrees."""
+    d_in = xy - np.roll(xy, 1, axis=0)
+    d_out = np.roll(xy, -1, axis=0) - xy
+    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    dot = np.einsum("ij,ij->i", d_in, d_out)
+    turn = np.degrees(np.abs(np.arctan2(cross, dot)))
+    return xy[turn > min_turn_deg]
+
+
+def _prism_parts(
+    ring: Any, holes: Any, floor: float, ceiling: float
+) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+    """A vertical prism for a 3D axes: wall quads, roof polygons and outline segments.
+
+    The roof is triangulated around holes; the outlines are the roof and floor rings and
+    the vertical edges at the footprint's corners (not at every vertex of a curved wall).
+    """
+    walls, lines = [], []
     for r in [ring, *holes]:
         xy = np.asarray(r, dtype=float)
         nxt = np.roll(xy, -1, axis=0)
         for a, b in zip(xy, nxt, strict=True):
-            faces.append(
+            walls.append(
                 np.array(
                     [
                         [a[0], a[1], floor],
@@ -286,14 +302,50 @@ def _prism_faces(ring: Any, holes: Any, floor: float, ceiling: float) -> list[np
                     ]
                 )
             )
+        closed = np.vstack([xy, xy[:1]])
+        for z in (floor, ceiling):
+            lines.append(np.column_stack([closed, np.full(len(closed), z)]))
+        lines += [np.array([[x, y, floor], [x, y, ceiling]]) for x, y in _corners(xy)]
     poly = Polygon(ring, list(holes))
     if holes:
         tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
         roof = [np.asarray(t.exterior.coords)[:3] for t in tris]
     else:
         roof = [np.asarray(ring, dtype=float)]
-    faces += [np.column_stack([r[:, :2], np.full(len(r), ceiling)]) for r in roof]
-    return faces
+    roofs = [np.column_stack([r[:, :2], np.full(len(r), ceiling)]) for r in roof]
+    return walls, roofs, lines
+
+
+def _add_prisms(
+    ax: Any,
+    art3d: Any,
+    prisms: list[tuple[Any, Any, float, float]],
+    face: str,
+    edge: str,
+    alpha: float,
+    zorder: int,
+) -> None:
+    """Draw prisms translucent, outlined only along roof, floor and corners."""
+    walls: list[np.ndarray] = []
+    roofs: list[np.ndarray] = []
+    lines: list[np.ndarray] = []
+    for ring, holes, floor, ceiling in prisms:
+        w, r, ln = _prism_parts(ring, holes, floor, ceiling)
+        walls += w
+        roofs += r
+        lines += ln
+    if not walls:
+        return
+    ax.add_collection3d(
+        art3d.Poly3DCollection(
+            walls + roofs, facecolor=face, edgecolor="none", alpha=alpha, zorder=zorder
+        )
+    )
+    ax.add_collection3d(
+        art3d.Line3DCollection(
+            lines, colors=edge, linewidths=0.45, alpha=min(1.0, 2.0 * alpha), zorder=zorder
+        )
+    )
 
 
 def view_3d(plan: FleetPlan, elev: float = 32.0, azim: float = -62.0) -> Any:
@@ -304,7 +356,7 @@ def view_3d(plan: FleetPlan, elev: float = 32.0, azim: float = -62.0) -> Any:
     """
     mpl = matplotlib_modules()
     s = plan.scenario
-    fig = new_figure(10.5, 7.8)
+    fig = new_figure(10.5, 7.0)
     fig.set_layout_engine("constrained")
     ax = fig.add_subplot(projection="3d")
     ax.computed_zorder = False
@@ -312,46 +364,22 @@ def view_3d(plan: FleetPlan, elev: float = 32.0, azim: float = -62.0) -> Any:
     x0, y0, x1, y1 = _extent(plan, paths)
     view = shapely.box(x0, y0, x1, y1)
     top = max([float(np.max(p[:, 2])) for p in paths if len(p)] + [1.0])
-    faces_b: list[np.ndarray] = []
+    buildings = []
     for o in s.obstacles:
         if o.kind == "building" and Polygon(o.footprint).intersects(view):
-            faces_b += _prism_faces(o.footprint, o.holes, o.floor, o.ceiling)
+            buildings.append((o.footprint, o.holes, o.floor, o.ceiling))
             top = max(top, o.ceiling)
     z_top = 1.08 * top
     art3d = mpl.art3d
-    ax.add_collection3d(
-        art3d.Poly3DCollection(
-            faces_b,
-            facecolor=BUILDING_FACE,
-            edgecolor=BUILDING_EDGE,
-            linewidth=0.25,
-            alpha=0.35,
-            zorder=1,
-        )
-    )
+    _add_prisms(ax, art3d, buildings, BUILDING_FACE, BUILDING_EDGE, 0.35, 1)
     nofly = [
-        f
+        (o.footprint, o.holes, o.floor, min(o.ceiling, z_top))
         for o in s.obstacles
         if o.kind == "no_fly"
-        for f in _prism_faces(o.footprint, o.holes, o.floor, min(o.ceiling, z_top))
     ]
-    if nofly:
-        ax.add_collection3d(
-            art3d.Poly3DCollection(
-                nofly,
-                facecolor=NO_FLY_EDGE,
-                edgecolor=NO_FLY_EDGE,
-                alpha=0.12,
-                linewidth=0.5,
-                zorder=2,
-            )
-        )
-    faces_z = [f for z in s.zones for f in _prism_faces(z.footprint, (), z.floor, z.ceiling)]
-    ax.add_collection3d(
-        art3d.Poly3DCollection(
-            faces_z, facecolor=ZONE_FACE, edgecolor=ZONE_EDGE, alpha=0.4, linewidth=0.4, zorder=2
-        )
-    )
+    _add_prisms(ax, art3d, nofly, NO_FLY_EDGE, NO_FLY_EDGE, 0.12, 2)
+    zones = [(z.footprint, (), z.floor, z.ceiling) for z in s.zones]
+    _add_prisms(ax, art3d, zones, ZONE_FACE, ZONE_EDGE, 0.4, 2)
     for z in s.zones:
         c = Polygon(z.footprint).representative_point()
         ax.text(

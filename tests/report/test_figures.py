@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from gcsplan.report.figures import _prism_faces, top_view, view_3d, zone_label_points
+from gcsplan.report.figures import _prism_parts, top_view, view_3d, zone_label_points
 from gcsplan.report.speedplot import speed_plot
 from gcsplan.report.style import UAV_COLOURS, ZONE_FACE, save_figure, uav_style
 
@@ -88,13 +88,22 @@ def test_zone_labels_are_inside_their_zones(plan_factory, seed):
 def test_roof_of_a_courtyard_building_covers_its_area(helpers):
     """The 3D roof triangles of a building with a hole add up to its area; walls ring both."""
     b = helpers.summary().obstacles[0]
-    faces = _prism_faces(b.footprint, b.holes, b.floor, b.ceiling)
-    walls = [f for f in faces if len(f) == 4 and np.ptp(f[:, 2]) > 0]
-    roof = [f for f in faces if np.ptp(f[:, 2]) == 0]
+    walls, roofs, lines = _prism_parts(b.footprint, b.holes, b.floor, b.ceiling)
     area = Polygon(b.footprint, list(b.holes)).area
-    assert sum(Polygon(f[:, :2]).area for f in roof) == pytest.approx(area)
+    assert sum(Polygon(f[:, :2]).area for f in roofs) == pytest.approx(area)
+    assert all(np.all(f[:, 2] == b.ceiling) for f in roofs)
     assert len(walls) == len(b.footprint) + sum(len(h) for h in b.holes)
-    assert all(np.all(f[:, 2] == b.ceiling) for f in roof)
+    assert all(np.ptp(f[:, 2]) == b.ceiling - b.floor for f in walls)
+    vertical = [ln for ln in lines if len(ln) == 2]
+    assert len(vertical) == 8  # the four corners of the outer square and of the courtyard
+
+
+def test_curved_walls_get_no_vertical_edge_at_every_vertex():
+    """A 72-gon (a round tower) is outlined without 72 vertical edges."""
+    ang = np.linspace(0, 2 * np.pi, 72, endpoint=False)
+    ring = np.column_stack([10 * np.cos(ang), 10 * np.sin(ang)])
+    _, _, lines = _prism_parts(ring, (), 0.0, 30.0)
+    assert [len(ln) for ln in lines] == [73, 73]
 
 
 def test_speed_plot_styles_son_and_father_intervals(plan_factory):

@@ -10,7 +10,8 @@ Per UAV: ``id``, ``sysid`` (MAVLink system id, default the id), ``home`` (``lat`
 ``alt_amsl``, ``enu``), ``files`` (``plan``, ``waypoints``, ``setpoints``, names relative to the
 folder), ``fence`` (the polygons in its ``.plan`` geoFence and the ones left out, with why),
 ``roles`` (zone id -> role, mode, entry, exit), ``sync_points``, ``takeoff``/``landing``
-(altitude and the vertical rate that keeps the planned times), ``flight_time_s``,
+(altitude, the vertical rate that keeps the planned times, and when a plan that climbs or
+descends on a slope is joined or left: null when the plan is vertical there), ``flight_time_s``,
 ``max_commanded_speed_mps``, ``warnings`` and ``items``: for every item of the upload list (as
 uploaded to this firmware: ArduPilot's start with home at seq 0) its ``seq``, ``command``,
 ``t_arrival`` and ``t_departure`` (s from mission start) and ``label``.
@@ -92,8 +93,15 @@ def _uav_entry(
             }
             for s in m.sync_points
         ],
-        "takeoff": {"altitude_m": takeoff_alt, "climb_rate_mps": m.climb_rate},
-        "landing": {"descent_rate_mps": m.descent_rate},
+        "takeoff": {
+            "altitude_m": takeoff_alt,
+            "climb_rate_mps": m.climb_rate,
+            "joins_plan_at_s": m.extra.get("follows_plan_from_s"),
+        },
+        "landing": {
+            "descent_rate_mps": m.descent_rate,
+            "leaves_plan_at_s": m.extra.get("follows_plan_until_s"),
+        },
         "flight_time_s": m.flight_time,
         "max_commanded_speed_mps": m.extra.get("max_commanded_speed"),
         "warnings": list(m.warnings),

@@ -78,6 +78,9 @@ class SamplingParams:
         Seconds a UAV is planned to arrive at a sync point before its NAV_DELAY releases it.
     min_hold : float
         Holds shorter than this (s) are flown through; their time goes to the next leg.
+    takeoff_alt : float
+        Lowest NAV_TAKEOFF altitude above the slot (m; PX4's MIS_TAKEOFF_ALT is 2.5 by
+        default). A plan that climbs from its slot on a slope is joined at this height.
     """
 
     tolerance: float = 1.0
@@ -90,9 +93,10 @@ class SamplingParams:
     accept_radius_pass: float = 2.0
     sync_margin: float = 1.0
     min_hold: float = 0.05
+    takeoff_alt: float = 2.5
 
     def __post_init__(self) -> None:
-        for name in ("tolerance", "accept_radius_stop", "accept_radius_pass"):
+        for name in ("tolerance", "accept_radius_stop", "accept_radius_pass", "takeoff_alt"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{name}: expected a number > 0 m, got {v!r}")
@@ -190,43 +194,164 @@ def _stationary(tr: object, t0: float, t1: float, p: np.ndarray, tol: float) -> 
     return bool(np.all(np.linalg.norm(tr.evaluate(t) - p, axis=1) <= tol))  # type: ignore[attr-defined]
 
 
-def _check_vertical(uav: UavPlan, a: int, b: int, pts: _Points, tol: float, what: str) -> None:
+def _vertical(uav: UavPlan, t0: float, t1: float, tol: float) -> bool:
+    """Whether the trajectory stays above the slot (within ``tol`` horizontally) on [t0, t1]."""
     tr = uav.trajectory
     assert tr is not None
-    home = np.asarray(uav.home, dtype=float)
-    t = np.linspace(pts.dep[a], pts.arr[b], 50)
-    off = np.linalg.norm(tr.evaluate(t)[:, :2] - home[:2], axis=1)
-    if float(np.max(off)) > tol or not pts.p[b if what == "climb" else a][2] > home[2] + tol:
-        raise _fail(uav, f"the route does not {what} vertically above its slot {tuple(home)}")
+    t = np.linspace(t0, t1, max(2, math.ceil((t1 - t0) / 0.05) + 1))
+    off = np.linalg.norm(tr.evaluate(t)[:, :2] - np.asarray(uav.home[:2]), axis=1)
+    return bool(np.max(off) <= tol)
 
 
-def _points(uav: UavPlan, params: SamplingParams, speed_bound: float) -> _Points:
-    """Kept waypoints plus the pass-through points that keep every chord within tolerance."""
+def _crossing(uav: UavPlan, t0: float, t1: float, height: float, rising: bool) -> float | None:
+    """First (``rising``) or last time in [t0, t1] at which the UAV is ``height`` m above home."""
     tr = uav.trajectory
     assert tr is not None
+    t = np.linspace(t0, t1, max(2, math.ceil((t1 - t0) / 0.02) + 1))
+    above = tr.evaluate(t)[:, 2] - uav.home[2] >= height
+    if not np.any(above):
+        return None
+    k = int(np.argmax(above)) if rising else len(t) - 1 - int(np.argmax(above[::-1]))
+    if (rising and k == 0) or (not rising and k == len(t) - 1):
+        return float(t[k])
+    lo, hi = (t[k - 1], t[k]) if rising else (t[k], t[k + 1])
+    for _ in range(40):  # bisection on the crossing
+        mid = 0.5 * (lo + hi)
+        if (tr.evaluate(mid)[2] - uav.home[2] >= height) == rising:
+            hi = mid
+        else:
+            lo = mid
+    return float(hi if rising else lo)
+
+
+def _ends(
+    uav: UavPlan, nodes: _Points, params: SamplingParams, accel: float
+) -> tuple[_Points, set[int], tuple[float | None, float | None]]:
+    """The nodes with a vertical takeoff and landing at the slot, the legs flown straight, and
+    the times from and until which the items follow the plan's path (None: all along).
+
+    A plan that climbs vertically above the slot (its second point above the slot, at least
+    ``takeoff_alt`` up) takes off to that point. A plan that climbs on a slope from the ground
+    gets a vertical climb to ``takeoff_alt`` and one straight leg to where its trajectory
+    passes that height; the landing likewise in reverse. Those legs (returned, by the index of
+    the node they end at) are not split: they are where the vehicle leaves the plan's path
+    (by up to ``takeoff_alt``), which autopilots cannot fly as a sloped climb from the ground.
+    """
     tol = params.tolerance
-    nodes = _nodes(uav, params.min_hold, tol)
     home = np.asarray(uav.home, dtype=float)
     n = len(nodes.arr)
     for k in (0, n - 1):
         if np.linalg.norm(nodes.p[k] - home) > tol:
             where = "start" if k == 0 else "end"
             raise _fail(uav, f"the route does not {where} at its slot {tuple(home)} on the ground")
-    _check_vertical(uav, 0, 1, nodes, tol, "climb")
-    _check_vertical(uav, n - 2, n - 1, nodes, tol, "descend")
-    # Every leg but the takeoff and the landing gets pass-through points.
-    spans = [(nodes.dep[k], nodes.arr[k + 1]) for k in range(1, n - 2)]
-    inner = [t[1:-1] for t in split_legs(tr, spans, tol, speed_bound)]
+    h = params.takeoff_alt
+    ok_up = (
+        np.linalg.norm(nodes.p[1, :2] - home[:2]) <= tol
+        and nodes.p[1, 2] - home[2] >= h
+        and _vertical(uav, nodes.dep[0], nodes.arr[1], tol)
+    )
+    ok_down = (
+        np.linalg.norm(nodes.p[-2, :2] - home[:2]) <= tol
+        and nodes.p[-2, 2] - home[2] >= h
+        and _vertical(uav, nodes.dep[-2], nodes.arr[-1], tol)
+    )
+    if ok_up and ok_down:
+        return nodes, set(), (None, None)
+    t_j = t_l = None
+    p, arr, dep, tags = list(nodes.p), list(nodes.arr), list(nodes.dep), list(nodes.tags)
+    straight: set[str] = set()
+    if not ok_up:
+        t_j = _crossing(uav, nodes.dep[0], nodes.arr[-1], h, rising=True)
+        if t_j is None:
+            raise _fail(uav, f"it never climbs {h:g} m above its slot (--takeoff-alt)")
+        skipped = [k for k in range(1, n - 1) if arr[k] < t_j]
+        _only_passing(uav, [tags[k] for k in skipped], "takeoff")
+        join = uav.trajectory.evaluate(t_j)  # type: ignore[union-attr]
+        top = np.array([home[0], home[1], home[2] + h])
+        t_top = dep[0] + _climb_time(t_j - dep[0], h, float(np.linalg.norm(join - top)), accel)
+        keep = [k for k in range(n) if k not in skipped]
+        p = [p[0], top, join, *(p[k] for k in keep[1:])]
+        arr = [arr[0], t_top, t_j, *(arr[k] for k in keep[1:])]
+        dep = [dep[0], t_top, t_j, *(dep[k] for k in keep[1:])]
+        tags = [
+            tags[0],
+            [("slot", None, None)],
+            [("climb", None, None)],
+            *(tags[k] for k in keep[1:]),
+        ]
+        straight.add("up")
+    if not ok_down:
+        m = len(arr)
+        t_l = _crossing(uav, dep[2 if "up" in straight else 1], arr[-1], h, rising=False)
+        if t_l is None:
+            raise _fail(uav, f"it never flies {h:g} m above its slot before landing")
+        skipped = [k for k in range(1, m - 1) if dep[k] > t_l]
+        _only_passing(uav, [tags[k] for k in skipped], "landing")
+        leave = uav.trajectory.evaluate(t_l)  # type: ignore[union-attr]
+        top = np.array([home[0], home[1], home[2] + h])
+        t_top = arr[-1] - _climb_time(arr[-1] - t_l, h, float(np.linalg.norm(leave - top)), accel)
+        keep = [k for k in range(m) if k not in skipped]
+        p = [*(p[k] for k in keep[:-1]), leave, top, p[-1]]
+        arr = [*(arr[k] for k in keep[:-1]), t_l, t_top, arr[-1]]
+        dep = [*(dep[k] for k in keep[:-1]), t_l, t_top, dep[-1]]
+        tags = [*(tags[k] for k in keep[:-1]), [("descent", None, None)], [("slot", None, None)],
+                tags[-1]]  # fmt: skip
+        straight.add("down")
+    out = _Points(np.array(p, dtype=float), np.array(arr), np.array(dep), tags)
+    legs = set()
+    if "up" in straight:
+        legs.add(2)  # top of the climb -> where the plan passes takeoff_alt
+    if "down" in straight:
+        legs.add(len(out.arr) - 2)  # where the plan passes takeoff_alt -> top of the descent
+    return out, legs, (t_j, t_l)
+
+
+def _climb_time(span: float, height: float, leg: float, accel: float) -> float:
+    """Time for the vertical climb (or descent) of ``height`` m out of ``span`` s shared with a
+    straight ``leg`` m long: in proportion to length, but never less than 1.5 times the
+    rest-to-rest minimum at the model's acceleration, nor more than half the span."""
+    share = span * height / (height + leg)
+    fastest = 2.0 * math.sqrt(height / accel) if math.isfinite(accel) else 0.0
+    return min(max(share, 1.5 * fastest), 0.5 * span)
+
+
+def _only_passing(
+    uav: UavPlan, tags: list[list[tuple[str, str | None, str | None]]], what: str
+) -> None:
+    for tg in tags:
+        for kind, ident, zone in tg:
+            if kind not in ("slot", "depot", "corner", "vertex"):
+                name = ident or zone or ""
+                raise _fail(uav, f"its {kind} {name} is below the {what} altitude near its slot")
+
+
+def _points(
+    uav: UavPlan, params: SamplingParams, speed_bound: float, accel: float
+) -> tuple[_Points, tuple[float | None, float | None]]:
+    """Kept waypoints plus the pass-through points that keep every chord within tolerance.
+
+    Also returns the times from and until which the items follow the plan's path (see
+    :func:`_ends`; None when the plan climbs and descends vertically above its slot).
+    """
+    tr = uav.trajectory
+    assert tr is not None
+    tol = params.tolerance
+    nodes, straight, follow = _ends(uav, _nodes(uav, params.min_hold, tol), params, accel)
+    n = len(nodes.arr)
+    # Every leg but the takeoff, the landing and the straight ones gets pass-through points.
+    split = [k for k in range(1, n - 2) if k + 1 not in straight]
+    done = split_legs(tr, [(nodes.dep[k], nodes.arr[k + 1]) for k in split], tol, speed_bound)
+    inner = {k: t[1:-1] for k, t in zip(split, done, strict=True)}
     times = [nodes.arr[:2]]
     deps = [nodes.dep[:2]]
     is_node = [np.ones(2, dtype=bool)]
     tags = [nodes.tags[0], nodes.tags[1]]
     for k in range(1, n - 1):  # the leg from node k to node k + 1
-        if k < n - 2:
-            times.append(inner[k - 1])
-            deps.append(inner[k - 1])
-            is_node.append(np.zeros(len(inner[k - 1]), dtype=bool))
-            tags.extend([] for _ in inner[k - 1])
+        t = inner.get(k, np.empty(0))
+        times.append(t)
+        deps.append(t)
+        is_node.append(np.zeros(len(t), dtype=bool))
+        tags.extend([] for _ in t)
         times.append(nodes.arr[k + 1 : k + 2])
         deps.append(nodes.dep[k + 1 : k + 2])
         is_node.append(np.ones(1, dtype=bool))
@@ -235,7 +360,7 @@ def _points(uav: UavPlan, params: SamplingParams, speed_bound: float) -> _Points
     p = np.empty((len(arr), 3))
     p[node] = nodes.p
     p[~node] = tr.evaluate(arr[~node]).reshape(-1, 3)
-    return _merge_close(_Points(p, arr, dep, tags))
+    return _merge_close(_Points(p, arr, dep, tags)), follow
 
 
 def _merge_close(pts: _Points) -> _Points:
@@ -420,7 +545,7 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
         )
     accel = s.max_acceleration if params.acceleration is None else params.acceleration
     speed_bound = 1.5 * max(s.cruise_speed, uav.max_speed or 0.0) + 1.0
-    pts = _points(uav, params, speed_bound)
+    pts, follow = _points(uav, params, speed_bound, accel)
     hold = pts.dep - pts.arr
     short = (hold < params.min_hold) & (hold > 0)
     pts.dep[short] = pts.arr[short]
@@ -437,22 +562,55 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
         raise _fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
     speed = np.zeros(n)
     warnings: list[str] = []
+    # The schedule the speed model predicts (differs from the plan where a leg is too short
+    # for the speed change it needs); NAV_DELAYs re-align it.
+    pred = np.zeros(n)
+    pred_dep = pts.dep[0]
     u = 0.0
-    late = 0.0
     for k in range(1, n):
         speed[k] = speed_for_time(length[k], duration[k], u, accel, stop[k])
         t, w = leg_time(length[k], u, speed[k], accel, stop[k])
-        late = max(late, abs(t - duration[k]))
+        pred[k] = pred_dep + t
+        hold = pts.dep[k] - pts.arr[k]
+        sy = delay_at.get(k)
+        if sy is not None and sy.release is not None:
+            pred_dep = max(pred[k], sy.release) + sy.residual
+        else:
+            pred_dep = pred[k] + hold
         u = 0.0 if stop[k] else w
-    if late > 0.05:
-        warnings.append(f"UAV {uav.id}: a leg is flown up to {late:.2f} s off its planned time")
+    for sy in syncs:
+        drift = pred[sy.k] - pts.arr[sy.k]
+        if abs(drift) > 0.5:
+            warnings.append(
+                f"UAV {uav.id}: flown as modelled it reaches its point of zone {sy.zone!r} "
+                f"{abs(drift):.1f} s {'late' if drift > 0 else 'early'} (legs too short for "
+                "their speed changes)"
+            )
+    if pred[-1] - pts.arr[-1] > 1.0:
+        warnings.append(
+            f"UAV {uav.id}: flown as modelled it lands {pred[-1] - pts.arr[-1]:.1f} s after the "
+            "plan (the last legs are too short to slow down as planned)"
+        )
     fast = float(np.max(speed[2 : n - 1], initial=0.0))
     if fast > s.cruise_speed * 1.001:
         warnings.append(
             f"UAV {uav.id}: commanded speed {fast:.2f} m/s exceeds the cruise speed "
             f"{s.cruise_speed:g} m/s"
         )
-    return _assemble(plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings)
+    if follow[0] is not None:
+        warnings.append(
+            f"UAV {uav.id}: the plan climbs from its slot on a slope; the items climb vertically "
+            f"to {params.takeoff_alt:g} m and join it at {follow[0]:.1f} s"
+        )
+    if follow[1] is not None:
+        warnings.append(
+            f"UAV {uav.id}: the plan descends to its slot on a slope; the items leave it at "
+            f"{follow[1]:.1f} s and descend vertically from {params.takeoff_alt:g} m"
+        )
+    mission = _assemble(plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings)
+    mission.extra["follows_plan_from_s"] = follow[0]
+    mission.extra["follows_plan_until_s"] = follow[1]
+    return mission
 
 
 def _assemble(

@@ -12,6 +12,7 @@ Limits (cruise speed, acceleration, the son's zone speed) are checked while buil
 from __future__ import annotations
 
 from collections.abc import Callable
+from datetime import datetime
 
 import numpy as np
 import pytest
@@ -27,6 +28,8 @@ from gcsplan.planning.model import (
     ZonePlan,
     ZoneSummary,
 )
+from mission_export.manifest import read_manifest
+from mission_export.wpl import read_wpl, upload_items
 
 CRUISE = 5.0
 CHALL = 2.0
@@ -358,3 +361,89 @@ def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=N
 def point_mass_flight() -> Callable[..., tuple[dict, dict, np.ndarray]]:
     """The independent point-mass flight of mission items (see :func:`fly_items`)."""
     return fly_items
+
+
+# ----------------------------------------------------------------------------------------------
+# Flying a whole export folder, and the zone times it achieves.
+
+
+def _enu(frame, items, home_z, alt_frame, ground):
+    """ENU of every positioned item from its lat/lon/alt (NaN rows for the others)."""
+    out = np.full((len(items), 3), np.nan)
+    for k, it in enumerate(items):
+        if it.command in (16, 21, 22):
+            z = it.z + home_z if alt_frame == "relative" else it.z - ground
+            out[k] = frame.to_enu(it.x / 1e7, it.y / 1e7, frame.alt + z)
+            out[k, 2] = z
+    return out
+
+
+def _fly_export(plan, out, accel_factor=1.0):
+    man = read_manifest(out / "fleet.json")
+    doc = man.document
+    accel = doc["speed_model"]["acceleration_mps2"] * accel_factor
+    start = (
+        None
+        if doc["mission_start_utc"] is None
+        else datetime.fromisoformat(doc["mission_start_utc"])
+    )
+    flights = {}
+    for u in man.uavs:
+        items = upload_items(read_wpl(man.file(u.id, "waypoints")), doc["firmware"])
+        enu = _enu(
+            plan.scenario.frame,
+            items,
+            u.home_enu[2],
+            doc["alt_frame"],
+            plan.scenario.ground_alt_amsl,
+        )
+        raw = u.raw
+        arr, dep, trace = fly_items(
+            items,
+            enu,
+            raw["takeoff"]["climb_rate_mps"],
+            raw["landing"]["descent_rate_mps"],
+            accel,
+            start_utc=start,
+            home=u.home_enu,
+        )
+        flights[u.id] = (u, items, arr, dep, trace)
+    return man, flights
+
+
+def _zone_times(plan, flights):
+    """(uav, role, planned entry, measured entry, planned exit, measured exit) per zone member."""
+    rows = []
+    for z in plan.zones:
+        if z.son is None:
+            continue
+        for uid in (z.son, *z.father_ids):
+            u, items, arr, dep, _ = flights[uid]
+            sp = next(s for s in u.sync_points if s.zone == z.id)
+            labels = [lab for *_, lab in u.item_times]
+            if sp.role == "father" and sp.mode == "hover":
+                last = sp.seq
+                while last + 1 < len(items) and labels[last + 1] in (
+                    labels[sp.seq],
+                    f"delay {z.id}",
+                ):
+                    last += 1
+                rows.append((uid, "hover", z.entry, arr[sp.seq], z.exit, dep[last]))
+                continue
+            t_in = dep[sp.delay_seq] if sp.delay_seq is not None else arr[sp.seq]
+            k_out = next(k for k in range(sp.seq, len(items)) if f"exit {z.id}" in labels[k])
+            rows.append((uid, sp.role, z.entry, t_in, z.exit, arr[k_out]))
+    return rows
+
+
+class _ExportFlight:
+    """``fly(plan, out, accel_factor=1)`` and ``zone_times(plan, flights)`` (see above)."""
+
+    fly = staticmethod(_fly_export)
+    zone_times = staticmethod(_zone_times)
+
+
+@pytest.fixture(scope="session")
+def export_flight() -> _ExportFlight:
+    """Fly every UAV of an export folder from its files (``.waypoints`` and ``fleet.json``)."""
+    return _ExportFlight()

@@ -1,0 +1,108 @@
+"""The shipped scenarios, planned by the pipeline, exported and flown from their files.
+
+Uses ``gcsplan.planning.pipeline.plan_mission`` when it exists, else the planning stages it is
+made of (``plan_routes`` then ``build_trajectories``); skipped if neither is available, and a
+scenario the planner refuses (PlanningError, the planner's own tests report it) is skipped.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from gcsplan.errors import PlanningError
+from mission_export.export import ExportParams, export_fleet
+from mission_export.manifest import read_manifest
+from mission_export.sampling import SamplingParams
+
+SCENARIOS = ("paper-synthetic", "helsinki-centre")
+ROOT = Path(__file__).resolve().parents[2] / "scenarios"
+START = datetime(2025, 6, 1, 10, 0, 0, 400000, tzinfo=UTC)
+
+
+def _planner():
+    try:
+        from gcsplan.planning import pipeline
+        from gcsplan.scenario.load import load_scenario
+    except ImportError:
+        return None
+    if hasattr(pipeline, "plan_mission"):
+        return lambda name: pipeline.plan_mission(load_scenario(ROOT / name))
+    try:
+        from gcsplan.planning.trajectory import build_trajectories
+    except ImportError:
+        return None
+
+    def plan(name):
+        scenario = load_scenario(ROOT / name)
+        return build_trajectories(scenario, pipeline.plan_routes(scenario))
+
+    return plan
+
+
+@pytest.fixture(scope="module")
+def shipped_plans():
+    """Both shipped scenarios, planned once (a scenario the planner refuses is None)."""
+    planner = _planner()
+    if planner is None:
+        pytest.skip("the planning pipeline is not available")
+    plans = {}
+    for name in SCENARIOS:
+        try:
+            plans[name] = planner(name)
+        except PlanningError as exc:  # the planner's tests report this; here nothing to export
+            plans[name] = exc
+    return plans
+
+
+def _plan(shipped_plans, name):
+    plan = shipped_plans[name]
+    if isinstance(plan, PlanningError):
+        pytest.skip(f"{name}: the planner refuses it: {plan}")
+    return plan
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("sync", ["speeds", "delays"])
+def test_zone_times_when_flown(tmp_path, shipped_plans, export_flight, name, sync):
+    """Son and fathers enter and leave every zone within 2 s of the plan, flying the files."""
+    plan = _plan(shipped_plans, name)
+    sampling = SamplingParams(sync=sync, start_utc=START if sync == "delays" else None)
+    export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
+    _, flights = export_flight.fly(plan, tmp_path / "out")
+    rows = export_flight.zone_times(plan, flights)
+    assert len(rows) == sum(1 + len(z.fathers) for z in plan.zones if z.son is not None) > 0
+    for uid, role, entry, t_in, exit_, t_out in rows:
+        if role == "hover":
+            assert t_in <= entry + 2.0, (name, uid, t_in, entry)
+        else:
+            assert abs(t_in - entry) <= 2.0, (name, uid, role, t_in, entry)
+        assert abs(t_out - exit_) <= 2.0, (name, uid, role, t_out, exit_)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_flown_path_follows_the_polynomial(tmp_path, shipped_plans, export_flight, name):
+    """Between the climb-out and the approach, the flown legs stay within 1 m of the plan."""
+    plan = _plan(shipped_plans, name)
+    export_fleet(plan, tmp_path / "out", ExportParams(rate=1.0))
+    man = read_manifest(tmp_path / "out" / "fleet.json")
+    _, flights = export_flight.fly(plan, tmp_path / "out")
+    for u in man.uavs:
+        tr = plan.uav(u.id).trajectory
+        t0 = u.raw["takeoff"]["joins_plan_at_s"] or tr.start_time
+        t1 = u.raw["landing"]["leaves_plan_at_s"] or tr.end_time
+        curve = tr.evaluate(np.arange(t0, t1, 0.005))
+        step = float(np.max(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
+        _, items, arr, _, trace = flights[u.id]
+        labels = [lab for *_, lab in u.item_times]
+        # The flight between joining the plan's path and leaving it (the items so labelled).
+        k_in = labels.index("climb") if "climb" in labels else labels.index("takeoff")
+        k_out = labels.index("descent") if "descent" in labels else len(items) - 2
+        inside = trace[(trace[:, 0] >= arr[k_in]) & (trace[:, 0] <= arr[k_out])]
+        assert len(inside) > 100
+        d, _ = cKDTree(curve).query(inside[:, 1:4])
+        assert float(np.max(d)) <= 1.0 + step, (name, u.id, float(np.max(d)))

@@ -71,6 +71,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="acceleration the commanded speeds assume; default the plan's limit",
     )
     p.add_argument(
+        "--takeoff-alt",
+        type=float,
+        default=2.5,
+        metavar="M",
+        help="lowest takeoff altitude above the slot; a plan that climbs from its slot on a "
+        "slope is joined at this height (default 2.5 m)",
+    )
+    p.add_argument(
         "--sync-margin",
         type=float,
         default=1.0,
@@ -150,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
         start_utc=_start_time(args.start_utc),
         acceleration=args.accel,
         sync_margin=args.sync_margin,
+        takeoff_alt=args.takeoff_alt,
     )
     params = ExportParams(sampling=sampling, rate=args.rate)
     plan = _plan_from(args.source, args.uavs)

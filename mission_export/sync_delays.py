@@ -1,0 +1,117 @@
+"""Sync points of a UAV at its zones, and the NAV_DELAY re-timing of ``--sync delays``.
+
+Each UAV of a zone (son, fathers) has a sync point: the son's or a top father's entry point, a
+side father's father point. With ``--sync delays`` it stops there and waits on a NAV_DELAY
+until the UTC time of day of the zone entry, rounded *down* to the whole second (the whole zone
+team leaves together up to 1 s before the planned entry). A time-of-day delay that has just
+passed waits for the next day on ArduPilot, so the approach to a sync point is re-timed to
+arrive at least ``sync_margin`` seconds before the release.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+
+from gcsplan.planning.model import FleetPlan, UavPlan
+
+from .route_points import RoutePoints, fail, is_stop
+from .sampling_params import SamplingParams
+
+__all__ = ["Sync", "apply_delays", "sync_points"]
+
+
+def _sync_targets(plan: FleetPlan, uav: UavPlan) -> list[tuple[str, str, str | None, float, float]]:
+    """(zone, role, mode, entry, exit) for every zone in which this UAV is son or father."""
+    out: list[tuple[str, str, str | None, float, float]] = []
+    for z in plan.zones:
+        if z.son is None or z.entry is None or z.exit is None:
+            continue
+        if z.son == uav.id:
+            out.append((z.id, "son", None, float(z.entry), float(z.exit)))
+        for f in z.fathers:
+            if f.uav == uav.id:
+                out.append((z.id, "father", f.mode, float(z.entry), float(z.exit)))
+    return out
+
+
+def _find_sync(pts: RoutePoints, zone: str, mode: str | None) -> int | None:
+    """Index of the point where this UAV's part in ``zone`` starts."""
+    order = ("father", "entry") if mode == "hover" else ("entry", "father")
+    for kind in order:
+        for k, tg in enumerate(pts.tags):
+            if any(t[0] == kind and t[2] == zone for t in tg):
+                return k
+    return None
+
+
+@dataclass
+class Sync:
+    """A sync point of one UAV: zone, role, the index ``k`` of its route point, and (delays
+    mode) the release time, its UTC second and the hold left after the release."""
+
+    zone: str
+    role: str
+    mode: str | None
+    entry: float
+    exit: float
+    k: int
+    release: float | None = None
+    utc: datetime | None = None
+    residual: float = 0.0
+
+
+def sync_points(
+    plan: FleetPlan, uav: UavPlan, pts: RoutePoints, params: SamplingParams
+) -> list[Sync]:
+    """The sync points of one UAV, in route order (every zone it is son or father of)."""
+    out = []
+    for zone, role, mode, entry, exit_ in _sync_targets(plan, uav):
+        k = _find_sync(pts, zone, mode)
+        if k is None:
+            if params.sync == "delays":
+                raise fail(uav, f"no entry or father waypoint for zone {zone!r} to wait at")
+            continue
+        out.append(Sync(zone, role, mode, entry, exit_, k))
+    out.sort(key=lambda s: s.k)
+    return out
+
+
+def apply_delays(uav: UavPlan, pts: RoutePoints, syncs: list[Sync], params: SamplingParams) -> None:
+    """Re-time ``pts`` for NAV_DELAYs: early arrival at each sync point, release, shift after."""
+    start = params.start_utc
+    assert start is not None
+    delay_at = set()
+    for s in syncs:
+        k = s.k
+        utc = (start + timedelta(seconds=s.entry)).astimezone(UTC)
+        utc = utc.replace(microsecond=0)
+        release = (utc - start).total_seconds()
+        target = release - params.sync_margin
+        if pts.arr[k] > target:
+            j = max(
+                i for i in range(k) if i <= 1 or i in delay_at or is_stop(i, pts, params.min_hold)
+            )
+            t_a, window = pts.dep[j], pts.arr[k] - pts.dep[j]
+            if target - t_a < 0.5 * window:
+                raise fail(
+                    uav,
+                    f"cannot reach its sync point of zone {s.zone!r} {params.sync_margin:g} s "
+                    f"before the release at {utc:%H:%M:%S} UTC (the {window:.1f} s approach "
+                    f"would have to take {target - t_a:.1f} s); use a smaller --sync-margin "
+                    "or --sync speeds",
+                )
+            f = (target - t_a) / window
+            sl = slice(j + 1, k + 1)
+            dep_k = pts.dep[k]
+            pts.arr[sl] = t_a + (pts.arr[sl] - t_a) * f
+            pts.dep[sl] = t_a + (pts.dep[sl] - t_a) * f
+            pts.dep[k] = dep_k
+        residual = max(0.0, pts.dep[k] - max(pts.arr[k], s.entry))
+        new_dep = release + residual
+        delta = new_dep - pts.dep[k]
+        pts.dep[k] = new_dep
+        pts.arr[k + 1 :] += delta
+        pts.dep[k + 1 :] += delta
+        s.release, s.utc, s.residual = release, utc, residual
+        delay_at.add(k)

@@ -35,7 +35,7 @@ def test_failing_check_exits_1_and_says_why(hand_px4: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--mode", "offboard"], "--mode: expected one of 'mission', got 'offboard'"),
+        (["--mode", "manual"], "--mode: expected one of 'mission'"),
         (["--flavour", "ardupilot"], "exported for px4 (re-export with --firmware ardupilot)"),
         (["--speedup", "1000"], "--speedup: expected 1..200"),
         (["--plan", "/nonexistent/plan.json"], "/nonexistent/plan.json"),

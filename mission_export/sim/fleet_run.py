@@ -24,24 +24,27 @@ import sys
 import time as _time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TextIO
 
 from gcsplan.errors import LinkError, ParameterError
 
 from ..autopilot import Fleet, Vehicle, VehicleParams
 from ..clock import SystemClock
+from ..items import MavCmd
 from ..link.command import CommandMachine
 from ..link.connection import ConnectionParams, MavConnection, VehicleLink
 from ..link.transfer import Exchange, TransferParams
 from .clock import WarpClock
 from .inputs import SimInputs, UavInput
 from .progress import FlightProgress
+from .takeoff import TakeoffRate
 from .telemetry import TelemetryRecorder, Track
 
 __all__ = ["SimFleet", "SimParams", "vehicle_params"]
 
 _POLL_S = 0.002  # real seconds between polls of several exchanges
+_WHOLE_DESCENT = 1e4  # m: a "slow landing" altitude above any takeoff
 
 
 @dataclass(frozen=True)
@@ -104,24 +107,31 @@ class SimParams:
 def vehicle_params(inputs: SimInputs, uav: UavInput, params: SimParams) -> VehicleParams:
     """The simulated vehicle of one UAV: its sysid, flavour, home and the export's speed model.
 
-    Takeoff climb and landing descent rates are the ones the export timed its items with; the
-    acceleration is the speed model's (the vehicle's default where the model assumed instant
-    speed changes); the horizontal limit is ``vehicle_speed_factor`` times the cruise speed.
+    The acceleration is the speed model's (the vehicle's default where the model assumed
+    instant speed changes); the landing descends at the rate the export timed it with. The
+    speed limits, horizontal and vertical, are ``vehicle_speed_factor`` times the cruise speed:
+    an airframe able to fly every leg at the speed its DO_CHANGE_SPEED commands, whatever the
+    leg's slope (the speed check then sees what the mission commands, not the airframe's cap).
+
+    The takeoff climbs at the export's ``takeoff.climb_rate_mps``: :class:`~.takeoff.TakeoffRate`
+    (installed by :class:`SimFleet`) holds the climb limit there until the takeoff is done.
     """
     flavour = params.flavour or inputs.firmware
+    top = params.vehicle_speed_factor * inputs.plan.scenario.cruise_speed
     base = VehicleParams(
         sysid=uav.sysid,
         flavour=flavour,
         home=uav.home,
         position_rate=params.position_rate,
         trace_interval=params.trace_interval,
+    ).with_limits(acceleration=inputs.acceleration)
+    dynamics = replace(base.dynamics, max_speed=top, max_climb=top, max_descent=top)
+    # The whole landing descent at the export's rate: the vehicle descends at land_speed below
+    # land_slow_altitude (and at its descent limit above it).
+    executor = replace(
+        base.executor, land_speed=uav.descent_rate, land_slow_altitude=_WHOLE_DESCENT
     )
-    return base.with_limits(
-        max_speed=params.vehicle_speed_factor * inputs.plan.scenario.cruise_speed,
-        climb_rate=uav.climb_rate,
-        descent_rate=uav.descent_rate,
-        acceleration=inputs.acceleration,
-    )
+    return replace(base, dynamics=dynamics, executor=executor)
 
 
 class SimFleet:
@@ -160,6 +170,10 @@ class SimFleet:
         rate = min(2000.0, max(200.0, 1.2 * params.speedup * params.position_rate))
         self.fleet = Fleet(vparams, self.clock, max_rate=rate)
         self._vehicles = {u.id: v for u, v in zip(inputs.uavs, self.fleet.vehicles, strict=True)}
+        for u in inputs.uavs:
+            takeoff = next((it.seq for it in u.mission if it.command == MavCmd.NAV_TAKEOFF), None)
+            if takeoff is not None:
+                TakeoffRate(self._vehicles[u.id], u.climb_rate, takeoff)
         try:
             self.fleet.start()
             taps = {}

@@ -47,16 +47,18 @@ def test_reads_what_each_vehicle_gets(exported: Path, hand_plan) -> None:
 
 
 def test_vehicle_follows_the_speed_model(exported: Path, hand_plan) -> None:
-    """Each vehicle gets the export's climb, descent and acceleration, and a cap above cruise."""
+    """Each vehicle gets the export's landing rate and acceleration, and caps above cruise."""
     inputs = load_inputs(exported)
     params = SimParams(vehicle_speed_factor=1.5)
+    cap = 1.5 * hand_plan.scenario.cruise_speed
     for u in inputs.uavs:
         vp = vehicle_params(inputs, u, params)
         assert vp.sysid == u.sysid and vp.flavour == "ardupilot" and vp.home == u.home
-        assert vp.dynamics.max_climb == u.climb_rate
-        assert vp.dynamics.max_descent == u.descent_rate
-        assert vp.dynamics.max_accel == inputs.acceleration
-        assert vp.dynamics.max_speed == pytest.approx(1.5 * hand_plan.scenario.cruise_speed)
+        assert vp.executor.land_speed == u.descent_rate
+        assert vp.executor.land_slow_altitude >= 1000.0  # the whole descent at land_speed
+        assert vp.dynamics.max_accel == vp.dynamics.max_accel_z == inputs.acceleration
+        d = vp.dynamics
+        assert d.max_speed == d.max_climb == d.max_descent == pytest.approx(cap)
 
 
 def test_plan_is_required(exported: Path, tmp_path: Path) -> None:

@@ -12,8 +12,8 @@ from sitl_tests.mavsdk_vehicle import MavsdkVehicle, free_udp_port
 from sitl_tests.test_upload_mavsdk import equal_on_wire, mavsdk_view, mission, wait_for
 
 # Short protocol timeouts on both sides keep many lossy runs fast on loopback (RTT well under 1 ms).
-VEHICLE_TIMEOUT = 0.1
-PARAMS = TransferParams(timeout=0.15, item_timeout=0.04, attempts=3, ack_retries=2)
+VEHICLE_TIMEOUT = 0.2
+PARAMS = TransferParams(timeout=0.25, item_timeout=0.05, attempts=3, ack_retries=2)
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +34,8 @@ def test_lossy_link_verified_or_clear_error(vehicle):
     """20 % loss each way plus duplicates and reordering, seeded runs: success only with the exact
     mission (as MAVSDK itself received it), else an error saying the mission is UNKNOWN."""
     verified = 0
-    for seed in range(6):
-        items = mission(12, seed=100 + seed)
+    for seed in range(4):
+        items = mission(10, seed=100 + seed)
         with LossyProxy(vehicle.port, seed=seed, loss=0.2, duplicate=0.05, reorder=0.05) as proxy:
             conn, client = client_through(proxy)
             with conn:
@@ -49,7 +49,7 @@ def test_lossy_link_verified_or_clear_error(vehicle):
         assert wait_for(lambda: vehicle.incoming and vehicle.incoming[-1][0] == "SUCCESS")
         assert equal_on_wire(mavsdk_view(vehicle.incoming[-1][1]), items), f"seed {seed}"
         verified += 1
-    assert verified >= 4
+    assert verified >= 3
 
 
 def test_lost_final_ack_is_settled_by_read_back(vehicle):

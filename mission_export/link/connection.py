@@ -214,7 +214,7 @@ class MavConnection:
         self._send_lock = threading.Lock()
         self._state = threading.Condition()
         self._vehicles: dict[int, VehicleInfo] = {}
-        self._queues: dict[int, list[queue.SimpleQueue[Any]]] = {}
+        self._links: dict[int, list[VehicleLink]] = {}
         self._taps: list[queue.SimpleQueue[Any]] = []
         self.sent = 0
         self.received = 0
@@ -278,12 +278,14 @@ class MavConnection:
                     pass
                 next_beat = self.clock.monotonic() + period
             try:
-                msg = self._file.recv_msg()
+                # Raw bytes and the parser, not recv_msg(): its per-message bookkeeping is not
+                # needed here and costs as much as the parsing. Signatures are still checked.
+                data = self._file.recv()
             except (OSError, ValueError):
                 if self._stop.is_set():
                     return
-                msg = None
-            if msg is None:
+                data = b""
+            if not data:
                 wait = 0.05
                 if period is not None:
                     wait = min(
@@ -295,7 +297,13 @@ class MavConnection:
                 except (OSError, ValueError):
                     return
                 continue
-            self._dispatch(msg)
+            try:
+                msgs = self._file.mav.parse_buffer(data) or ()
+            except Exception:  # a malformed frame the parser could not skip
+                self.bad += 1
+                continue
+            for msg in msgs:
+                self._dispatch(msg)
 
     def _dispatch(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -317,8 +325,8 @@ class MavConnection:
                         sysid, msg.get_srcComponent(), msg.autopilot, msg.type
                     )
                     self._state.notify_all()
-        for q in self._queues.get(sysid, ()):
-            q.put(msg)
+        for link in self._links.get(sysid, ()):
+            link._deliver(msg)
         for q in self._taps:
             q.put(msg)
 
@@ -356,17 +364,15 @@ class MavConnection:
         """A link to one vehicle on this connection (messages from ``sysid`` only)."""
         return VehicleLink(self, sysid, compid, label or f"sysid {sysid} at {self.url}")
 
-    def _subscribe(self, sysid: int) -> queue.SimpleQueue[Any]:
-        q: queue.SimpleQueue[Any] = queue.SimpleQueue()
+    def _subscribe(self, link: VehicleLink) -> None:
         with self._state:
-            self._queues.setdefault(sysid, []).append(q)
-        return q
+            self._links.setdefault(link.target_system, []).append(link)
 
-    def _unsubscribe(self, sysid: int, q: queue.SimpleQueue[Any]) -> None:
+    def _unsubscribe(self, link: VehicleLink) -> None:
         with self._state:
-            subs = self._queues.get(sysid, [])
-            if q in subs:
-                subs.remove(q)
+            subs = self._links.get(link.target_system, [])
+            if link in subs:
+                subs.remove(link)
 
     def tap(self) -> queue.SimpleQueue[Any]:
         """A queue that receives every message for us, from any system (for tools and tests)."""
@@ -398,7 +404,66 @@ class VehicleLink:
         self.name = name
         self.clock = connection.clock
         self.transfer_lock = threading.Lock()
-        self._queue = connection._subscribe(sysid)
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._handler: Callable[[Any], None] | None = None
+        connection._subscribe(self)
+
+    def _deliver(self, msg: Any) -> None:
+        """Called by the receive thread for each message from this vehicle."""
+        handler = self._handler
+        if handler is not None:
+            handler(msg)
+        else:
+            self._queue.put(msg)
+
+    def exchange(self, machine: Any) -> Any:
+        """Run a protocol state machine to its end; raise its error if it failed.
+
+        Messages are fed to the machine on the receive thread as they arrive, and answers go out
+        from there, so an item round trip costs no thread switch on our side; this thread only
+        wakes for the machine's timeouts (on the connection's clock) and for the end.
+        """
+        clock = self.clock
+        lock = threading.Lock()
+        ended = threading.Event()
+        failure: list[BaseException] = []
+
+        def sends(out: list[Any]) -> None:
+            for m in out:
+                self.send(m)
+            if machine.done:
+                ended.set()
+
+        def on_message(msg: Any) -> None:
+            with lock:
+                if machine.done or failure:
+                    return
+                try:
+                    sends(machine.on_message(msg, clock.monotonic()))
+                except BaseException as exc:  # a bug must reach the caller, not kill the thread
+                    failure.append(exc)
+                    ended.set()
+
+        self.drain()
+        with lock:
+            self._handler = on_message
+            sends(machine.start(clock.monotonic()))
+        try:
+            while not ended.is_set():
+                with lock:
+                    now = clock.monotonic()
+                    wait = machine.deadline - now
+                    if wait <= 0 and not machine.done:
+                        sends(machine.on_timeout(now))
+                        continue
+                ended.wait(real_seconds(clock, max(wait, 0.0)))
+        finally:
+            self._handler = None
+        if failure:
+            raise failure[0]
+        if machine.error is not None:
+            raise machine.error
+        return machine
 
     def send(self, msg: Any) -> None:
         """Send one message (already addressed to this vehicle)."""
@@ -433,4 +498,4 @@ class VehicleLink:
 
     def close(self) -> None:
         """Stop receiving this vehicle's messages."""
-        self.connection._unsubscribe(self.target_system, self._queue)
+        self.connection._unsubscribe(self)

@@ -62,9 +62,12 @@ class DownloadMachine:
     timeout : float
         Seconds to wait for MISSION_COUNT before resending MISSION_REQUEST_LIST.
     item_timeout : float
-        Seconds to wait for an item before requesting it again.
+        Seconds to wait for an item before requesting it again, until round trips have been
+        measured; then the wait adapts (see :meth:`_rtt_sample`).
     retries : int
         Resends of one request before giving up.
+    min_item_timeout : float
+        Shortest adaptive wait for an item, seconds.
     progress : callable, optional
         ``progress(items_received, count)``.
 
@@ -83,6 +86,7 @@ class DownloadMachine:
         item_timeout: float,
         retries: int,
         progress: Callable[[int, int], None] | None = None,
+        min_item_timeout: float = 0.02,
     ) -> None:
         self.mission_type = int(mission_type)
         self.target = target
@@ -100,6 +104,11 @@ class DownloadMachine:
         self.rerequests = 0
         self._attempts = 0
         self._nack: int | None = None
+        self.min_item_timeout = float(min_item_timeout)
+        self.rto = self.item_timeout  # current wait for an item
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+        self._sent_at: float | None = None  # first request of what we wait for (Karn: once only)
 
     def _request_list(self) -> Any:
         return mavlink.MAVLink_mission_request_list_message(*self.target, self.mission_type)
@@ -112,8 +121,25 @@ class DownloadMachine:
             *self.target, MavMissionResult.ACCEPTED, self.mission_type
         )
 
+    def _rtt_sample(self, now: float) -> None:
+        """Adapt the item wait to the link (RFC 6298's estimator; only answers to requests sent
+        once are timed, Karn's rule). On a fast link a lost item is asked for again after a few
+        round trips rather than a fixed 250 ms; on a slow one (a radio) the wait grows instead
+        of requesting every item twice. Clamped to [min_item_timeout, timeout]."""
+        if self._sent_at is None:
+            return
+        r = max(now - self._sent_at, 0.0)
+        if self._srtt is None:
+            self._srtt, self._rttvar = r, r / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - r)
+            self._srtt = 0.875 * self._srtt + 0.125 * r
+        rto = self._srtt + max(4 * self._rttvar, self.min_item_timeout / 2)
+        self.rto = min(max(rto, self.min_item_timeout), self.timeout)
+
     def start(self, now: float) -> list[Any]:
         """Begin: send MISSION_REQUEST_LIST."""
+        self._sent_at = now
         self._attempts = 1
         self.deadline = now + self.timeout
         return [self._request_list()]
@@ -128,6 +154,7 @@ class DownloadMachine:
                 return []  # answer to a resent MISSION_REQUEST_LIST
             self.count = int(msg.count)
             self._nack = None
+            self._rtt_sample(now)
             if self.progress is not None:
                 self.progress(0, self.count)
             if self.count == 0:
@@ -139,6 +166,7 @@ class DownloadMachine:
                 return []  # duplicate or late: dropped, the timeout re-requests
             self.items.append(item_from_message(msg))
             self._nack = None
+            self._rtt_sample(now)
             if self.progress is not None:
                 self.progress(len(self.items), self.count)
             if len(self.items) == self.count:
@@ -174,7 +202,8 @@ class DownloadMachine:
 
     def _next(self, now: float) -> list[Any]:
         self._attempts = 1
-        self.deadline = now + self.item_timeout
+        self._sent_at = now
+        self.deadline = now + self.rto
         return [self._request(len(self.items))]
 
     def on_timeout(self, now: float) -> list[Any]:
@@ -194,11 +223,14 @@ class DownloadMachine:
             self.done = True
             return []
         self._attempts += 1
+        self._sent_at = None
         if self.count is None:
             self.deadline = now + self.timeout
             return [self._request_list()]
         self.rerequests += 1
-        self.deadline = now + self.item_timeout
+        # Back off: each repeat waits twice as long (up to ``timeout``), so a slow vehicle is not
+        # flooded with requests for the same item.
+        self.deadline = now + min(self.rto * 2 ** (self._attempts - 2), self.timeout)
         seq = len(self.items)
         if self._attempts > 2 and seq > 0:
             # Some vehicles (MAVSDK's MissionRawServer 4.1) rewind their expected sequence when a

@@ -65,7 +65,11 @@ class TransferParams:
         Seconds to wait for an answer before resending (MISSION_COUNT, MISSION_REQUEST_LIST,
         MISSION_CLEAR_ALL, commands) or, during an upload, for the vehicle's next request.
     item_timeout : float
-        Seconds to wait for an item during a download before requesting it again.
+        Seconds to wait for an item during a download before requesting it again, until the
+        round trip has been measured; then the wait adapts to the link (a few round trips,
+        between ``min_item_timeout`` and ``timeout``), doubling for each repeat.
+    min_item_timeout : float
+        Shortest adaptive wait for a download item, seconds.
     retries : int
         Resends of one message before the operation fails.
     ack_retries : int
@@ -85,6 +89,7 @@ class TransferParams:
 
     timeout: float = 1.5
     item_timeout: float = 0.25
+    min_item_timeout: float = 0.02
     retries: int = 5
     ack_retries: int = 2
     attempts: int = 2
@@ -93,7 +98,7 @@ class TransferParams:
     skip_home_item: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("timeout", "item_timeout"):
+        for name in ("timeout", "item_timeout", "min_item_timeout"):
             value = getattr(self, name)
             if not value > 0:
                 raise ParameterError(f"TransferParams.{name} must be > 0 s, got {value!r}")
@@ -149,7 +154,14 @@ class Exchange(Protocol):
 
 
 def run_exchange(machine: Exchange, link: Link) -> Exchange:
-    """Drive ``machine`` over ``link`` until it is done; raise its error if it failed."""
+    """Drive ``machine`` over ``link`` until it is done; raise its error if it failed.
+
+    A link with its own ``exchange(machine)`` (connection.VehicleLink: messages handled on the
+    receive thread) runs it; any other link is polled with ``recv(timeout)``.
+    """
+    own = getattr(link, "exchange", None)
+    if own is not None:
+        return own(machine)  # type: ignore[no-any-return]
     clock = link.clock
     link.drain()  # nothing queued before our first request can answer it
     for out in machine.start(clock.monotonic()):
@@ -421,6 +433,7 @@ class MissionClient:
             p.item_timeout,
             p.retries,
             progress=(lambda done, total: progress(phase, done, total)) if progress else None,
+            min_item_timeout=p.min_item_timeout,
         )
         run_exchange(machine, self.link)
         return machine.items

@@ -11,8 +11,15 @@ import pytest
 from gcsplan.errors import LinkError, ParameterError
 from mission_export.items import MissionItem
 from mission_export.link import results as r
+from mission_export.link.download import DownloadMachine
 from mission_export.link.mav import mavlink
-from mission_export.link.transfer import MissionClient, MissionState, TransferParams, UploadFailed
+from mission_export.link.transfer import (
+    MissionClient,
+    MissionState,
+    TransferParams,
+    UploadFailed,
+    run_exchange,
+)
 
 FAST = TransferParams(attempts=1)
 
@@ -418,3 +425,25 @@ def test_transfer_params_validate(kwargs, pattern):
     """TransferParams refuses values outside their range, naming the field."""
     with pytest.raises(ParameterError, match=pattern):
         TransferParams(**kwargs)
+
+
+def test_download_wait_adapts_to_a_fast_link(fakes, clock):
+    """On a 10 ms round trip the item wait shrinks well below 250 ms, so losses cost less."""
+    stored = fakes.waypoints(60, seed=9)
+    vehicle = fakes.Vehicle(stored={0: stored, 1: [], 2: []})
+    link = fakes.Link(vehicle, clock, seed=3, loss=0.2, latency=0.005)
+    machine = DownloadMachine(0, (1, 1), link.name, 1.5, 0.25, 8)
+    run_exchange(machine, link)
+    assert same_items(machine.items, stored)
+    assert machine.rerequests > 0 and machine.rto < 0.1
+
+
+def test_download_wait_grows_on_a_slow_link(fakes, clock):
+    """On a 300 ms round trip (a slow radio) items are not all requested twice."""
+    stored = fakes.waypoints(30, seed=10)
+    vehicle = fakes.Vehicle(stored={0: stored, 1: [], 2: []})
+    link = fakes.Link(vehicle, clock, latency=0.15)
+    machine = DownloadMachine(0, (1, 1), link.name, 1.5, 0.25, 5)
+    run_exchange(machine, link)
+    assert same_items(machine.items, stored)
+    assert machine.rerequests <= 2 and machine.rto > 0.3

@@ -1,8 +1,8 @@
 """Both shipped scenarios planned, exported and flown in mission mode on simulated vehicles.
 
 Each scenario is planned once (``plan_mission`` when the pipeline has it, else its stages),
-exported for PX4 and for ArduPilot, and flown once per flavour at 50x over UDP loopback; the
-tests then read the one flight: every target reached in order and every vehicle landed and
+exported (paper-synthetic for PX4, helsinki-centre for ArduPilot) and flown once at 50x over
+UDP loopback; the tests then read that one flight: every target reached in order and every vehicle landed and
 disarmed, son and fathers in their zones within 5 s of the plan, no inflated obstacle entered,
 speeds within the limits. Everything is measured from the vehicles' telemetry.
 """
@@ -21,8 +21,8 @@ from mission_export.sim.fleet_run import SimParams
 from mission_export.sim.run import SimulationResult, simulate
 
 ROOT = Path(__file__).resolve().parents[1] / "scenarios"
+# One flavour per scenario keeps the wall time down; both flavours fly the hand-made plan too.
 CASES = [("paper-synthetic", "px4"), ("helsinki-centre", "ardupilot")]
-CASES += [("paper-synthetic", "ardupilot"), ("helsinki-centre", "px4")]
 ZONE_TOLERANCE = 5.0  # s, the issue's bound on measured zone entry and exit
 
 

@@ -18,7 +18,7 @@ from typing import Any
 __all__ = ["FleetEntry", "read_fleet", "register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "upload",

@@ -161,7 +161,7 @@ def run_exchange(machine: Exchange, link: Link) -> Exchange:
     """
     own = getattr(link, "exchange", None)
     if own is not None:
-        return own(machine)  # type: ignore[no-any-return]
+        return own(machine)
     clock = link.clock
     link.drain()  # nothing queued before our first request can answer it
     for out in machine.start(clock.monotonic()):

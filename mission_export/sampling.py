@@ -37,10 +37,10 @@ from gcsplan.planning.model import FleetPlan, UavPlan
 from .assemble import assemble
 from .legs import leg_time, speed_for_time
 from .mission import UavMission
-from .route_points import fail, is_stop, route_points
+from .route_points import RoutePoints, fail, is_stop, route_points
 from .sampling_params import SamplingParams
 from .setpoints import Setpoints
-from .sync_delays import apply_delays, sync_points
+from .sync_delays import Sync, apply_delays, sync_points
 
 __all__ = ["SamplingParams", "fleet_missions", "is_idle", "setpoints_for_uav", "uav_mission"]
 
@@ -70,35 +70,35 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
     hold = pts.dep - pts.arr
     short = (hold < params.min_hold) & (hold > 0)
     pts.dep[short] = pts.arr[short]
-    syncs = sync_points(plan, uav, pts, params)
-    if params.sync == "delays":
-        apply_delays(uav, pts, syncs, params)
-    delay_at = {sy.k: sy for sy in syncs} if params.sync == "delays" else {}
+    base = RoutePoints(pts.p, pts.arr.copy(), pts.dep.copy(), pts.tags)
+    extra: dict[str, float] = {}
+    for _ in range(6):
+        pts = RoutePoints(base.p, base.arr.copy(), base.dep.copy(), base.tags)
+        syncs = sync_points(plan, uav, pts, params)
+        if params.sync == "delays":
+            apply_delays(uav, pts, syncs, params, extra)
+        delay_at = {sy.k: sy for sy in syncs} if params.sync == "delays" else {}
+        stop, _, speed, pred = _speeds(uav, pts, delay_at, accel, params)
+        # A UAV reaching its NAV_DELAY after the release second would wait for the next day:
+        # where the speed model loses time before a sync point, plan the approach earlier.
+        late = {
+            sy.zone: pred[sy.k] - (sy.release - params.sync_margin)
+            for sy in syncs
+            if sy.release is not None and pred[sy.k] > sy.release - params.sync_margin + 1e-6
+        }
+        if not late:
+            break
+        for zone, dt in late.items():
+            extra[zone] = extra.get(zone, 0.0) + dt + 0.05
+    else:
+        zone = next(iter(late))
+        raise fail(
+            uav,
+            f"flown as modelled it cannot reach zone {zone!r}'s NAV_DELAY before its release "
+            "(it would wait for the next day): use --sync speeds or a larger --sync-margin",
+        )
     n = len(pts.arr)
-    stop = [is_stop(k, pts, params.min_hold) or k in delay_at for k in range(n)]
-    length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
-    duration = np.r_[0.0, pts.arr[1:] - pts.dep[:-1]]
-    bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
-    if len(bad):
-        raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
-    speed = np.zeros(n)
     warnings: list[str] = []
-    # The schedule the speed model predicts (differs from the plan where a leg is too short
-    # for the speed change it needs); NAV_DELAYs re-align it.
-    pred = np.zeros(n)
-    pred_dep = pts.dep[0]
-    u = 0.0
-    for k in range(1, n):
-        speed[k] = speed_for_time(length[k], duration[k], u, accel, stop[k])
-        t, w = leg_time(length[k], u, speed[k], accel, stop[k])
-        pred[k] = pred_dep + t
-        hold = pts.dep[k] - pts.arr[k]
-        sy = delay_at.get(k)
-        if sy is not None and sy.release is not None:
-            pred_dep = max(pred[k], sy.release) + sy.residual
-        else:
-            pred_dep = pred[k] + hold
-        u = 0.0 if stop[k] else w
     for sy in syncs:
         drift = pred[sy.k] - pts.arr[sy.k]
         if abs(drift) > 0.5:
@@ -132,6 +132,35 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
     mission.extra["follows_plan_from_s"] = follow[0]
     mission.extra["follows_plan_until_s"] = follow[1]
     return mission
+
+
+def _speeds(
+    uav: UavPlan, pts: RoutePoints, delay_at: dict[int, Sync], accel: float, params: SamplingParams
+) -> tuple[list[bool], np.ndarray, np.ndarray, np.ndarray]:
+    """Per point: at rest or not, length of the leg into it (m), its commanded speed (m/s), and
+    the arrival time the speed model predicts (s; NAV_DELAYs re-align it)."""
+    n = len(pts.arr)
+    stop = [is_stop(k, pts, params.min_hold) or k in delay_at for k in range(n)]
+    length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
+    duration = np.r_[0.0, pts.arr[1:] - pts.dep[:-1]]
+    bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
+    if len(bad):
+        raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
+    speed = np.zeros(n)
+    pred = np.zeros(n)
+    pred_dep = pts.dep[0]
+    u = 0.0
+    for k in range(1, n):
+        speed[k] = speed_for_time(length[k], duration[k], u, accel, stop[k])
+        t, w = leg_time(length[k], u, speed[k], accel, stop[k])
+        pred[k] = pred_dep + t
+        sy = delay_at.get(k)
+        if sy is not None and sy.release is not None:
+            pred_dep = max(pred[k], sy.release) + sy.residual
+        else:
+            pred_dep = pred[k] + pts.dep[k] - pts.arr[k]
+        u = 0.0 if stop[k] else w
+    return stop, length, speed, pred
 
 
 def is_idle(uav: UavPlan) -> bool:

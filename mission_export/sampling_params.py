@@ -38,7 +38,8 @@ class SamplingParams:
         Acceptance radius (param2, m) at points where the UAV stops, and at pass-through
         points (capped at half the shorter neighbouring leg).
     sync_margin : float
-        Seconds a UAV is planned to arrive at a sync point before its NAV_DELAY releases it.
+        Seconds a UAV arrives at a sync point before its NAV_DELAY releases it, flown with the
+        speed model (default 2): a UAV late for a time-of-day delay waits a day on ArduPilot.
     min_hold : float
         Holds shorter than this (s) are flown through; their time goes to the next leg.
     takeoff_alt : float
@@ -54,7 +55,7 @@ class SamplingParams:
     acceleration: float | None = None
     accept_radius_stop: float = 1.0
     accept_radius_pass: float = 2.0
-    sync_margin: float = 1.0
+    sync_margin: float = 2.0
     min_hold: float = 0.05
     takeoff_alt: float = 2.5
 

@@ -77,8 +77,19 @@ def sync_points(
     return out
 
 
-def apply_delays(uav: UavPlan, pts: RoutePoints, syncs: list[Sync], params: SamplingParams) -> None:
-    """Re-time ``pts`` for NAV_DELAYs: early arrival at each sync point, release, shift after."""
+def apply_delays(
+    uav: UavPlan,
+    pts: RoutePoints,
+    syncs: list[Sync],
+    params: SamplingParams,
+    extra: dict[str, float] | None = None,
+) -> None:
+    """Re-time ``pts`` for NAV_DELAYs: early arrival at each sync point, then its release.
+
+    The approach to a sync point is compressed (from the last point where the UAV is at rest)
+    so that the UAV is planned there ``sync_margin`` seconds, plus ``extra[zone]``, before the
+    release: the caller adds ``extra`` where a speed model says the legs lose time.
+    """
     start = params.start_utc
     assert start is not None
     delay_at = set()
@@ -87,7 +98,7 @@ def apply_delays(uav: UavPlan, pts: RoutePoints, syncs: list[Sync], params: Samp
         utc = (start + timedelta(seconds=s.entry)).astimezone(UTC)
         utc = utc.replace(microsecond=0)
         release = (utc - start).total_seconds()
-        target = release - params.sync_margin
+        target = release - params.sync_margin - (extra or {}).get(s.zone, 0.0)
         if pts.arr[k] > target:
             j = max(
                 i for i in range(k) if i <= 1 or i in delay_at or is_stop(i, pts, params.min_hold)
@@ -111,7 +122,10 @@ def apply_delays(uav: UavPlan, pts: RoutePoints, syncs: list[Sync], params: Samp
         new_dep = release + residual
         delta = new_dep - pts.dep[k]
         pts.dep[k] = new_dep
-        pts.arr[k + 1 :] += delta
-        pts.dep[k + 1 :] += delta
+        if delta > 0:  # (not with a release rounded down) everything after moves later
+            pts.arr[k + 1 :] += delta
+            pts.dep[k + 1 :] += delta
+        # Released early (the whole second before the entry): the next leg takes the extra
+        # time, so the zone exit and everything after stay on the plan's times.
         s.release, s.utc, s.residual = release, utc, residual
         delay_at.add(k)

@@ -81,9 +81,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument(
         "--sync-margin",
         type=float,
-        default=1.0,
+        default=2.0,
         metavar="S",
-        help="with --sync delays: planned arrival this long before each release; default 1 s",
+        help="with --sync delays: arrive this long before each release, as flown with the "
+        "speed model (a UAV late for a time-of-day NAV_DELAY would wait a day); default 2 s",
     )
     p.set_defaults(run=run)
 

@@ -106,3 +106,62 @@ def test_flown_path_follows_the_polynomial(tmp_path, shipped_plans, export_fligh
         assert len(inside) > 100
         d, _ = cKDTree(curve).query(inside[:, 1:4])
         assert float(np.max(d)) <= 1.0 + step, (name, u.id, float(np.max(d)))
+
+
+# ------------------------------------------------------------------ a recorded pipeline plan
+# tests/data/plans/paper-synthetic-recorded.plan.json.gz: the shipped paper-synthetic scenario
+# as the planning pipeline (plan_routes, then build_trajectories) planned it, so that these
+# checks do not depend on the planner of the day. It climbs from its slots on a slope and has
+# legs the speed model cannot fly in their planned time: the hard cases for NAV_DELAY sync.
+
+RECORDED = (
+    Path(__file__).resolve().parents[1] / "data" / "plans" / "paper-synthetic-recorded.plan.json.gz"
+)
+
+
+@pytest.fixture(scope="module")
+def recorded_plan(tmp_path_factory):
+    """The recorded plan, read with plan_io from a decompressed copy."""
+    import gzip
+
+    from gcsplan.planning.plan_io import load_plan
+
+    path = tmp_path_factory.mktemp("recorded") / "plan.json"
+    path.write_bytes(gzip.decompress(RECORDED.read_bytes()))
+    return load_plan(path)
+
+
+@pytest.mark.parametrize("sync", ["speeds", "delays"])
+@pytest.mark.parametrize("firmware", ["px4", "ardupilot"])
+def test_recorded_plan_zone_times(tmp_path, recorded_plan, export_flight, sync, firmware):
+    """The recorded plan flown from its files meets every zone within 2 s; no day-long wait."""
+    plan = recorded_plan
+    sampling = SamplingParams(
+        sync=sync, firmware=firmware, start_utc=START if sync == "delays" else None
+    )
+    export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
+    man, flights = export_flight.fly(plan, tmp_path / "out")
+    for u in man.uavs:
+        _, _, arr, dep, _ = flights[u.id]
+        for sp in u.sync_points:
+            if sp.delay_seq is not None:
+                assert arr[sp.delay_seq] <= sp.release - 1.0, (u.id, sp.zone)
+                assert dep[sp.delay_seq] == pytest.approx(sp.release)
+    for uid, role, entry, t_in, exit_, t_out in export_flight.zone_times(plan, flights):
+        if role == "hover":
+            assert t_in <= entry + 2.0, (uid, t_in, entry)
+        else:
+            assert abs(t_in - entry) <= 2.0, (uid, role, t_in, entry)
+        assert abs(t_out - exit_) <= 2.0, (uid, role, t_out, exit_)
+
+
+def test_recorded_plan_slot_legs(recorded_plan):
+    """Sloped climbs get a vertical NAV_TAKEOFF to 2.5 m and a joining leg; landings likewise."""
+    from mission_export.sampling import fleet_missions
+
+    for m in fleet_missions(recorded_plan, SamplingParams()):
+        assert m.items[0].command == 22 and m.items[0].z == pytest.approx(2.5)
+        assert m.labels[2] == "climb" and m.extra["follows_plan_from_s"] is not None
+        assert m.items[-1].command == 21 and m.items[-2].z == pytest.approx(2.5)
+        assert any("descent" in lab for lab in m.labels)
+        assert m.extra["follows_plan_until_s"] is not None

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from ..errors import PlanningError
 from .fathers import FaceCandidate, choose_fathers
-from .routes import FatherSlot, Routes, zone_order_acyclic
+from .routes import FatherSlot, Routes, _point_polyline_distances, zone_order_acyclic
 
 __all__ = ["ZoneSpec", "alpha_schedule", "assign", "eq2_cost"]
 
@@ -205,9 +205,10 @@ def _place_fathers(routes: Routes, spec: ZoneSpec, son: int) -> None:
         return routes.crossing_counts(legs)
 
     gaps = [routes.open_gaps(r) for r in routes.routes]
+    crowded = _crowded_faces(routes, spec, son)
     choices = choose_fathers(
         routes.routes, table.points, gaps, son, spec.fathers, spec.faces,
-        spec.face_points, dv, acyclic, crossings,
+        spec.face_points, dv, acyclic, crossings, crowded,
     )
     if len(choices) < spec.fathers:
         raise PlanningError(
@@ -248,6 +249,21 @@ def _place_fathers(routes: Routes, spec: ZoneSpec, son: int) -> None:
         if trial.routes[h] != routes.routes[h]:
             routes.set_route(h, trial.routes[h])
     routes.fathers[spec.id] = slots
+
+
+def _crowded_faces(routes: Routes, spec: ZoneSpec, son: int) -> list[bool]:
+    """Faces whose father points lie within two safety margins of the son's path into and
+    out of the zone (the legs from the waypoint before its block to the one after)."""
+    r = routes.routes[son]
+    idx = [i for i, w in enumerate(r) if routes.block_zone(w) == spec.id]
+    poly = routes.path_of(r[idx[0] - 1 : idx[-1] + 2])
+    limit = 2.0 * routes.vertical
+    out = []
+    for groups in spec.face_points:
+        pts = routes.table.points[list(groups[-1])]
+        d = _point_polyline_distances(pts, [poly]) if poly.shape[0] > 1 else np.full((1, 1), 1e9)
+        out.append(bool(d.min() < limit))
+    return out
 
 
 def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:

@@ -95,6 +95,7 @@ class EdgeTable:
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
         self._inside: BoolArray | None = None
+        self._structure: tuple[tuple[int, int], tuple] | None = None  # type: ignore[type-arg]
         self.add_points(points, zones)
 
     # ------------------------------------------------------------------ public
@@ -112,8 +113,18 @@ class EdgeTable:
             self._cache[(a, b)] = poly
         return poly if i < j else poly[::-1]
 
-    def add_points(self, points: FloatArray, zones: Sequence[str | None] | None = None) -> IntArray:
-        """Append mission points and compute their paths to every point; returns their indices."""
+    def add_points(
+        self,
+        points: FloatArray,
+        zones: Sequence[str | None] | None = None,
+        partners: Sequence[int] | None = None,
+    ) -> IntArray:
+        """Append mission points and compute their paths; returns their indices.
+
+        Paths go to every point, or only to ``partners`` (earlier point indices) when
+        given, plus what the metric closure finds through them: the other lengths of
+        the new points then stay ``inf``.
+        """
         new = np.asarray(points, dtype=float).reshape(-1, 3)
         n_old, n_new = len(self), new.shape[0]
         zlist = list(zones) if zones is not None else [None] * n_new
@@ -133,8 +144,9 @@ class EdgeTable:
         grown[:n_old, :n_old] = self.lengths
         np.fill_diagonal(grown, 0.0)
         self.lengths = grown
-        # pairs (i new, j any earlier or new with j < i)
-        ii, jj = np.meshgrid(idx, np.arange(n_old + n_new), indexing="ij")
+        # pairs (i new, j any earlier or new with j < i), or (i new, j partner)
+        others = np.arange(n_old + n_new) if partners is None else np.asarray(partners)
+        ii, jj = np.meshgrid(idx, others, indexing="ij")
         keep = jj < ii
         self._solve_pairs(ii[keep].astype(np.intp), jj[keep].astype(np.intp))
         self._close(idx)
@@ -250,19 +262,8 @@ class EdgeTable:
         inverse = inverse.ravel()
         c = self.vis.n_corners
         n_nodes = c + len(self)
-        u, v, w, ptr, blk = self._all_edges()
-        n_e = u.shape[0]
-        # one CSR structure (both directions) whose weights are masked per group
-        rows = np.concatenate([u, v])
-        cols = np.concatenate([v, u])
-        order = np.lexsort((cols, rows))
-        rows, cols = rows[order], cols[order]
-        edge_of = np.concatenate([np.arange(n_e), np.arange(n_e)])[order]
-        indptr = np.zeros(n_nodes + 1, dtype=np.int32)
-        np.add.at(indptr, rows + 1, 1)
-        indptr = np.cumsum(indptr).astype(np.int32)
-        indices = cols.astype(np.int32)
-        owner = np.repeat(np.arange(n_e), np.diff(ptr))
+        w, blk, edge_of, indptr, indices, owner = self._graph_structure()
+        n_e = w.shape[0]
         acts = active[first]  # (groups, blockers)
         for g in range(keys.shape[0]):
             members = np.flatnonzero(inverse == g)
@@ -294,6 +295,30 @@ class EdgeTable:
             mat[pi, ki] = True
             self._inside = cached = mat
         return cached
+
+    def _graph_structure(
+        self,
+    ) -> tuple[FloatArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32], IntArray]:
+        """One CSR structure (both directions) of every candidate edge, whose weights are
+        masked per group; cached until points are added."""
+        key = (len(self), len(self._point_edges))
+        if self._structure is not None and self._structure[0] == key:
+            return self._structure[1]  # type: ignore[no-any-return]
+        n_nodes = self.vis.n_corners + len(self)
+        u, v, w, ptr, blk = self._all_edges()
+        n_e = u.shape[0]
+        rows = np.concatenate([u, v])
+        cols = np.concatenate([v, u])
+        order = np.lexsort((cols, rows))
+        rows, cols = rows[order], cols[order]
+        edge_of = np.concatenate([np.arange(n_e), np.arange(n_e)])[order]
+        counts = np.bincount(rows, minlength=n_nodes)
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        indices = cols.astype(np.int32)
+        owner = np.repeat(np.arange(n_e), np.diff(ptr))
+        value = (w, blk, edge_of, indptr, indices, owner)
+        self._structure = (key, value)
+        return value
 
     def _all_edges(self) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray]:
         """Every candidate edge (corner and point edges) with one CSR blocker list."""

@@ -209,6 +209,7 @@ def choose_fathers(
     son_block_length: float,
     acyclic: Callable[[int, int], bool],
     crossings: Callable[[list[tuple[int, int, int]]], object] | None = None,
+    crowded: Sequence[bool] | None = None,
 ) -> list[FatherChoice]:
     """The r_c fathers of a zone by eq. 3 (Euclidean insertion cost + Δv_c).
 
@@ -227,6 +228,9 @@ def choose_fathers(
     crossings : ``[(uav, position, point), ...] -> counts``, how many other paths the new
         legs of each option would cross; an option that crosses ranks after every one that
         does not.
+    crowded : per face, whether its father points lie close to the son's own path in
+        and out of the zone (the son would pass the hovering father); such faces rank
+        after the others.
 
     Returns
     -------
@@ -256,8 +260,9 @@ def choose_fathers(
         else np.zeros(len(cands), dtype=np.intp)
     )
     best: dict[tuple[int, int], tuple[int, float, int, int, int]] = {}
+    busy = list(crowded) if crowded is not None else [False] * len(faces)
     for (cost, h, f, pos, _), n in zip(cands, np.asarray(counts).tolist(), strict=True):
-        key = (min(int(n), 1), cost, h, f, pos)
+        key = (min(int(n), 1) + 2 * int(busy[f]), cost, h, f, pos)
         if (h, f) not in best or key < best[(h, f)]:
             best[(h, f)] = key
     options = list(best.values())

@@ -12,8 +12,11 @@ the depot is moved above the slot, and where the shifted first (or last) leg
 would touch an obstacle (or a zone) the leg is planned afresh from the slot
 on the edge table. A son gets an
 ``entry`` and an ``exit`` waypoint where its path enters and leaves its zone's
-prism (a_h^c, b_h^c); a flyover father gets them where its path crosses into
-and out of the projection of the zone's top face. Consecutive duplicate points
+prism (a_h^c, b_h^c), and comes to rest at both: it changes there between
+cruise flight and the slow cooperative flight (below v_chall) inside, with its
+fathers already in place. A flyover father gets pass-through entry and exit
+waypoints where its path crosses into and out of the projection of the zone's
+top face. Consecutive duplicate points
 are merged, so no leg has zero length.
 """
 
@@ -29,7 +32,7 @@ from shapely.geometry import LineString, Polygon
 
 from ..errors import PlanningError
 from .obstacles import ObstacleField
-from .routes import Routes
+from .routes import PointInfo, Routes
 
 __all__ = ["Leg", "RawWaypoint", "expand_route"]
 
@@ -170,10 +173,10 @@ def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
         raise PlanningError(f"zone {zone}: cannot find where the son's path enters or leaves it")
     # exit first (later index), so the entry index stays valid
     k, _, e = after[-1]
-    wps, _ = _cut(wps, k, e, RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+    wps, _ = _cut(wps, k, e, RawWaypoint("exit", (0.0, 0.0, 0.0), zone, True, zone, 0.0,
                                          None, zone))
     k, s, _ = before[0]
-    wps, i_in = _cut(wps, k, s, RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
+    wps, i_in = _cut(wps, k, s, RawWaypoint("entry", (0.0, 0.0, 0.0), zone, True, zone, 0.0,
                                             zone, None))
     i_out = next(i for i in range(i_in + 1, len(wps)) if wps[i].exit_of == zone)
     for i in range(i_in + 1, i_out):
@@ -276,7 +279,8 @@ def _slot_path(routes: Routes, air: tuple[float, float, float], p: int) -> list[
     """Corners of the shortest obstacle-free path from a slot (climbed) to route point ``p``,
     computed on demand by adding the slot to the edge table."""
     table = routes.table
-    k = int(table.add_points(np.asarray([air], dtype=float))[0])
+    k = int(table.add_points(np.asarray([air], dtype=float), partners=sorted({0, p}))[0])
+    routes.info.append(PointInfo("slot"))
     if not np.isfinite(table.lengths[k, p]):
         raise PlanningError(f"launch slot at {tuple(round(c, 1) for c in air)} m: no path to "
                             f"{routes.info[p].label or 'its first waypoint'}")

@@ -6,6 +6,7 @@ time of each in ``FleetPlan.timings`` (seconds):
 ``edges``       obstacle field, father candidates, edge table (Section 3);
 ``assignment``  insertion with sons and fathers (Sections 4, 4.1, 4.2);
 ``improve``     local search (skipped with ``improve=False``);
+``fathers``     father points slid off their son's way in and out;
 ``slots``       launch/landing slots and waypoint sequences;
 ``timing``      synchronised schedule (Section 5).
 
@@ -35,6 +36,7 @@ from .legs import RawWaypoint, expand_route
 from .model import FatherRole, FleetPlan, UavPlan, ZonePlan
 from .obstacles import ObstacleField
 from .routes import PointInfo, Routes
+from .settle import settle_fathers
 from .slots import assign_slots, slot_positions
 from .summary import summarise
 from .timing import Schedule, time_routes
@@ -172,6 +174,20 @@ def stage_assignment(scenario: Scenario, table: EdgeTable, info: list[PointInfo]
     return routes
 
 
+# ---------------------------------------------------------------------- stage: fathers
+def stage_settle(scenario: Scenario, field_: ObstacleField, routes: Routes,
+                 zones: dict[str, ZoneSpec]) -> int:
+    """Slide father points that crowd their son's way in or out (see :mod:`.settle`)."""
+    zgeo = {z.id: (z.footprint, z.floor, z.ceiling) for z in scenario.zones}
+    faces = {
+        zid: [(f.face, f.mode, f.points[0][0]) for f in spec.faces]
+        for zid, spec in zones.items()
+    }
+    margin = scenario.planning.safety_margin
+    return settle_fathers(routes, zgeo, field_, 2.0 * max(margin, 1.0),
+                          scenario.planning.slot_spacing, faces)
+
+
 # ---------------------------------------------------------------------- stage: slots + legs
 def stage_slots(scenario: Scenario, field_: ObstacleField, routes: Routes
                 ) -> tuple[np.ndarray, list[list[RawWaypoint]]]:
@@ -198,7 +214,7 @@ def stage_timing(scenario: Scenario, routes: Routes, legs: list[list[RawWaypoint
     """Section 5: synchronised times for every waypoint."""
     fathers = {z: [(h, s.mode) for h, s in v] for z, v in routes.fathers.items()}
     return time_routes(legs, routes.sons, fathers, scenario.fleet.cruise_speed,
-                       scenario.fleet.challenging_speed)
+                       scenario.fleet.challenging_speed, scenario.fleet.max_acceleration)
 
 
 # ---------------------------------------------------------------------- assembly
@@ -218,6 +234,9 @@ def run_stages(scenario: Scenario, *, improve: bool | None = None) -> Stages:
     use = scenario.planning.improve if improve is None else improve
     if use:
         st.metrics.update(_timed(timings, "improve", lambda: improve_routes(routes)))
+    st.metrics["fathers_moved"] = _timed(
+        timings, "fathers", lambda: stage_settle(scenario, field_, routes, zones)
+    )
     st.slots, st.legs = _timed(timings, "slots", lambda: stage_slots(scenario, field_, routes))
     st.schedule = _timed(timings, "timing", lambda: stage_timing(scenario, routes, st.legs))
     return st

@@ -11,6 +11,8 @@ offsets add as little path as possible (Hungarian method).
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -129,10 +131,43 @@ def assign_slots(
     mutual[:, :, ~live] = 0.0
     scale = 1e-4 / max(1.0, float(offset.max()))
     base = fixed + scale * offset
+    if math.perm(k, m) <= _EXHAUSTIVE:
+        return _exhaustive(base, mutual)
     rows, cols = linear_sum_assignment(base)
     sigma = np.empty(m, dtype=np.intp)
     sigma[rows] = cols
-    return _local_search(sigma, base, mutual)
+    best = _local_search(sigma, base, mutual)
+    best_cost = _total(best, base, mutual)
+    rng = np.random.default_rng(0)  # fixed seed: restarts are part of a deterministic plan
+    for _ in range(_RESTARTS):
+        start = rng.permutation(k)[:m]
+        trial = _local_search(start.astype(np.intp), base, mutual)
+        cost = _total(trial, base, mutual)
+        if cost < best_cost - 1e-12:
+            best, best_cost = trial, cost
+    return best
+
+
+_EXHAUSTIVE = 150_000
+"""Slot assignments tried exhaustively up to this many (else local search with restarts)."""
+_RESTARTS = 6
+
+
+def _total(sigma: NDArray[np.intp], base: FloatArray, mutual: FloatArray) -> float:
+    hh = np.arange(sigma.size)
+    pair = mutual[hh[:, None], sigma[:, None], hh[None, :], sigma[None, :]].sum()
+    return float(base[hh, sigma].sum() + 0.5 * pair)
+
+
+def _exhaustive(base: FloatArray, mutual: FloatArray) -> NDArray[np.intp]:
+    """The best assignment of m UAVs to k slots by enumeration (small fleets)."""
+    m, k = base.shape
+    perms = np.array(list(itertools.permutations(range(k), m)), dtype=np.intp).reshape(-1, m)
+    cost = base[np.arange(m)[None, :], perms].sum(axis=1)
+    for a in range(m):
+        for b in range(a + 1, m):
+            cost = cost + mutual[a, perms[:, a], b, perms[:, b]]
+    return np.asarray(perms[int(np.argmin(cost))])
 
 
 def _local_search(sigma: NDArray[np.intp], base: FloatArray, mutual: FloatArray

@@ -10,17 +10,21 @@ the zone visits). For zone c with son S and fathers F:
   from its previous synchronisation point (the exit of its previous zone, or
   take-off at t = 0) to its entry point at one mean speed; the one that left
   last gets v_cruise/2, the others the speed that makes them arrive together.
-  A speed above the cap (v_cruise/2, the mean speed that the smoothing stage
-  can honour, as in the paper) is capped and everyone's arrival re-timed: the
-  common entry time is ``T = max_h(t_prev,h + service_h + d_h / cap)``;
+  A speed above the cap (v_cruise/2, as in the paper) is capped and everyone's
+  arrival re-timed. The vehicle's capability also bounds the time: a leg
+  with stops and turns cannot be flown faster than
+  :func:`~gcsplan.planning.retime.required_time` allows within v_cruise and
+  max_acceleration (the smoothing stage's own speed-profile model), so the common
+  entry time is ``T = max_h(t_prev,h + service_h + max(d_h / cap, t_min,h))``;
 - a hovering father holds its point from T to T + Δt_c; a flyover father
   crosses the zone's top between entry and exit at ``d_F / Δt_c`` (holding at its
   point if that would exceed the cap).
 
 All other waypoints get times by eq. 10 with the mean speed of their interval;
-after its last zone a UAV flies at v_cruise/2. Service times are held at the
-targets. Entry and exit times are assigned, not accumulated, so son and fathers
-share them to the last bit.
+after its last zone a UAV flies at v_cruise/2 (or slower where the same
+capability bound needs it). Service times are held at the targets. Entry and
+exit times are assigned, not accumulated, so son and fathers share them to the
+last bit.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from numpy.typing import NDArray
 from ..errors import PlanningError
 from .legs import RawWaypoint
 from .model import Waypoint
+from .retime import required_time
 
 __all__ = ["Schedule", "ZoneTiming", "time_routes"]
 
@@ -116,6 +121,15 @@ class _Clock:
     def service_between(self, i0: int, i1: int) -> float:
         return float(sum(w.hold for w in self.wps[i0 + 1 : i1]))
 
+    def min_time(self, i0: int, i1: int, speed: float, accel: float | None) -> float:
+        """Shortest flight time (holds excluded) from waypoint i0 to i1 within the limits."""
+        if accel is None or i1 <= i0:
+            return 0.0
+        w = self.wps[i0 : i1 + 1]
+        pts = np.array([x.pos for x in w], dtype=float)
+        rest = np.array([x.stop or x.hold > 0 or x.kind == "slot" for x in w], dtype=bool)
+        return float(required_time(pts, rest, np.full(len(w) - 1, speed), accel))
+
     def fill(self, i1: int, t1: float, speed: float | None = None) -> float:
         """Times for last+1..i1 so that arrival at i1 is exactly t1; returns the mean speed."""
         i0 = self.last
@@ -149,6 +163,7 @@ def time_routes(
     fathers: Mapping[str, Sequence[tuple[int, str]]],
     cruise_speed: float,
     challenging_speed: float,
+    max_acceleration: float | None = None,
 ) -> Schedule:
     """Time every UAV's waypoints (see the module docstring).
 
@@ -158,6 +173,8 @@ def time_routes(
     sons : zone id -> son UAV index.
     fathers : zone id -> [(father UAV index, "hover" | "flyover")].
     cruise_speed, challenging_speed : v_cruise and v_chall, m/s.
+    max_acceleration : m/s^2; when given, no interval is timed shorter than the vehicle
+        can fly it (see the module docstring).
     """
     cap = cruise_speed / 2.0
     v_in = challenging_speed / 2.0
@@ -188,7 +205,8 @@ def time_routes(
             c = clocks[h]
             i1 = entry_idx[h][z]
             d = float(c.s[i1] - c.s[c.last])
-            arrive.append(float(c.dep[c.last]) + c.service_between(c.last, i1) + d / cap)
+            fly = max(d / cap, c.min_time(c.last, i1, cruise_speed, max_acceleration))
+            arrive.append(float(c.dep[c.last]) + c.service_between(c.last, i1) + fly)
         entry = max(arrive)
         leave = entry + duration
         speeds: dict[int, float] = {}
@@ -221,7 +239,8 @@ def time_routes(
         if c.last < n - 1:
             i0 = c.last
             d = float(c.s[-1] - c.s[i0])
-            t_end = float(c.dep[i0]) + c.service_between(i0, n - 1) + d / cap
+            fly = max(d / cap, c.min_time(i0, n - 1, cruise_speed, max_acceleration))
+            t_end = float(c.dep[i0]) + c.service_between(i0, n - 1) + fly
             c.fill(n - 1, t_end)
         out.append(tuple(_waypoint(w, float(a), float(dp)) for w, a, dp in
                          zip(c.wps, c.arr, c.dep, strict=True)))

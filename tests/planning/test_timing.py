@@ -9,6 +9,7 @@ import pytest
 
 from gcsplan.planning.assignment import alpha_schedule, eq2_cost
 from gcsplan.planning.pipeline import plan_routes
+from gcsplan.planning.retime import required_time
 from gcsplan.scenario.load import load_scenario
 
 
@@ -43,7 +44,8 @@ def _sync_points(plan):
 
 
 def test_entry_times_follow_eq7_8_with_the_cap(cases):
-    """Each zone's entry is max over its UAVs of t_prev + service + d / (v_cruise / 2)."""
+    """Each zone's entry is max over its UAVs of t_prev + service + d / (v_cruise / 2),
+    or of the vehicle's fastest feasible flight there if that is longer."""
     for sc, plan in cases:
         cap = sc.fleet.cruise_speed / 2
         sync = _sync_points(plan)
@@ -59,7 +61,10 @@ def test_entry_times_follow_eq7_8_with_the_cap(cases):
                     p = np.array([w.enu for w in wps[i0 : i_in + 1]])
                     d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
                     service = sum(w.departure - w.arrival for w in wps[i0 + 1 : i_in])
-                    arrivals.append(t0 + service + d / cap)
+                    rest = [w.stop or w.hold > 0 or w.kind == "slot" for w in wps[i0 : i_in + 1]]
+                    fastest = required_time(p, rest, np.full(len(p) - 1, 2 * cap),
+                                            sc.fleet.max_acceleration)
+                    arrivals.append(t0 + service + max(d / cap, fastest))
             assert len(arrivals) == 1 + len(zp.fathers)
             assert zp.entry == pytest.approx(max(arrivals), abs=1e-6)
 
@@ -103,7 +108,8 @@ def test_eq10_one_mean_speed_between_sync_points(cases):
 
 
 def test_uavs_after_their_last_zone_fly_at_half_cruise(cases):
-    """From the last synchronisation point to landing the mean speed is v_cruise / 2."""
+    """From the last synchronisation point to landing the mean speed is v_cruise / 2,
+    unless the vehicle's fastest feasible flight there is slower."""
     for sc, plan in cases:
         sync = _sync_points(plan)
         for u in plan.uavs:
@@ -115,7 +121,11 @@ def test_uavs_after_their_last_zone_fly_at_half_cruise(cases):
             d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
             hold = sum(x.departure - x.arrival for x in w[start + 1 : -1])
             moving = w[-1].arrival - w[start].departure - hold
-            assert d / moving == pytest.approx(sc.fleet.cruise_speed / 2, rel=1e-9)
+            rest = [x.stop or x.hold > 0 or x.kind == "slot" for x in w[start:]]
+            fastest = required_time(p, rest, np.full(len(p) - 1, sc.fleet.cruise_speed),
+                                    sc.fleet.max_acceleration)
+            expected = max(d / (sc.fleet.cruise_speed / 2), fastest)
+            assert moving == pytest.approx(expected, rel=1e-9)
 
 
 def test_alpha_schedule_is_quadratic_with_its_ends_and_peak():

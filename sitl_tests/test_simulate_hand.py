@@ -1,9 +1,10 @@
 """``simulate`` on the hand-made three-UAV plan: real UDP vehicles, measured against truth.
 
 The plan (tests/mission_export/conftest.py) has a son, a hover father and a flyover father at
-zone Z1, and UAV 1's path crosses the 3 m margin of no-fly zone N2 (the fixture is hand-made,
-not planned), which the check must report. The vehicles' own ground-truth state
-(``vehicle.trace``) checks the telemetry capture: times and positions.
+zone Z1, and UAV 1's path runs through or near the 3 m margin of no-fly zone N2 (the fixture is
+hand-made, not planned), which the check must measure as an independent formula does. The
+vehicles' own ground-truth state (``vehicle.trace``) checks the telemetry capture: times and
+positions.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def _export(tmp: Path, seed: int, firmware: str) -> Path:
 
 @pytest.mark.parametrize(("seed", "firmware"), [(0, "px4"), (3, "ardupilot")])
 def test_zones_targets_and_landings(tmp_path: Path, seed: int, firmware: str) -> None:
-    """Son and fathers in Z1 within 5 s of plan, targets reached, all landed; N2 is reported."""
+    """Son and fathers in Z1 within 5 s of plan, targets reached, all landed; N2 as measured."""
     out = _export(tmp_path, seed, firmware)
     result = simulate(out, params=SimParams(speedup=50.0, status_interval=0.0), out=None)
     check = result.check
@@ -59,8 +60,18 @@ def test_zones_targets_and_landings(tmp_path: Path, seed: int, firmware: str) ->
     assert [t.target for t in check.targets] == ["T1", "T2"] and all(t.ok for t in check.targets)
     assert all(landing.ok for landing in check.landings)
     assert all(s.max_speed <= result.inputs.plan.scenario.cruise_speed for s in check.speeds)
-    n2 = next(o for o in check.obstacles if o.uav == 1)
-    assert n2.obstacle == "N2" and not n2.ok
+    # Independent reference for N2 (77..84 x 46..53 m up to 15 m, 3 m margin): the depth of the
+    # flown samples inside 74..87 x 43..56 up to 18 m.
+    p = result.tracks[1].position
+    depth = np.min(
+        np.stack([p[:, 0] - 74, 87 - p[:, 0], p[:, 1] - 43, 56 - p[:, 1], 18 - p[:, 2]]), axis=0
+    ).max()
+    row = next(o for o in check.obstacles if o.uav == 1)
+    if depth > row.tolerance:
+        assert row.obstacle == "N2" and not row.ok
+        assert -row.clearance == pytest.approx(depth, abs=1e-6)
+    else:
+        assert row.ok
     assert all(o.ok for o in check.obstacles if o.uav != 1)
     # Ground truth: each vehicle was told to start when the ground marked mission time 0.
     for uav, events in result.events.items():

@@ -2,9 +2,9 @@
 
 Each scenario is planned once (``plan_mission`` when the pipeline has it, else its stages),
 exported (paper-synthetic for PX4, helsinki-centre for ArduPilot) and flown once at 50x over
-UDP loopback; the tests then read that one flight: every target reached in order and every vehicle landed and
-disarmed, son and fathers in their zones within 5 s of the plan, no inflated obstacle entered,
-speeds within the limits. Everything is measured from the vehicles' telemetry.
+UDP loopback; the tests then read that one flight: every target reached in order and every
+vehicle landed and disarmed, son and fathers in their zones within 5 s of the plan, no inflated
+obstacle entered, speeds within the limits. Everything is measured from the vehicles' telemetry.
 """
 
 from __future__ import annotations

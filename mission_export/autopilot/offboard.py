@@ -91,7 +91,7 @@ class OffboardParams:
     engage_after: float = 1.0
     position_gain: float = 1.0
     velocity_gain: float = 4.0
-    extrapolate: float = 0.3
+    extrapolate: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("loss_timeout", "min_rate", "position_gain", "velocity_gain"):

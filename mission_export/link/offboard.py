@@ -47,10 +47,12 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 from gcsplan.errors import GcsplanError, LinkError, ParameterError, check_option
 
@@ -99,6 +101,10 @@ class StreamParams:
         Seconds after its last setpoint before a vehicle is switched to LAND or HOLD.
     finish_timeout : float
         Seconds to wait, after the end action, for a landing vehicle to disarm.
+    switch_interval : float or None
+        While streaming, the interpreter's thread switch interval is at most this (real
+        seconds; Python's default 5 ms is longer than a tick at high rates or speedups, so
+        the stream thread would wait for the others); None leaves it alone.
     connection : ConnectionParams
         Our ids, heartbeat rate and the time to wait for each vehicle's first heartbeat.
     """
@@ -112,6 +118,7 @@ class StreamParams:
     command_retries: int = 3
     end_settle: float = 1.0
     finish_timeout: float = 30.0
+    switch_interval: float | None = 0.0005
     connection: ConnectionParams = field(default_factory=ConnectionParams)
 
     def __post_init__(self) -> None:
@@ -147,6 +154,17 @@ class FleetStreamer:
         Per-vehicle state lines.
     signing : SigningParams, optional
         Sign everything and accept only signed messages; connection ``i`` uses link id i + 1.
+    link_clock : Clock, optional
+        Clock of the command protocol (ACK timeouts) and of the connections (GCS heartbeat,
+        first-heartbeat wait); default ``clock``. A simulation fast-forwards the fleet clock
+        but keeps ground protocol timeouts on real time.
+    on_start : callable, optional
+        Called with the fleet-clock time of t = 0 once it is fixed.
+    on_poll : callable, optional
+        Called every time the streamer looks at the vehicles (about 50 times a real second).
+    connections : mapping of URL to MavConnection, optional
+        Connections already open (a simulation's own ground links): used as they are, not
+        closed at the end, and signed only if their owner set signing up.
     """
 
     def __init__(
@@ -157,6 +175,10 @@ class FleetStreamer:
         clock: Clock | None = None,
         display: ProgressDisplay | None = None,
         signing: SigningParams | None = None,
+        link_clock: Clock | None = None,
+        on_start: Callable[[float], None] | None = None,
+        on_poll: Callable[[], None] | None = None,
+        connections: Mapping[str, MavConnection] | None = None,
     ) -> None:
         if len(tracks) != len(urls):
             raise ParameterError(f"{len(urls)} connection URLs for {len(tracks)} UAVs")
@@ -174,12 +196,16 @@ class FleetStreamer:
         self.urls = [parse_url(u).url for u in urls]
         self.p = params or StreamParams()
         self.clock: Clock = clock or SystemClock()
+        self.link_clock: Clock = link_clock or self.clock
+        self.on_start = on_start
+        self.on_poll = on_poll
         self.display = display
         self.signing = signing
         self.sessions: list[VehicleSession] = []
         self.k0: int | None = None
         self.held_all: str | None = None
         self._boot = self.clock.monotonic()
+        self._given = {parse_url(u).url: c for u, c in (connections or {}).items()}
         self._connections: dict[str, MavConnection] = {}
         self._scheduler = StreamScheduler(self.clock, self.p.rate, self._tick)
         self._pool = ThreadPoolExecutor(
@@ -191,21 +217,25 @@ class FleetStreamer:
     def run(self) -> StreamReport:
         """Connect, engage, fly, end; never raises for one vehicle's trouble (see the report)."""
         aborted: str | None = None
+        switch = sys.getswitchinterval()
+        if self.p.switch_interval is not None:
+            sys.setswitchinterval(min(switch, self.p.switch_interval))
         try:
             self._connect()
             self._scheduler.start()
             self._show()
-            self._wait(self.p.prestream)
-            aborted = self._engage()
+            aborted = self._prestream() or self._engage()
             if aborted is None:
                 self._fly()
         finally:
+            sys.setswitchinterval(switch)
             self._scheduler.stop()
             self._pool.shutdown(wait=True)
             for s in self.sessions:
                 s.close()
-            for conn in self._connections.values():
-                conn.close()
+            for url, conn in self._connections.items():
+                if url not in self._given:
+                    conn.close()
             if self.display is not None:
                 self.display.close()
         if self._scheduler.error is not None:
@@ -221,10 +251,13 @@ class FleetStreamer:
     # ----------------------------------------------------------------- connecting
     def _connect(self) -> None:
         for i, url in enumerate(dict.fromkeys(self.urls)):
+            if url in self._given:
+                self._connections[url] = self._given[url]
+                continue
             hook = None
             if self.signing is not None:
                 hook = connection_signing(self.signing.with_link_id(i + 1))
-            self._connections[url] = MavConnection(url, self.p.connection, self.clock, hook)
+            self._connections[url] = MavConnection(url, self.p.connection, self.link_clock, hook)
         waits = {
             tr.name: self._pool.submit(self._connections[url].wait_vehicle, tr.sysid)
             for tr, url in zip(self.tracks, self.urls, strict=True)
@@ -236,7 +269,7 @@ class FleetStreamer:
             except GcsplanError as exc:
                 missing.append(f"{tr.name}: {exc}{self._signing_hint(url)}")
                 continue
-            self.sessions.append(VehicleSession(tr, self._connections[url], info, url))
+            self.sessions.append(VehicleSession(tr, self._connections[url], info, url, self.clock))
         if missing:
             raise LinkError("; ".join(missing))
 
@@ -268,6 +301,25 @@ class FleetStreamer:
             s.sent += 1
 
     # ----------------------------------------------------------------- engaging
+    def _prestream(self) -> str | None:
+        """Stream until the stream has been steady for ``prestream`` seconds."""
+        sched, limit = self._scheduler, self.clock.monotonic() + 5.0 * self.p.prestream + 5.0
+        while True:
+            self._look()
+            now = self.clock.monotonic()
+            since = sched.steady_since
+            if since is not None and now - since >= self.p.prestream:
+                return None
+            if now > limit:
+                for s in self.sessions:
+                    s.phase = Phase.FAILED
+                    s.streaming = False
+                return (
+                    f"the setpoint stream was never steady for {self.p.prestream:g} s (this "
+                    "process is too busy for the rate and speedup); nobody took off"
+                )
+            self._pause()
+
     def _engage(self) -> str | None:
         for s in self.sessions:
             s.phase = Phase.ENGAGING
@@ -285,7 +337,10 @@ class FleetStreamer:
                 self._event(s, f"FAILED to engage: {exc}")
         if not failed:
             self.k0 = self._scheduler.index_at(self.clock.monotonic() + self.p.start_delay) + 1
-            _log.info("t = 0 at fleet clock %.3f s", self._scheduler.deadline(self.k0))
+            t0 = self._scheduler.deadline(self.k0)
+            _log.info("t = 0 at fleet clock %.3f s", t0)
+            if self.on_start is not None:
+                self.on_start(t0)
             return None
         # Nobody flies a partial fleet: sons and fathers need each other.
         for s, _ in jobs:
@@ -358,6 +413,8 @@ class FleetStreamer:
             if job.done():
                 del self._pending[key]
         self._show()
+        if self.on_poll is not None:
+            self.on_poll()
 
     def _check(self, s: VehicleSession) -> None:
         tel = s.telemetry
@@ -476,6 +533,10 @@ def stream_fleet(
     clock: Clock | None = None,
     display: ProgressDisplay | None = None,
     signing: SigningParams | None = None,
+    **hooks: Any,
 ) -> StreamReport:
-    """Build a :class:`FleetStreamer` and run it; returns its report."""
-    return FleetStreamer(tracks, urls, params, clock, display, signing).run()
+    """Build a :class:`FleetStreamer` and run it; returns its report.
+
+    ``hooks``: ``link_clock``, ``on_start``, ``on_poll`` as for :class:`FleetStreamer`.
+    """
+    return FleetStreamer(tracks, urls, params, clock, display, signing, **hooks).run()

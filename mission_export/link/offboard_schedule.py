@@ -10,6 +10,11 @@ bursts old setpoints at a vehicle.
 Waiting converts clock seconds to real seconds (a :class:`~mission_export.clock.ScaledClock`
 at speedup K waits 1/K as long); a virtual clock is advanced by its own ``sleep``, so tests of
 the scheduler are deterministic.
+
+Pacing: a clock with a ``hold(until, key)`` method (a simulation's fast-forwarded clock) is told
+every tick that time may not pass the tick's deadline plus ``lead``; when the stream thread is
+starved (a busy machine) simulated time then waits for it instead of running on without
+setpoints. :meth:`StreamScheduler.stop` releases the hold.
 """
 
 from __future__ import annotations
@@ -40,6 +45,10 @@ class StreamScheduler:
         Ticks per second of clock time.
     on_tick : callable
         Called in the scheduler thread with the tick index; must be quick (it sends).
+    max_gap : float, optional
+        Longest time between ticks that still counts as a steady stream (default 5 periods).
+    lead : float, optional
+        How far a pace-able clock may run past the last tick's deadline (default 2 periods).
 
     Attributes
     ----------
@@ -47,11 +56,20 @@ class StreamScheduler:
         Ticks run, and ticks dropped because the loop was more than a period late.
     max_late : float
         Largest lateness of a tick (clock seconds after its deadline).
+    steady_since : float or None
+        Clock time since which no two ticks were more than ``max_gap`` apart.
     error : BaseException or None
         What stopped the thread, if ``on_tick`` raised.
     """
 
-    def __init__(self, clock: Clock, rate: float, on_tick: Callable[[int], None]) -> None:
+    def __init__(
+        self,
+        clock: Clock,
+        rate: float,
+        on_tick: Callable[[int], None],
+        max_gap: float | None = None,
+        lead: float | None = None,
+    ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ParameterError(f"stream rate: expected a number > 0 Hz, got {rate!r}")
         self.clock = clock
@@ -61,6 +79,11 @@ class StreamScheduler:
         self.ticks = 0
         self.skipped = 0
         self.max_late = 0.0
+        self.max_gap = 5.0 / rate if max_gap is None else float(max_gap)
+        self.steady_since: float | None = None
+        self._last_tick: float | None = None
+        self.lead = 2.0 / rate if lead is None else float(lead)
+        self._hold: Callable[..., None] | None = getattr(clock, "hold", None)
         self.error: BaseException | None = None
         self._next = 0
         self._stop = threading.Event()
@@ -96,6 +119,8 @@ class StreamScheduler:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        if self._hold is not None:
+            self._hold(math.inf, key=self)
 
     @property
     def running(self) -> bool:
@@ -128,8 +153,13 @@ class StreamScheduler:
             k = due
         self.max_late = max(self.max_late, now - self.deadline(k))
         self.on_tick(k)
+        if self._hold is not None:
+            self._hold(self.deadline(k) + self.lead, key=self)
         self.ticks += 1
         self._next = k + 1
+        if self._last_tick is None or now - self._last_tick > self.max_gap:
+            self.steady_since = now
+        self._last_tick = now
 
     def _wait_until(self, deadline: float) -> bool:
         """Wait for ``deadline``; False if stopped meanwhile."""

@@ -18,6 +18,7 @@ from enum import Enum
 
 import numpy as np
 
+from ..clock import Clock
 from .command import CommandMachine
 from .connection import MavConnection, VehicleInfo
 from .mav import mavlink
@@ -152,7 +153,12 @@ class VehicleSession:
     """
 
     def __init__(
-        self, track: SetpointTrack, connection: MavConnection, info: VehicleInfo, url: str
+        self,
+        track: SetpointTrack,
+        connection: MavConnection,
+        info: VehicleInfo,
+        url: str,
+        clock: Clock | None = None,
     ) -> None:
         self.track = track
         self.connection = connection
@@ -160,7 +166,7 @@ class VehicleSession:
         self.url = url
         self.label = f"{track.name} (sysid {track.sysid} at {url})"
         self.flavour = ground_flavour(info.autopilot)
-        self.clock = connection.clock
+        self.clock = clock or connection.clock  # the fleet clock: heartbeat ages
         self.monitor = connection.vehicle(track.sysid, info.compid, self.label)
         self.telemetry = Telemetry(heartbeat_at=self.clock.monotonic())
         self.phase = Phase.STREAMING

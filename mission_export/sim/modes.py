@@ -27,6 +27,7 @@ __all__ = ["MODES", "get_mode"]
 #: Mode name -> "module:function".
 MODES: dict[str, str] = {
     "mission": "mission_export.sim.mission_flight:fly_missions",
+    "offboard": "mission_export.sim.offboard_flight:fly_offboard",
 }
 
 

@@ -34,7 +34,7 @@ _WHERE = {
     "FlightCheck": ".check",
     "check_flight": ".check",
     "SimFleet": ".fleet_run",
-    "SimParams": ".fleet_run",
+    "SimParams": ".params",
     "SimulationResult": ".run",
     "simulate": ".run",
     "format_check": ".table",

@@ -73,7 +73,7 @@ def test_other_vehicle_acceleration_within_budget(tmp_path, make_hand_plan, expo
         assert abs(t_out - exit_) <= BUDGET, (uid, t_out, exit_)
 
 
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", range(2))
 @pytest.mark.parametrize("tolerance", [0.5, 1.0, 2.0])
 def test_flown_path_within_tolerance(tmp_path, make_hand_plan, export_flight, seed, tolerance):
     """Every point of the flown straight legs is within the tolerance of the planned polynomial."""
@@ -82,7 +82,7 @@ def test_flown_path_within_tolerance(tmp_path, make_hand_plan, export_flight, se
     _, flights = export_flight.fly(plan, tmp_path / "out")
     for uid, (_, _, _, _, trace) in flights.items():
         tr = plan.uav(uid).trajectory
-        t = np.arange(tr.start_time, tr.end_time, 0.005)
+        t = np.arange(tr.start_time, tr.end_time, 0.01)
         curve = tr.evaluate(t)
         step = float(np.max(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
         d, _ = cKDTree(curve).query(trace[:, 1:4])

@@ -222,7 +222,7 @@ def _solve_banded(ab: FloatArray, rhs: FloatArray, method: str) -> FloatArray:
         try:
             chol = cholesky_banded(scaled, lower=False, check_finite=False)
             x = cho_solve_banded((chol, False), b, check_finite=False)
-            return x * d[:, None]  # type: ignore[no-any-return]
+            return x * d[:, None]
         except np.linalg.LinAlgError:
             pass  # not numerically positive definite: fall through to pivoted sparse LU
     upper = [scaled[_BW - off, off:] for off in range(_BW + 1)]
@@ -233,7 +233,7 @@ def _solve_banded(ab: FloatArray, rhs: FloatArray, method: str) -> FloatArray:
         format="csc",
     )
     lu = splu(k_mat, permc_spec="NATURAL")
-    return lu.solve(b) * d[:, None]  # type: ignore[no-any-return]
+    return lu.solve(b) * d[:, None]
 
 
 def solve_min_snap(
@@ -293,12 +293,12 @@ def solve_min_snap(
     z[:, :, 1:4] = derivs[:, :-1, :] * t_pow[None]
     z[:, :, 5:8] = derivs[:, 1:, :] * t_pow[None]
     b = z @ a_inv.T
-    return b * _powers(t, -_NC + 1, 0)[::-1].T[None]  # type: ignore[no-any-return]
+    return b * _powers(t, -_NC + 1, 0)[::-1].T[None]
 
 
 def _normalised(coefficients: FloatArray, durations: FloatArray) -> FloatArray:
     """Coefficients in normalised time ``s = tau / T``: ``b_p = c_p T^p``."""
-    return coefficients * durations[None, :, None] ** _POW[None, None, :]  # type: ignore[no-any-return]
+    return coefficients * durations[None, :, None] ** _POW[None, None, :]
 
 
 def snap_cost(coefficients: ArrayLike, durations: ArrayLike) -> float:
@@ -331,7 +331,7 @@ def evaluate_segments(
     else:
         basis = factor[None, None, :] * ss[:, :, None] ** expo[None, None, :]  # (N, S, 8)
         out = np.einsum("anp,nsp->nsa", b, basis)
-    return out / t[:, None, None] ** derivative  # type: ignore[no-any-return]
+    return out / t[:, None, None] ** derivative
 
 
 def _basis(s: FloatArray, derivative: int) -> FloatArray:
@@ -339,7 +339,7 @@ def _basis(s: FloatArray, derivative: int) -> FloatArray:
     factor, _ = _deriv_factors(derivative)
     powers = np.zeros((s.size, _NC))
     powers[:, derivative:] = s[:, None] ** np.arange(_NC - derivative)[None, :]
-    return factor[None, :] * powers  # type: ignore[no-any-return]
+    return factor[None, :] * powers
 
 
 @cache
@@ -411,4 +411,4 @@ def evaluate_at(
     factor, expo = _deriv_factors(derivative)
     b = _normalised(c, t)[:, seg, :]  # (D, M, 8)
     basis = factor[None, :] * ss[:, None] ** expo[None, :]  # (M, 8)
-    return np.einsum("amp,mp->ma", b, basis) / t[seg, None] ** derivative  # type: ignore[no-any-return]
+    return np.einsum("amp,mp->ma", b, basis) / t[seg, None] ** derivative

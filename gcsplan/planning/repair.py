@@ -36,7 +36,15 @@ from ..errors import PlanningError
 from .knots import Knot, Vec3, describe, knot_arrays, solve_knots
 from .minsnap import evaluate_at, peak_norms
 from .model import Trajectory, Waypoint
-from .retime import Design, IntervalPlan, build_interval, plan_interval, straight_through, tighten
+from .retime import (
+    Design,
+    IntervalPlan,
+    build_interval,
+    plan_interval,
+    route_speed_caps,
+    straight_through,
+    tighten,
+)
 
 __all__ = ["DepthFn", "FitResult", "NameFn", "RepairParams", "fit_route"]
 
@@ -112,11 +120,11 @@ def _straight_legs(knots: Sequence[Knot]) -> NDArray[np.bool_]:
 
     def along(v: FloatArray) -> NDArray[np.bool_]:
         off = np.linalg.norm(np.cross(v, u), axis=1)
-        return off <= 1e-9 * (1.0 + np.linalg.norm(v, axis=1))  # type: ignore[no-any-return]
+        return off <= 1e-9 * (1.0 + np.linalg.norm(v, axis=1))
 
     start_ok = rest[:-1] | (has_v[:-1] & along(vel[:-1]) & along(acc[:-1]))
     end_ok = rest[1:] | (has_v[1:] & along(vel[1:]) & along(acc[1:]))
-    return (n > 0) & start_ok & end_ok  # type: ignore[no-any-return]
+    return (n > 0) & start_ok & end_ok
 
 
 def _collisions(
@@ -161,7 +169,7 @@ def _line_direction(knots: Sequence[Knot], i: int) -> FloatArray:
     while knots[hi].origin != "plan" and hi < len(knots) - 1:
         hi += 1
     d = np.subtract(knots[hi].waypoint.enu, knots[lo].waypoint.enu)
-    return d / max(float(np.linalg.norm(d)), 1e-12)  # type: ignore[no-any-return]
+    return d / max(float(np.linalg.norm(d)), 1e-12)
 
 
 def _velocity_at(sol: _Solved, j: int) -> FloatArray:
@@ -297,6 +305,33 @@ class _Retimer:
         self.params, self.amax, self.uav = params, amax, uav
         self.designs: dict[int, Design] = {}
         self.tries: dict[int, int] = {}
+        self.caps: dict[int, float] = {}  # route-wide speed caps of this pass, by knot
+        self.stops = 0  # flown-through waypoints made stops
+
+    def _plan(
+        self,
+        route: Sequence[Knot],
+        a: int,
+        b: int,
+        open_end: bool,
+        design: Design,
+        start: float | None = None,
+        end: float | None = None,
+        fill: bool = True,
+    ) -> IntervalPlan:
+        return plan_interval(
+            route,
+            a,
+            b,
+            open_end,
+            design,
+            self.amax,
+            self.params.min_cruise,
+            start,
+            end,
+            fill,
+            (self.caps.get(a), self.caps.get(b)),
+        )
 
     def plan(
         self,
@@ -315,10 +350,10 @@ class _Retimer:
         prm, amax = self.params, self.amax
         if not violating:
             design = self.designs.get(q, Design(prm.speed_design, prm.accel_design))
-            plan = plan_interval(route, a, b, open_end, design, amax, prm.min_cruise)
+            plan = self._plan(route, a, b, open_end, design)
             if plan.sigma > 1.0:
                 design = Design(1.0, 1.0, design.corner)
-                plan = plan_interval(route, a, b, open_end, design, amax, prm.min_cruise)
+                plan = self._plan(route, a, b, open_end, design)
             if plan.sigma > 1.0:
                 return None
             self.designs[q] = design
@@ -338,23 +373,36 @@ class _Retimer:
         design = previous
         if violating and n:
             lim = np.array([k.leg_limit for k in route[a:b]])
-            design = tighten(
-                previous,
-                float(np.max(sol.speed[legs] / lim)),
-                float(np.max(sol.accel[legs] / amax)),
+            ratio = np.maximum(sol.speed[legs] / lim, sol.accel[legs] / amax)
+            j = int(legs[int(np.argmax(ratio))])
+            at_corner = any(
+                not route[i].rest and route[i].velocity is None and route[i].origin == "plan"
+                for i in (j, j + 1)
             )
-        plan = plan_interval(route, a, b, open_end, design, amax, prm.min_cruise)
+            if at_corner:  # the swing through a flown-through corner: slow down there only
+                design = Design(previous.speed, previous.accel, previous.corner * 0.6)
+            else:
+                design = tighten(
+                    previous,
+                    float(np.max(sol.speed[legs] / lim)),
+                    float(np.max(sol.accel[legs] / amax)),
+                )
+        plan = self._plan(route, a, b, open_end, design)
         if plan.sigma > 1.0 and n == 0:
             # The design fractions leave no room: plan at the limits themselves.
             design = Design(1.0, 1.0, design.corner)
-            plan = plan_interval(route, a, b, open_end, design, amax, prm.min_cruise)
+            plan = self._plan(route, a, b, open_end, design)
             if plan.sigma > 1.0:
                 raise PlanningError(_short_interval(route, plan, amax, self.uav))
         for _ in range(4):
             if plan.sigma <= 1.0:
                 break
             design = previous.towards(design, 0.5)  # tightened too far: go back halfway
-            plan = plan_interval(route, a, b, open_end, design, amax, prm.min_cruise)
+            plan = self._plan(route, a, b, open_end, design)
+        if plan.sigma > 1.0 and n < prm.max_retimes - 1:
+            # No room to slow down: keep the design; the next failure adds a stop instead.
+            design = previous
+            plan = self._plan(route, a, b, open_end, design)
         if plan.sigma > 1.0:
             raise _limit_error(
                 route,
@@ -370,19 +418,14 @@ class _Retimer:
         return plan
 
     def _replan(
-        self, route: Sequence[Knot], pl: IntervalPlan, start: float | None, end: float | None
+        self,
+        route: Sequence[Knot],
+        pl: IntervalPlan,
+        start: float | None,
+        end: float | None,
+        fill: bool = True,
     ) -> IntervalPlan:
-        return plan_interval(
-            route,
-            pl.first,
-            pl.last,
-            pl.open_end,
-            pl.design,
-            self.amax,
-            self.params.min_cruise,
-            start,
-            end,
-        )
+        return self._plan(route, pl.first, pl.last, pl.open_end, pl.design, start, end, fill)
 
     def _share(self, route: Sequence[Knot], plans: dict[int, IntervalPlan]) -> dict[int, float]:
         """Speeds at the flown-through synchronisation points between re-timed intervals.
@@ -402,10 +445,10 @@ class _Retimer:
         ]
         speed: dict[int, float] = {}
         for q in keys:  # forward: what the earlier interval can reach, given its own start
-            top_end = self._replan(route, plans[q], speed.get(q - 1), None).top_end
+            top_end = self._replan(route, plans[q], speed.get(q - 1), None, False).top_end
             speed[q] = min(top_end, plans[q + 1].top_start)
         for q in reversed(keys):  # backward: what the later one allows, given its own end
-            top_start = self._replan(route, plans[q + 1], None, speed.get(q + 1)).top_start
+            top_start = self._replan(route, plans[q + 1], None, speed.get(q + 1), False).top_start
             speed[q] = min(speed[q], top_start)
         for _ in range(len(keys) + 1):
             failed = False
@@ -425,10 +468,47 @@ class _Retimer:
                 break
         return speed
 
+    def _stop_worst(
+        self,
+        route: list[Knot],
+        sol: _Solved,
+        bad: NDArray[np.bool_],
+        interval: tuple[int, int, bool],
+    ) -> None:
+        """After a failed re-timing, stop at a flown-through waypoint of the worst leg.
+
+        A flown-through waypoint couples its two legs; a stop makes each leg an exact
+        ramp profile of its own. Plan corners go first, then synchronisation points
+        (whose times do not move either way).
+        """
+        a, b, _ = interval
+        lim = np.array([k.leg_limit for k in route[a:b]])
+        ratio = np.maximum(sol.speed[a:b] / lim, sol.accel[a:b] / self.amax)
+        for j in (a + np.argsort(-ratio))[: max(1, int(np.count_nonzero(bad[a:b])))]:
+            ends = [i for i in (int(j), int(j) + 1) if a <= i <= b]
+            free = [
+                i
+                for i in ends
+                if route[i].origin == "plan" and not route[i].rest and route[i].velocity is None
+            ]
+            free.sort(key=lambda i: route[i].sync)
+            if free:
+                i = free[0]
+                route[i] = replace(
+                    route[i], rest=True, waypoint=replace(route[i].waypoint, stop=True)
+                )
+                self.stops += 1
+                return
+
     def run(self, route: list[Knot], sol: _Solved, bad: NDArray[np.bool_]) -> list[Knot]:
         """Re-time every violating interval and its neighbours across flown-through sync points."""
+        route = list(route)
         intervals = _intervals(route)
+        self.caps = route_speed_caps(route, self.amax)
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
+        for q in violating:
+            if self.tries.get(q, 0) >= 1:
+                self._stop_worst(route, sol, bad, intervals[q])
         # Intervals joined by a flown-through synchronisation point share its speed: re-time
         # the whole chain they form with a violating one.
         todo = set(violating)
@@ -445,13 +525,13 @@ class _Retimer:
             plan = self.plan(route, q, intervals[q], sol, q in violating)
             if plan is not None:
                 plans[q] = plan
-        # Prescribe a common speed where two re-timed intervals meet at a flown-through
-        # synchronisation point (along the path, which runs straight through it).
+        # Two re-timed intervals meeting at a flown-through synchronisation point where the
+        # path runs straight plan for a common speed there, prescribed along the path.
         shared: dict[int, Vec3] = {}
         for q, u in self._share(route, plans).items():
             b = plans[q].last
             direction = straight_through(route, b)
-            assert direction is not None
+            assert direction is not None  # only straight-through points are shared
             shared[b] = _vec(direction * u)
         for q in sorted(plans, reverse=True):  # back to front: earlier indices stay valid
             pl = plans[q]
@@ -523,7 +603,7 @@ def fit_route(
             max_speed=float(np.max(sol.speed)),
             max_acceleration=float(np.max(sol.accel)),
             collision_vertices=vertices,
-            stops_added=stops,
+            stops_added=stops + retimer.stops,
             retimed_intervals=len(retimer.tries),
             passes=passes,
         )

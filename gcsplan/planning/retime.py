@@ -20,9 +20,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
 
 from .knots import Knot, Vec3, knot_arrays
 from .model import Waypoint
@@ -34,13 +36,15 @@ __all__ = [
     "IntervalPlan",
     "build_interval",
     "plan_interval",
+    "required_time",
+    "route_speed_caps",
     "straight_through",
     "tighten",
 ]
 
 FloatArray = NDArray[np.float64]
 
-MIN_LEG_TIME = 0.2
+MIN_LEG_TIME = 1e-3
 """Seconds: the shortest leg a profile plans (a zero-length leg still needs a segment)."""
 
 
@@ -82,8 +86,10 @@ class IntervalPlan:
     """A profile for knots ``first..last`` of a route (ramp knots of earlier passes dropped).
 
     ``have`` is the motion time available (s, holds excluded), ``need`` the
-    profile's duration at the design, ``sigma = need / have`` (> 1: too short,
-    unless ``open_end``).
+    fastest profile's duration at the design, ``total`` the time the plan fills
+    (``have``, or ``need`` for an open end that has to move), ``sigma`` the
+    stretch (> 1: too short; infinite: impossible). The knots to insert are only
+    placed when asked for.
     """
 
     first: int
@@ -92,20 +98,28 @@ class IntervalPlan:
     design: Design
     sub: tuple[Knot, ...]
     prof: Profile
-    knots: KnotPlan
     have: float
     need: float
-    fixed_start: float | None = None
-    fixed_end: float | None = None
-    top_start: float = 0.0
+    fixed_start: float | None
+    fixed_end: float | None
+    top_start: float
     """Fastest speed (m/s) the interval can have at its first knot (before any filling)."""
-    top_end: float = 0.0
+    top_end: float
     """Fastest speed (m/s) the interval can have at its last knot."""
+    points: FloatArray
+    total: float
+    sigma: float
+    """Stretch of the profile (speeds scale by it, accelerations by its square)."""
+    min_cruise: float
+    stops: tuple[int, ...] = ()
+    """Positions in ``sub`` of flown-through corners the plan makes stops (faster there)."""
 
-    @property
-    def sigma(self) -> float:
-        """Stretch of the profile (speeds scale by it, accelerations by its square)."""
-        return self.knots.sigma
+    @cached_property
+    def knots(self) -> KnotPlan:
+        """Times of the interval's knots and the knots to insert."""
+        if not math.isfinite(self.sigma):
+            return KnotPlan(np.zeros(len(self.sub)), (), self.sigma)
+        return place_knots(self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME)
 
     @property
     def start_speed(self) -> float:
@@ -128,6 +142,8 @@ def plan_interval(
     min_cruise: float,
     start_speed: float | None = None,
     end_speed: float | None = None,
+    fill: bool = True,
+    end_caps: tuple[float | None, float | None] = (None, None),
 ) -> IntervalPlan:
     """The speed profile of knots ``first..last`` at ``design``, filling the interval's time.
 
@@ -135,7 +151,10 @@ def plan_interval(
     uniformly. With them (m/s), the interval must start / end at exactly that
     speed, and the time is filled by lowering the cruise speeds instead, so that
     two neighbouring intervals can meet at a common speed. ``sigma > 1`` flags a
-    profile that does not fit (or cannot meet a given end speed).
+    profile that does not fit (or cannot meet a given end speed). With ``fill``
+    False the given end speeds are only checked, not filled to (for sweeps that
+    only read ``top_start`` / ``top_end``). ``end_caps`` (m/s) bound the speed at
+    the two ends further, e.g. by what the rest of the route allows there.
     """
     keep = [first, *(i for i in range(first + 1, last) if knots[i].origin != "ramp"), last]
     sub = tuple(knots[i] for i in keep)
@@ -153,10 +172,16 @@ def plan_interval(
     knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
     cut = slice(len(lo), len(lo) + len(sub))
     knot_caps, turn = knot_caps[cut].copy(), turn[cut]
+    for end, cap in zip((0, -1), end_caps, strict=True):
+        if cap is not None:
+            knot_caps[end] = min(knot_caps[end], cap)
     length = np.linalg.norm(np.diff(p, axis=0), axis=1)
     acc = RAMP_MEAN * peak_acc
     have = float(arr[-1] - dep[0] - np.sum(hold[1:-1]))
     exact = start_speed is not None or end_speed is not None
+    stops = _faster_stops(sub, length, caps, knot_caps, turn, acc)
+    knot_caps[list(stops)] = 0.0
+    turn[list(stops)] = 0.0
 
     def make(scale: float) -> Profile:
         kc = knot_caps * scale
@@ -168,58 +193,100 @@ def plan_interval(
 
     prof = make(1.0)
     top = (float(prof.speed[0]), float(prof.speed[-1]))
-    need = float(np.sum(np.maximum(prof.leg_times, MIN_LEG_TIME)))
+    need = _duration(prof)
     reached = (start_speed is None or prof.speed[0] >= start_speed * (1 - 1e-9)) and (
         end_speed is None or prof.speed[-1] >= end_speed * (1 - 1e-9)
     )
     total = max(have, need) if open_end else have
-    if total <= 0 or not reached or (exact and need > total):
-        kp = KnotPlan(
-            np.zeros(len(sub)), (), float("inf") if total <= 0 or not reached else need / total
-        )
-        return IntervalPlan(
-            first, last, open_end, design, sub, prof, kp, have, need, start_speed, end_speed, *top
-        )
-    if exact and need < total:
+    sigma = need / total if total > 0 else math.inf
+    if total <= 0 or not reached:
+        sigma = math.inf
+    elif exact and need < total and fill:
         prof = _fill(make, total)
-        if abs(_duration(prof) - total) > 1e-6 * total:  # cannot slow down that much
-            kp = KnotPlan(np.zeros(len(sub)), (), float("inf"))
-            return IntervalPlan(
-                first,
-                last,
-                open_end,
-                design,
-                sub,
-                prof,
-                kp,
-                have,
-                need,
-                start_speed,
-                end_speed,
-                *top,
-            )
-    kp = place_knots(p, prof, total, min_cruise, MIN_LEG_TIME)
+        sigma = _duration(prof) / total
+        if abs(sigma - 1.0) > 1e-4:  # cannot slow down that much
+            sigma = math.inf
     return IntervalPlan(
-        first, last, open_end, design, sub, prof, kp, have, need, start_speed, end_speed, *top
+        first,
+        last,
+        open_end,
+        design,
+        sub,
+        prof,
+        have,
+        need,
+        start_speed,
+        end_speed,
+        *top,
+        p,
+        total,
+        sigma,
+        min_cruise,
+        stops,
     )
 
 
-def _fill(make: Callable[[float], Profile], total: float) -> Profile:
-    """The profile whose cruise speeds are scaled down just enough to last ``total`` s."""
-    lo, hi = 1e-3, 1.0  # log-bisection on the speed scale; duration falls as it grows
-    best = make(hi)
-    if _duration(make(lo)) < total:
-        return make(lo)  # cannot slow down enough this way (the caller checks)
-    for _ in range(40):
-        mid = math.sqrt(lo * hi)
-        prof = make(mid)
-        if _duration(prof) > total:
-            lo = mid
+def _faster_stops(
+    sub: Sequence[Knot],
+    length: FloatArray,
+    caps: FloatArray,
+    knot_caps: FloatArray,
+    turn: FloatArray,
+    acc: float,
+) -> tuple[int, ...]:
+    """Sharp corners (inner, flown through, not synchronisation points) where a stop is faster.
+
+    A corner flown through slowly spends its whole turning zone at that low speed; a
+    stop instead turns on the spot and ramps both straight legs. Greedy, corner by
+    corner, keeping each stop that shortens the profile.
+    """
+    cand = [
+        j
+        for j in range(1, len(sub) - 1)
+        if turn[j] > 0
+        and not sub[j].rest
+        and not sub[j].sync
+        and sub[j].velocity is None
+        and knot_caps[j] < 0.5 * min(caps[j - 1], caps[j])
+    ]
+    if not cand:
+        return ()
+    kc, tn = knot_caps.copy(), turn.copy()
+    best = _duration(profile(length, caps, kc, acc, tn))
+    stops = []
+    for j in cand:
+        old = kc[j], tn[j]
+        kc[j], tn[j] = 0.0, 0.0
+        d = _duration(profile(length, caps, kc, acc, tn))
+        if d < best:
+            best = d
+            stops.append(j)
         else:
-            hi, best = mid, prof
-        if hi / lo < 1 + 1e-6:
-            break
-    return best
+            kc[j], tn[j] = old
+    return tuple(stops)
+
+
+def _fill(make: Callable[[float], Profile], total: float) -> Profile:
+    """The profile whose cruise speeds are scaled down just enough to last ``total`` s.
+
+    Root-finding (Brent) on the log of the speed scale; the duration falls as the
+    scale grows. Returns the slowest profile if even that one is too short.
+    """
+    lo, hi = math.log(1e-3), 0.0
+    slowest = make(math.exp(lo))
+    if _duration(slowest) < total:
+        return slowest  # cannot slow down enough this way (the caller checks)
+
+    def excess(x: float) -> float:
+        return math.log(_duration(make(math.exp(x))) / total)
+
+    x = brentq(excess, lo, hi, xtol=1e-9, rtol=1e-9, maxiter=80)
+    for _ in range(20):  # end on the side that fits (sigma <= 1), just faster than the root
+        prof = make(math.exp(x))
+        if _duration(prof) <= total:
+            return prof
+        x = min(hi, x + 1e-8)
+    return make(math.exp(hi))
 
 
 def _duration(prof: Profile) -> float:
@@ -258,6 +325,8 @@ def build_interval(
             w = Waypoint("vertex", _vec(pos), when, when, zone=k.leg_zone)
             out.append(Knot(w, False, False, k.leg_limit, k.leg_zone, _vec(vel), "ramp", _vec(acc)))
         kj = sub[j]
+        if j in plan.stops:
+            kj = replace(kj, rest=True, waypoint=replace(kj.waypoint, stop=True))
         if j == last and not plan.open_end:
             out.append(kj if kj.rest else replace(kj, velocity=end_velocity, acceleration=None))
             continue
@@ -286,4 +355,47 @@ def straight_through(
         return None
     if float(np.dot(d_in, d_out)) < n_in * n_out * np.cos(np.radians(max_angle_deg)):
         return None
-    return d_out / n_out  # type: ignore[no-any-return]
+    return d_out / n_out
+
+
+def required_time(
+    points: ArrayLike,
+    rest: ArrayLike,
+    speed_limits: ArrayLike,
+    max_acceleration: float,
+) -> float:
+    """Shortest flight time (s) the limit repair can honour along a polyline.
+
+    For the planning core's timing: an interval between two synchronisation points
+    whose flight time (holds excluded) is at least this is never refused as too
+    short. The polyline's ``points`` (K, 3) m are flown straight through except
+    where ``rest`` (K,) is set (an end that is not at rest is flown through at up
+    to its leg's limit), each leg within ``speed_limits`` (K-1,) m/s, accelerating by
+    S-curve ramps that peak at ``max_acceleration`` m/s^2.
+    """
+    p = np.asarray(points, dtype=float)
+    r = np.asarray(rest, dtype=bool)
+    caps = np.asarray(speed_limits, dtype=float)
+    knot_caps, turn = corner_limits(p, r, caps, max_acceleration)
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    prof = profile(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
+    return _duration(prof)
+
+
+def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int, float]:
+    """Fastest speed (m/s) at each plan or collision knot that the whole route allows.
+
+    One profile over the route at the limits themselves: a knot just before a stop
+    or a sharp corner cannot be passed fast, whichever interval it ends.
+    """
+    idx = [i for i, k in enumerate(knots) if k.origin != "ramp"]
+    sub = [knots[i] for i in idx]
+    if len(sub) < 2:
+        return {}
+    p = np.array([k.waypoint.enu for k in sub], dtype=float)
+    caps = np.array([k.leg_limit for k in sub[:-1]])
+    rest = np.array([k.rest for k in sub])
+    knot_caps, turn = corner_limits(p, rest, caps, max_acceleration)
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    prof = profile(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
+    return {i: float(u) for i, u in zip(idx, prof.speed, strict=True)}

@@ -3,8 +3,8 @@
 Every trajectory is sampled on one common clock (step <= 0.1 s by default, from
 the mission start to the last landing; before take-off and after landing a UAV
 sits at its first or last point). The closest sampled approach of each pair is
-then refined on a fine grid around it, so the reported minimum is the true one
-to within centimetres even between samples.
+then refined on finer and finer grids around it, so the reported minimum is the
+true one to well under a millimetre even between samples.
 """
 
 from __future__ import annotations
@@ -50,8 +50,9 @@ def pair_separations(
         Sampling step, s (> 0).
     refine_below : float
         Pairs whose sampled closest approach is below this (m), and every pair that
-        could hold the overall minimum, are refined on a grid of ``step / 50``
-        around their closest sample; the others keep their sampled value.
+        could hold the overall minimum, are refined around their closest sample
+        (grids of ``step / 50``, then 50 times finer twice); the others keep their
+        sampled value.
     """
     if step <= 0:
         raise ValueError(f"step: expected > 0 s, got {step!r}")
@@ -79,16 +80,19 @@ def pair_separations(
         best_d[sl] = np.sqrt(d2[np.arange(k.size), k])
     refine = (best_d <= best_d.min() + slack) | (best_d < refine_below)
     best_t = t[best_k]
-    offsets = np.arange(-50, 51) * (dt / 50.0)
+    offsets = np.arange(-50, 51) / 50.0
     for p in np.flatnonzero(refine):
-        tf = np.clip(best_t[p] + offsets, t0, t1)
         a, b = ia[p], ib[p]
-        d = np.linalg.norm(trajectories[a].evaluate(tf) - trajectories[b].evaluate(tf), axis=1)
-        j = int(np.argmin(d))
-        if d[j] < best_d[p]:
-            best_d[p], best_t[p] = d[j], tf[j]
+        width = dt
+        for _ in range(3):  # zoom in 50-fold per round around the closest time found
+            tf = np.clip(best_t[p] + offsets * width, t0, t1)
+            d = np.linalg.norm(trajectories[a].evaluate(tf) - trajectories[b].evaluate(tf), axis=1)
+            j = int(np.argmin(d))
+            if d[j] < best_d[p]:
+                best_d[p], best_t[p] = d[j], tf[j]
+            width /= 50.0
     out = [
-        PairSeparation(int(ids[a]), int(ids[b]), float(d), float(tt))
+        PairSeparation(int(ids[int(a)]), int(ids[int(b)]), float(d), float(tt))
         for a, b, d, tt in zip(ia, ib, best_d, best_t, strict=True)
     ]
     out.sort(key=lambda s: s.distance)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -135,13 +136,13 @@ class Profile:
     def t_zone(self) -> FloatArray:
         """Time spent in each knot's turning zone on each side, s."""
         u = self.speed
-        return np.where(self.zone > 0, self.zone / np.where(u > 0, u, 1.0), 0.0)  # type: ignore[no-any-return]
+        return np.where(self.zone > 0, self.zone / np.where(u > 0, u, 1.0), 0.0)
 
-    @property
+    @cached_property
     def leg_times(self) -> FloatArray:
         """Duration of each leg, s."""
         tz = self.t_zone
-        return tz[:-1] + self.t_in + self.t_cruise + self.t_out + tz[1:]  # type: ignore[no-any-return]
+        return tz[:-1] + self.t_in + self.t_cruise + self.t_out + tz[1:]
 
     @property
     def duration(self) -> float:
@@ -178,32 +179,38 @@ def profile(
         Turning-zone coefficient of each knot (zone = turn * speed^2 m each side);
         none by default.
     """
-    ln = np.asarray(length, dtype=float)
-    v = np.asarray(caps, dtype=float)
-    cap = np.asarray(knot_caps, dtype=float)
-    tc = np.zeros(cap.size) if turn is None else np.asarray(turn, dtype=float)
-    z_cap = tc * cap**2
-    room = np.maximum(0.0, ln - z_cap[:-1] - z_cap[1:])
-    uu = [float(x) for x in cap]
-    dd = [2.0 * accel * float(x) for x in room]
-    n = ln.size
+    # Plain floats: these polylines are short, and numpy's per-call cost would dominate.
+    ln = [float(x) for x in np.asarray(length, dtype=float)]
+    v = [float(x) for x in np.asarray(caps, dtype=float)]
+    cap = [float(x) for x in np.asarray(knot_caps, dtype=float)]
+    n = len(ln)
+    tc = [0.0] * (n + 1) if turn is None else [float(x) for x in np.asarray(turn, dtype=float)]
+    uu = cap[:]
+    dd = [
+        2.0 * accel * max(0.0, ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2)
+        for i in range(n)
+    ]
     for k in range(1, n + 1):  # how fast the vehicle can be at knot k coming from k - 1
         uu[k] = min(uu[k], math.sqrt(uu[k - 1] ** 2 + dd[k - 1]))
     for k in range(n - 1, -1, -1):  # ... and still slow down in time for knot k + 1
         uu[k] = min(uu[k], math.sqrt(uu[k + 1] ** 2 + dd[k]))
-    u = np.array(uu)
-    zone = tc * u**2  # no larger than with the caps: the ramps keep their room
-    ramp_len = np.maximum(0.0, ln - zone[:-1] - zone[1:])
-    u0, u1 = u[:-1], u[1:]
-    fastest = np.sqrt(0.5 * (2.0 * accel * ramp_len + u0**2 + u1**2))
-    slowest = np.sqrt(np.maximum(0.0, 0.5 * (u0**2 + u1**2) - accel * ramp_len))
-    cruise = np.maximum(slowest, np.minimum(v, fastest))
-    d_in = np.abs(cruise**2 - u0**2) / (2.0 * accel)
-    d_out = np.abs(cruise**2 - u1**2) / (2.0 * accel)
-    d_cruise = np.maximum(0.0, ramp_len - d_in - d_out)
-    t_in = np.abs(cruise - u0) / accel
-    t_out = np.abs(cruise - u1) / accel
-    t_cruise = np.where(cruise > 0, d_cruise / np.where(cruise > 0, cruise, 1.0), 0.0)
+    zn = [t * x * x for t, x in zip(tc, uu, strict=True)]  # no larger than with the caps
+    legs = []
+    for i in range(n):
+        u0, u1 = uu[i], uu[i + 1]
+        ramp = max(0.0, ln[i] - zn[i] - zn[i + 1])
+        fastest = math.sqrt(0.5 * (2.0 * accel * ramp + u0 * u0 + u1 * u1))
+        slowest = math.sqrt(max(0.0, 0.5 * (u0 * u0 + u1 * u1) - accel * ramp))
+        c = max(slowest, min(v[i], fastest))
+        d_a = abs(c * c - u0 * u0) / (2.0 * accel)
+        d_b = abs(c * c - u1 * u1) / (2.0 * accel)
+        d_c = max(0.0, ramp - d_a - d_b)
+        legs.append(
+            (c, d_a, d_c, d_b, abs(c - u0) / accel, d_c / c if c > 0 else 0.0, abs(c - u1) / accel)
+        )
+    cols = np.array(legs, dtype=float).reshape(n, 7).T
+    cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out = cols
+    u, zone = np.array(uu), np.array(zn)
     return Profile(u, zone, cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out, accel)
 
 
@@ -242,6 +249,15 @@ def _ramp_points(u0: float, u1: float, duration: float) -> list[tuple[float, flo
     return [(t1, s1, v1, a_r), (t1 + t2, s2, v2, a_r)]
 
 
+def _spaced(
+    knots: list[tuple[float, float, float, float]], length: float, t_end: float, gap: float
+) -> bool:
+    """Whether knots ``(time, distance, ...)`` lie inside the leg, in order, ``gap`` s apart."""
+    times = [0.0, *(t for t, _, _, _ in knots), t_end]
+    inside = all(0.0 < s < length for _, s, _, _ in knots)
+    return inside and all(b - a > gap for a, b in itertools.pairwise(times))
+
+
 def place_knots(
     points: FloatArray,
     prof: Profile,
@@ -254,7 +270,9 @@ def place_knots(
     On every leg, knots go at the edges of the turning zones, at the phase changes
     of its ramps and at both ends of its cruise (one knot at the speed peak or dip
     when it cruises less than ``min_cruise`` metres): each with its velocity and
-    acceleration along the leg, none within 0.01 s of the leg's ends. Every leg
+    acceleration along the leg, at least 0.01 s apart (a ramp's two knots go
+    together or not at all; speed changes under a tenth of the speed get none).
+    Every leg
     lasts at least ``min_leg_time`` seconds before stretching (a zero-length leg
     between two knots still needs a segment).
     """
@@ -271,18 +289,23 @@ def place_knots(
         z0, t0 = float(prof.zone[i]), float(tz[i])
         da, dc = float(prof.d_in[i]), float(prof.d_cruise[i])
         ta, tc, td = float(prof.t_in[i]), float(prof.t_cruise[i]), float(prof.t_out[i])
-        # Groups of knots that only make sense together (a ramp's two phase changes).
+        # Groups of knots that only make sense together (a ramp's two phase changes);
+        # negligible speed changes get no ramp knots.
+        small = 0.1 * max(up, u0, u1)
         groups: list[list[tuple[float, float, float, float]]] = []  # (time, dist, speed, acc)
         if z0 > 0:
             groups.append([(t0, z0, u0, 0.0)])
-        groups.append([(t0 + t, z0 + s, v, a) for t, s, v, a in _ramp_points(u0, up, ta)])
+        if abs(up - u0) > small:
+            groups.append([(t0 + t, z0 + s, v, a) for t, s, v, a in _ramp_points(u0, up, ta)])
         if dc > min_cruise:
             groups += [[(t0 + ta, z0 + da, up, 0.0)], [(t0 + ta + tc, z0 + da + dc, up, 0.0)]]
-        elif (up - u0) * (up - u1) > 0 and min(abs(up - u0), abs(up - u1)) > 0.05 * up:
-            # The speed peaks (or dips) without a real cruise: one knot there.
-            groups.append([(t0 + ta + 0.5 * tc, z0 + da + 0.5 * dc, up, 0.0)])
+        elif (up - u0) * (up - u1) > 0 and min(abs(up - u0), abs(up - u1)) > small:
+            groups.append([(t0 + ta + 0.5 * tc, z0 + da + 0.5 * dc, up, 0.0)])  # peak or dip
         t_dec0, s_dec0 = t0 + ta + tc, z0 + da + dc
-        groups.append([(t_dec0 + t, s_dec0 + s, v, a) for t, s, v, a in _ramp_points(up, u1, td)])
+        if abs(up - u1) > small:
+            groups.append(
+                [(t_dec0 + t, s_dec0 + s, v, a) for t, s, v, a in _ramp_points(up, u1, td)]
+            )
         if prof.zone[i + 1] > 0:
             groups.append([(t_dec0 + td, s_dec0 + float(prof.d_out[i]), u1, 0.0)])
         t_end = t_dec0 + td + float(tz[i + 1])
@@ -290,13 +313,10 @@ def place_knots(
         direction = legs[i] / li
         last = 0.0
         for group in groups:
-            # A group is placed whole or not at all, each knot clear of the leg's ends and
-            # of the knot before it.
+            # A group is placed whole or not at all, clear of the leg's ends and of the
+            # knot before it.
             times = [t for t, _, _, _ in group]
-            ok = bool(group) and all(0.0 < s < li for _, s, _, _ in group)
-            ok = ok and times[0] > last + t_gap and times[-1] < t_end - t_gap
-            ok = ok and all(b - a > t_gap for a, b in itertools.pairwise(times))
-            if not ok:
+            if not (_spaced(group, li, t_end, t_gap) and times[0] > last + t_gap):
                 continue
             for t, s, v, a in group:
                 at = (float(start[i]) + t) / sigma

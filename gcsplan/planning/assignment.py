@@ -125,7 +125,7 @@ def _farthest(routes: Routes, pool: Sequence[int], everyone: Sequence[int]
     d = routes.table.lengths
     assigned = routes.assigned_points()
     cand = np.asarray(pool)
-    term = d[np.ix_(cand, assigned)].mean(axis=1)
+    term = d[np.ix_(cand, np.asarray(assigned, dtype=np.intp))].mean(axis=1)
     edges = _edges(routes)
     rows = np.searchsorted(np.asarray(everyone), cand)
     dist = routes.target_edge_distances(everyone, edges)[rows]
@@ -152,7 +152,7 @@ def _insert_free_target(routes: Routes, p: int, edge_dist: FloatArray,
                         edges: list[tuple[int, int]], alpha: float,
                         forbidden: set[int]) -> int:
     """Section 4.1 (b)-(c) for target ``p``; returns the chosen UAV."""
-    order = np.argsort(edge_dist, kind="stable")[:3] if edges else []
+    order: list[int] = np.argsort(edge_dist, kind="stable")[:3].tolist() if edges else []
     ends = {0} if not edges else {w for k in order for w in edges[int(k)]}
     positions: dict[int, list[int]] = {}
     for h, r in enumerate(routes.routes):
@@ -220,16 +220,17 @@ def _place_fathers(routes: Routes, spec: ZoneSpec, son: int) -> None:
     groups: dict[str, list[int]] = {}
     for k, ch in enumerate(choices):
         groups.setdefault(ch.face.face, []).append(k)
-    orders = [[]]  # type: list[list[int]]
+    orders: list[list[tuple[int, int]]] = [[]]
     for ks in groups.values():
         pts = [choices[k].point for k in ks]
-        orders = [o + list(zip(ks, perm, strict=True)) for o in orders  # type: ignore[misc]
+        orders = [o + list(zip(ks, perm, strict=True)) for o in orders
                   for perm in itertools.permutations(pts)][:720]
     best: tuple[tuple[int, float], Routes, list[tuple[int, FatherSlot]]] | None = None
     for order in orders:
         trial = routes.copy()
-        crosses, added, slots = 0, 0.0, []
-        for k, p in sorted(order):  # type: ignore[misc]
+        crosses, added = 0, 0.0
+        slots: list[tuple[int, FatherSlot]] = []
+        for k, p in sorted(order):
             ch = choices[k]
             h = ch.uav
             r = trial.routes[h]

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,7 +96,7 @@ class EdgeTable:
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
         self._inside: BoolArray | None = None
-        self._structure: tuple[tuple[int, int], tuple] | None = None  # type: ignore[type-arg]
+        self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
         self.add_points(points, zones)
 
     # ------------------------------------------------------------------ public
@@ -303,7 +304,7 @@ class EdgeTable:
         masked per group; cached until points are added."""
         key = (len(self), len(self._point_edges))
         if self._structure is not None and self._structure[0] == key:
-            return self._structure[1]  # type: ignore[no-any-return]
+            return self._structure[1]  # type: ignore[no-any-return,unused-ignore]
         n_nodes = self.vis.n_corners + len(self)
         u, v, w, ptr, blk = self._all_edges()
         n_e = u.shape[0]

@@ -161,13 +161,13 @@ def all_face_candidates(
                    dtype=bool)
     clear[si[~own]] = False
     pts, owner, count = [], [], []
-    for f, (_, _, _, centre, direction, p, q, needed) in enumerate(faces):
+    for f, (_, _, _, centre, direction, fa, fb, needed) in enumerate(faces):
         for c in range(1, max(needed, 1) + 1):
             offs = (np.arange(c) - (c - 1) / 2.0) * spacing
             xy = centre[None, :2] + offs[:, None] * direction[None, :]
-            if p is not None and q is not None:
-                dd = q - p
-                sp = (xy - p) @ dd / float(dd @ dd)
+            if fa is not None and fb is not None:
+                dd = fb - fa
+                sp = (xy - fa) @ dd / float(dd @ dd)
                 if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
                     break
             pts.append(np.c_[xy, np.full(c, centre[2])])

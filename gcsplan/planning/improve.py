@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,7 +85,10 @@ def _units(routes: Routes) -> list[_Unit]:
     return out
 
 
-def _allowed(routes: Routes, u: _Unit, roles: tuple[dict, dict]) -> NDArray[np.bool_]:  # type: ignore[type-arg]
+Roles = tuple[dict[str, int], dict[str, list[tuple[int, int]]]]
+
+
+def _allowed(routes: Routes, u: _Unit, roles: Roles) -> NDArray[np.bool_]:
     """Which UAVs may own unit ``u`` (role rules)."""
     ok = np.ones(routes.m, dtype=bool)
     if u.zone is None:
@@ -100,6 +104,12 @@ def _allowed(routes: Routes, u: _Unit, roles: tuple[dict, dict]) -> NDArray[np.b
         for h, _ in fathers.get(u.zone, []):
             ok[h] = False
     return ok
+
+
+class _Maker(Protocol):
+    """A candidate move: the new routes of the UAVs it changes."""
+
+    def build(self, r: Routes) -> dict[int, list[int]] | None: ...
 
 
 class _Search:
@@ -131,7 +141,7 @@ class _Search:
 
     # -------------------------------------------------------------- candidates
     def candidates(self, improving: bool = True, limit: int | None = None
-                   ) -> list[tuple[float, float, dict[int, list[int]]]]:
+                   ) -> list[tuple[float, float, _Maker]]:
         r, L = self.r, self.r.lengths
         out: list = []  # (new_max, new_sum, make(k) -> maker) per move type
         units = _units(r)
@@ -170,7 +180,7 @@ class _Search:
                 break
         return [(m_, s_, out[g][2](k)) for m_, s_, g, k in merged[:cap]]
 
-    def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):  # type: ignore[no-untyped-def]
+    def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):
         r, d, L = self.r, self.d, self.r.lengths
         uh = np.array([u.uav for u in units])
         f = np.array([r.routes[u.uav][u.start] for u in units])
@@ -210,7 +220,7 @@ class _Search:
 
         return new_max, new_sum, make
 
-    def _swap(self, units: list[_Unit]):  # type: ignore[no-untyped-def]
+    def _swap(self, units: list[_Unit]):
         r, d, L = self.r, self.d, self.r.lengths
         uh = np.array([u.uav for u in units])
         f = np.array([r.routes[u.uav][u.start] for u in units])
@@ -236,7 +246,7 @@ class _Search:
 
         return new_max, new_sum, make
 
-    def _two_opt(self):  # type: ignore[no-untyped-def]
+    def _two_opt(self):
         r, d, L = self.r, self.d, self.r.lengths
         maxs, sums, makers = [], [], []
         for h, route in enumerate(r.routes):
@@ -264,7 +274,7 @@ class _Search:
 
         return np.concatenate(maxs), np.concatenate(sums), make
 
-    def _two_opt_star(self):  # type: ignore[no-untyped-def]
+    def _two_opt_star(self):
         r, d, L = self.r, self.d, self.r.lengths
         owner, gap, pref_before, pref_at, node_before, node_at, last = [], [], [], [], [], [], []
         for h, rt in enumerate(r.routes):

@@ -27,10 +27,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString, Polygon
 
 from ..errors import PlanningError
+from .model import WaypointKind
 from .obstacles import ObstacleField
 from .routes import PointInfo, Routes
 
@@ -45,7 +46,7 @@ class RawWaypoint:
     """A waypoint before timing: ``hold`` is the service time; ``entry_of``/``exit_of`` name
     the zone whose common entry/exit time this waypoint carries."""
 
-    kind: str
+    kind: WaypointKind
     pos: tuple[float, float, float]
     id: str | None = None
     stop: bool = False
@@ -61,7 +62,8 @@ Leg = list[RawWaypoint]
 def _point_waypoint(routes: Routes, p: int, service: Mapping[int, float],
                     modes: Mapping[int, str]) -> RawWaypoint:
     inf = routes.info[p]
-    pos = tuple(float(c) for c in routes.table.points[p])
+    x, y, z = (float(c) for c in routes.table.points[p])
+    pos = (x, y, z)
     if inf.kind == "target":
         return RawWaypoint("target", pos, inf.label, True, inf.zone, float(service.get(p, 0.0)))
     if inf.kind == "father":
@@ -138,8 +140,10 @@ def _cut(
                 wps[j] = replace(new, pos=w.pos)
                 return wps, j
             if w.kind == "father" and new.kind in ("entry", "exit"):
-                key = "entry_of" if new.kind == "entry" else "exit_of"
-                wps[j] = replace(w, **{key: new.zone})
+                if new.kind == "entry":
+                    wps[j] = replace(w, entry_of=new.zone)
+                else:
+                    wps[j] = replace(w, exit_of=new.zone)
                 return wps, j
             raise PlanningError(
                 f"zone {new.zone}: the {new.kind} point coincides with {w.kind} "
@@ -210,7 +214,7 @@ def expand_route(
     routes: Routes,
     h: int,
     slot_xy: Sequence[float],
-    depot: Sequence[float],
+    depot: ArrayLike,
     field: ObstacleField,
     zones: Mapping[str, tuple[Polygon, float, float]],
     service: Mapping[int, float],
@@ -233,9 +237,8 @@ def expand_route(
         poly = routes.table.path(a, b)
         inner = [np.asarray(c) for c in poly[1:-1]]
         if e == 0:
-            inner = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
-            if inner is None:
-                inner = _slot_path(routes, air, b)
+            shifted = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
+            inner = _slot_path(routes, air, b) if shifted is None else shifted
         elif e == n_edges - 1:
             back = _shift_from_depot(inner[::-1], d, air, np.asarray(poly[0]), field, uav, sons)
             inner = _slot_path(routes, air, a) if back is None else back[::-1]

@@ -60,7 +60,7 @@ class Stages:
     """Everything the stages produced, for reports, benchmarks and the trajectory stage."""
 
     scenario: Scenario
-    field: ObstacleField
+    obstacles: ObstacleField
     table: EdgeTable
     routes: Routes
     zones: dict[str, ZoneSpec]
@@ -113,11 +113,13 @@ def stage_edges(scenario: Scenario) -> tuple[ObstacleField, EdgeTable, list[Poin
             )
     _check_points(scenario, field_, members)
     where = {t: z for z, ids in members.items() for t in ids}
-    pts = [scenario.depot.position] + [t.position for t in scenario.targets]
+    pts: list[tuple[float, float, float]] = [scenario.depot.position]
+    pts += [t.position for t in scenario.targets]
     info = [PointInfo("depot")] + [
         PointInfo("target", where.get(t.id), t.id) for t in scenario.targets
     ]
-    zone_of: list[str | None] = [None] + [where.get(t.id) for t in scenario.targets]
+    zone_of: list[str | None] = [None]
+    zone_of += [where.get(t.id) for t in scenario.targets]
     geo = []
     for z in scenario.zones:
         if z.id in members:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -200,7 +201,7 @@ class Routes:
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
         self._events: dict[tuple[int, ...], tuple[str, ...]] = {}
-        self._edge_dist: dict = {}  # type: ignore[type-arg]
+        self._edge_dist: dict[Any, Any] = {}
         self.lengths = np.array([self.route_length(r) for r in self.routes])
 
     # ------------------------------------------------------------------ basics

@@ -16,7 +16,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import PlanningError
@@ -28,7 +28,7 @@ FloatArray = NDArray[np.float64]
 
 
 def slot_positions(
-    depot: Sequence[float],
+    depot: ArrayLike,
     count: int,
     spacing: float,
     field: ObstacleField,
@@ -77,7 +77,7 @@ def _legs_from(
 def assign_slots(
     slots: FloatArray,
     polylines: Sequence[FloatArray],
-    depot: Sequence[float],
+    depot: ArrayLike,
     vertical: float,
 ) -> NDArray[np.intp]:
     """Slot index per UAV: fewest crossings of the slot legs, then the shortest offsets.

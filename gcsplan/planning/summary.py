@@ -17,13 +17,13 @@ Ring = tuple[tuple[float, float], ...]
 
 
 def _ring(coords: object) -> Ring:
-    pts = [(float(x), float(y)) for x, y, *_ in coords]  # type: ignore[attr-defined]
+    pts = [(float(x), float(y)) for x, y, *_ in coords]  # type: ignore[attr-defined,unused-ignore]
     return tuple(pts[:-1]) if len(pts) > 1 and pts[0] == pts[-1] else tuple(pts)
 
 
 def _polygon(poly: Polygon) -> tuple[Ring, tuple[Ring, ...]]:
     if not isinstance(poly, Polygon):  # a MultiPolygon footprint: keep its largest part
-        poly = max(poly.geoms, key=lambda g: g.area)  # type: ignore[attr-defined]
+        poly = max(poly.geoms, key=lambda g: g.area)  # type: ignore[attr-defined,unused-ignore]
     return _ring(poly.exterior.coords), tuple(_ring(h.coords) for h in poly.interiors)
 
 

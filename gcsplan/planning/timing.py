@@ -186,12 +186,12 @@ def time_routes(
     for c in clocks:
         ei = {w.entry_of: i for i, w in enumerate(c.wps) if w.entry_of}
         xi = {w.exit_of: i for i, w in enumerate(c.wps) if w.exit_of}
-        entry_idx.append(ei)  # type: ignore[arg-type]
-        exit_idx.append(xi)  # type: ignore[arg-type]
-        seq = sorted(ei, key=lambda z: ei[z])  # type: ignore[index]
-        events.append(seq)  # type: ignore[arg-type]
+        entry_idx.append(ei)
+        exit_idx.append(xi)
+        seq = sorted(ei, key=lambda z: ei[z])
+        events.append(seq)
         for z in seq:
-            first_s[z] = min(first_s.get(z, np.inf), float(c.s[ei[z]]))  # type: ignore[index]
+            first_s[z] = min(first_s.get(z, np.inf), float(c.s[ei[z]]))
     timings: list[ZoneTiming] = []
     for z in _zone_order(events, first_s):
         son = sons[z]
@@ -250,7 +250,7 @@ def time_routes(
 def _waypoint(w: RawWaypoint, arrival: float, departure: float) -> Waypoint:
     kind = w.kind
     return Waypoint(
-        kind=kind,  # type: ignore[arg-type]
+        kind=kind,
         enu=w.pos,
         arrival=arrival,
         departure=departure,

@@ -264,10 +264,13 @@ class Visibility:
         to the earlier points ``others`` (nodes ``others_first, ...``) if given.
         """
         n = xy.shape[0]
-        parts_u, parts_v, parts_a, parts_b = [], [], [], []
+        parts_u: list[IntArray] = []
+        parts_v: list[IntArray] = []
+        parts_a: list[FloatArray] = []
+        parts_b: list[FloatArray] = []
         if self.n_corners and n:
-            pi, ci = np.meshgrid(np.arange(n), np.arange(self.n_corners), indexing="ij")
-            pi, ci = pi.ravel(), ci.ravel()
+            gi, gc = np.meshgrid(np.arange(n), np.arange(self.n_corners), indexing="ij")
+            pi, ci = gi.ravel(), gc.ravel()
             d = xy[pi] - self.corners[ci]
             ok = _tangent(self.corners[ci], self._prev[ci], self._next[ci], d)
             pi, ci = pi[ok], ci[ok]
@@ -282,8 +285,8 @@ class Visibility:
             parts_a.append(xy[i])
             parts_b.append(xy[j])
         if others is not None and others.shape[0] and n:
-            i, j = np.meshgrid(np.arange(n), np.arange(others.shape[0]), indexing="ij")
-            i, j = i.ravel(), j.ravel()
+            gi, gj = np.meshgrid(np.arange(n), np.arange(others.shape[0]), indexing="ij")
+            i, j = gi.ravel(), gj.ravel()
             parts_u.append(i + first_node)
             parts_v.append(j + others_first)
             parts_a.append(xy[i])

@@ -7,17 +7,22 @@ piecewise polynomial (degree 7, segment times fixed by the schedule) that
 - passes every waypoint at its time, at rest (v = a = j = 0) at the start, the
   end, every launch slot, every ``stop`` waypoint and every hold, and flies
   through the others with continuity up to the sixth derivative;
-- never enters an inflated obstacle or a zone it may not enter (repaired by
-  vertices on the straight path, eq. 10 times, Figure 9);
 - respects |v| <= v_cruise, |v| <= v_chall for the son inside its zone and
-  |a| <= max_acceleration everywhere (repaired by re-timing the intervals
-  between synchronisation points, whose times never move: zone entries and
-  exits and every father waypoint);
+  |a| <= max_acceleration everywhere: an interval between synchronisation
+  points (zone entries and exits and every father waypoint, whose times never
+  move) that breaks a limit is re-timed by an S-curve speed profile within its
+  own total time, with knots of prescribed velocity and acceleration (kind
+  ``vertex``) at the profile's phase changes; a flown-through corner that still
+  breaks a limit becomes a stop;
+- never enters an inflated obstacle or a zone it may not enter (more than
+  ``collision_tolerance``): vertices on the straight path with eq. 10 times
+  (Figure 9), then pinned tangents, then stops where legs hug an inflated wall;
 
 and reports the smallest distance between any two UAVs. A plan that cannot
 meet this raises :class:`~gcsplan.errors.PlanningError`; nothing else reaches the
-exporter. The maths is in :mod:`.minsnap`, the repairs in :mod:`.repair` and
-:mod:`.retime`, the separation in :mod:`.separation`.
+exporter. The maths is in :mod:`.minsnap`, the knots in :mod:`.knots`, the
+repairs in :mod:`.repair`, :mod:`.retime` and :mod:`.speed_profile`, the
+separation in :mod:`.separation`.
 """
 
 from __future__ import annotations
@@ -56,7 +61,8 @@ class TrajectoryParams:
     collision_tolerance : float
         Depth (m) of intrusion into an inflated obstacle that still counts as clear
         (the trajectory then keeps at least ``safety_margin - collision_tolerance``
-        from the obstacle itself); >= 0.
+        from the obstacle itself); samples deeper than half of it are repaired, so
+        that between samples it holds too; >= 0.
     separation_step : float
         Sampling step (s) of the UAV-to-UAV separation check, in (0, 0.1].
     max_collision_passes, max_retimes : int

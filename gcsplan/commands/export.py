@@ -187,6 +187,12 @@ def run(args: argparse.Namespace) -> int:
     print("wrote: " + " ".join(result.files))
     if plan.scenario.attribution:
         print(f"data: {plan.scenario.attribution}")
-    for w in result.warnings:
+    warnings = list(result.warnings)
+    if s.sync == "delays" and s.firmware == "px4":
+        warnings.append(
+            "--sync delays uses time-of-day NAV_DELAYs (param1 -1), which ArduPilot implements; "
+            "check that your PX4 version honours them, or it will not wait at sync points"
+        )
+    for w in warnings:
         print(f"gcsplan: warning: {w}", file=sys.stderr)
     return 0

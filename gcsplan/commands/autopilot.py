@@ -70,6 +70,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="HZ",
         help="GLOBAL_POSITION_INT / LOCAL_POSITION_NED rate (simulated Hz); default 10",
     )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing key file (gcsplan keygen): sign everything and refuse unsigned "
+        "or wrongly signed messages; default the file named by $GCSPLAN_SIGNING_KEY, else none",
+    )
     p.add_argument("--quiet", action="store_true", help="do not print protocol events")
     p.set_defaults(run=run)
 
@@ -95,10 +101,12 @@ def run(args: argparse.Namespace) -> int:
     from mission_export.autopilot.params import DEFAULT_HOME
     from mission_export.clock import ScaledClock
     from mission_export.link.lossy import parse_loss
+    from mission_export.link.signing import SigningParams, resolve_key
 
     if not args.speedup > 0:
         raise ParameterError(f"--speedup: expected a factor > 0, got {args.speedup!r}")
     loss = parse_loss(args.loss) if args.loss is not None else None
+    key = resolve_key(args.signing_key)
     params = VehicleParams(
         sysid=args.sysid,
         flavour=args.flavour,
@@ -108,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
         uplink_loss=loss,
         downlink_loss=loss,
         seed=args.seed,
+        signing=SigningParams(key) if key is not None else None,
     )
     if not args.quiet:
         handler = logging.StreamHandler(sys.stderr)
@@ -120,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _interrupt)
     print(
         f"gcsplan autopilot: {params.flavour} vehicle sysid {params.sysid} on "
-        f"{vehicle.kind}:{vehicle.host}:{vehicle.port}, speedup {args.speedup:g}; Ctrl-C stops",
+        f"{vehicle.kind}:{vehicle.host}:{vehicle.port}, speedup {args.speedup:g}"
+        f"{', signed' if key is not None else ''}; Ctrl-C stops",
         flush=True,
     )
     try:

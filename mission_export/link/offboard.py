@@ -330,7 +330,7 @@ class FleetStreamer:
             try:
                 job.result()
                 s.phase = Phase.FLYING
-                self._event(s, f"engaged ({s.mode_name})")
+                self._event(s, "engaged: offboard and armed")
             except GcsplanError as exc:
                 s.phase = Phase.FAILED
                 failed.append(f"{s.track.name}: {exc}")

@@ -15,14 +15,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
 from ..clock import Clock
-from .command import CommandMachine
+from .command import RESULT_TEXT, CommandMachine
 from .connection import MavConnection, VehicleInfo
 from .mav import mavlink
 from .offboard_source import SetpointTrack
+from .results import CommandError
 from .transfer import run_exchange
 
 __all__ = ["GroundFlavour", "Phase", "VehicleSession", "ground_flavour"]
@@ -30,6 +32,7 @@ __all__ = ["GroundFlavour", "Phase", "VehicleSession", "ground_flavour"]
 M = mavlink
 _CUSTOM = float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 _BLOCK = 256  # setpoint rows evaluated at once
+_WHY_WAIT = 0.3  # link-clock seconds to wait for the STATUSTEXT explaining a refusal
 
 
 @dataclass(frozen=True)
@@ -261,7 +264,16 @@ class VehicleSession:
             machine = CommandMachine(
                 command, params, (self.track.sysid, self.info.compid), self.label, timeout, retries
             )
-            run_exchange(machine, link)
+            try:
+                run_exchange(machine, link)
+            except CommandError as exc:
+                # COMMAND_ACK has no text; the vehicle says why in a STATUSTEXT right after it.
+                why = _statustext(link, min(timeout, _WHY_WAIT))
+                if why is None:
+                    raise
+                raise CommandError(
+                    exc.vehicle, exc.command, exc.result, f"{RESULT_TEXT[exc.result]}: {why}"
+                ) from None
         finally:
             link.close()
 
@@ -276,3 +288,13 @@ class VehicleSession:
     def close(self) -> None:
         """Stop receiving this vehicle's messages."""
         self.monitor.close()
+
+
+def _statustext(link: Any, timeout: float) -> str | None:
+    """The first STATUSTEXT on ``link`` within ``timeout`` seconds of its clock, or None."""
+    deadline = link.clock.monotonic() + timeout
+    while (left := deadline - link.clock.monotonic()) > 0:
+        msg = link.recv(left)
+        if msg is not None and msg.get_type() == "STATUSTEXT":
+            return str(msg.text)
+    return None

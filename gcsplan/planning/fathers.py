@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon
 from shapely.geometry.polygon import orient
@@ -147,8 +148,10 @@ def all_face_candidates(
             sight_b.append(np.array([*(foot - 0.05 * normal), z]))
         if Point(float(b[0]), float(b[1])).within(zone.footprint):
             top = np.array([b[0], b[1], zone.ceiling + offset])
-            faces.append((zone.id, "top", "flyover", top, _long_axis(zone.footprint), None, None,
-                          zone.needed))
+            # several flyover fathers fly parallel tracks: spread them across the zone
+            along = _long_axis(zone.footprint)
+            across = np.array([-along[1], along[0]])
+            faces.append((zone.id, "top", "flyover", top, across, None, None, zone.needed))
             sight_a.append(np.array([b[0], b[1], zone.ceiling + 1e-3]))
             sight_b.append(top)
     out: dict[str, list[FaceCandidate]] = {zone.id: [] for zone in zones}
@@ -169,6 +172,10 @@ def all_face_candidates(
                 dd = fb - fa
                 sp = (xy - fa) @ dd / float(dd @ dd)
                 if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
+                    break
+            else:  # over the top: every point at least a metre inside the footprint
+                zone_fp = next(z.footprint for z in zones if z.id == faces[f][0])
+                if not bool(shapely.contains_xy(zone_fp.buffer(-1.0), xy[:, 0], xy[:, 1]).all()):
                     break
             pts.append(np.c_[xy, np.full(c, centre[2])])
             owner += [f] * c

@@ -6,7 +6,7 @@ that face. A father hovering there would have its son pass within a metre of it
 (or through it) at the very moment it arrives. Once the routes are final, each
 father point that lies closer than ``clearance`` (3D, default two safety
 margins) to its son's path from the waypoint before the zone to the one after it
-slides along its face (a top point along the zone's long axis) to the nearest
+slides along its face (a top point across the zone) to the nearest
 position that keeps that clearance, stays in front of the face, is free of
 obstacles, keeps ``spacing`` from the zone's other fathers and does not make the
 father's path cross another route; if its own face has no such position, the
@@ -46,10 +46,10 @@ def _son_path(routes: Routes, zone: str) -> FloatArray | None:
 
 def _face_axis(footprint: Polygon, point: FloatArray, face: str) -> tuple[FloatArray, float, float]:
     """Unit direction along the face and the admissible offset range (m) from ``point``."""
-    if face == "top":
+    if face == "top":  # across the zone: flyover fathers keep parallel tracks
         rect = np.asarray(footprint.minimum_rotated_rectangle.exterior.coords, dtype=float)[:3]
         e1, e2 = rect[1] - rect[0], rect[2] - rect[1]
-        e = e1 if np.linalg.norm(e1) >= np.linalg.norm(e2) else e2
+        e = e2 if np.linalg.norm(e1) >= np.linalg.norm(e2) else e1
         axis = e / max(float(np.linalg.norm(e)), 1e-12)
         c = np.asarray(footprint.exterior.coords, dtype=float)[:, :2]
         s = (c - point[:2]) @ axis

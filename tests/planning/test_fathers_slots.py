@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from shapely.geometry import Point, box
@@ -12,6 +14,7 @@ from gcsplan.planning.pipeline import plan_routes
 from gcsplan.planning.plan_io import load_plan, save_plan
 from gcsplan.planning.slots import slot_positions
 from gcsplan.scenario.load import load_scenario
+from gcsplan.scenario.model import Prism
 
 
 def test_faces_against_a_building_are_closed(scenario_factory):
@@ -131,3 +134,30 @@ def test_enclosed_zone_is_served_by_a_flyover_father(scenario_factory):
     for w in (ent, ext):
         assert fp.exterior.distance(Point(w.enu[0], w.enu[1])) < 1e-6
         assert w.enu[2] > zone[4]
+
+
+@pytest.mark.parametrize("roof", [False, True])
+def test_father_is_kept_off_the_sons_way_in(roof, scenario_factory):
+    """A son flying straight at the face's centre does not pass its hovering father
+    (with a roof over the zone, the only open face is the one the son comes through)."""
+    zone = (40.0, -15.0, 70.0, 15.0, 25.0)
+    walls = [(10.0, -40.0, 40.0, 40.0, 80.0), (70.0, -40.0, 100.0, 40.0, 80.0),
+             (40.0, 15.0, 70.0, 40.0, 80.0)]
+    sc = scenario_factory([(55.0, 0.0, 12.0)], zones=[(zone, 1)], buildings=walls, uavs=2,
+                          depot=(55.0, -90.0, 12.0))
+    if roof:
+        cover = Prism("roof", "building", box(35.0, -20.0, 75.0, 20.0), 30.0, 40.0)
+        sc = replace(sc, obstacles=(*sc.obstacles, cover))
+    plan = plan_routes(sc)
+    if roof:
+        assert plan.zone("z0").fathers[0].mode == "hover"
+        assert plan.metrics["fathers_moved"] == 1
+    (father,) = plan.zone("z0").fathers
+    son = plan.uav(plan.zone("z0").son)
+    p = np.array([w.enu for w in son.waypoints])
+    a, b = p[:-1], p[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", np.asarray(father.point) - a, d)
+                / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
+    gap = np.linalg.norm(a + t[:, None] * d - np.asarray(father.point), axis=1).min()
+    assert gap >= 2 * sc.planning.safety_margin - 1e-6

@@ -13,7 +13,7 @@ from gcsplan.planning.obstacles import ObstacleField
 from gcsplan.planning.pipeline import plan_routes
 from gcsplan.planning.plan_io import plan_to_dict
 
-SEEDS = range(10)
+SEEDS = range(16)
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,8 @@ def plans(city_factory):
     """(scenario, plan) for seeded random cities, flat and with varied altitudes."""
     out = []
     for seed in SEEDS:
-        sc = city_factory(seed, n_targets=10, uavs=4, altitude=(12.0, 45.0) if seed % 2 else 20.0)
+        sc = city_factory(seed, n_targets=10, uavs=3 + seed % 3,
+                          altitude=(12.0, 45.0) if seed % 2 else 20.0)
         out.append((sc, plan_routes(sc)))
     return out
 

@@ -84,7 +84,7 @@ class SetpointTrack:
         hh = h[:, None]
         out[:, 0:3] = _hermite(sp.pos[i], sp.vel[i], sp.pos[i + 1], sp.vel[i + 1], s, hh)
         out[:, 3:6] = _hermite(sp.vel[i], sp.acc[i], sp.vel[i + 1], sp.acc[i + 1], s, hh)
-        out[:, 6:9] = sp.acc[i] + s * (sp.acc[i + 1] - sp.acc[i])
+        out[:, 6:9] = (1.0 - s) * sp.acc[i] + s * sp.acc[i + 1]
         dyaw = np.angle(np.exp(1j * (sp.yaw[i + 1] - sp.yaw[i])))
         out[:, 9] = np.angle(np.exp(1j * (sp.yaw[i] + s[:, 0] * dyaw)))
         outside = (t < ts[0]) | (t > ts[-1])

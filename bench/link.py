@@ -4,8 +4,9 @@
 
 1. A mission of ``--items`` items is uploaded to MAVSDK's ``MissionRawServer`` (a vehicle-side
    implementation in C++) by our client and by MAVSDK's ``mission_raw`` client, side by side in
-   one run, on a clean loopback link and through a lossy UDP proxy dropping ``--loss`` of the
-   datagrams each way (same seeds for both clients). Both sides use their default timeouts.
+   one run, on a clean loopback link (straight to the server) and through a lossy UDP proxy (in
+   its own process) dropping ``--loss`` of the datagrams each way, same seeds for both clients.
+   Both sides use their default timeouts. The server is MAVSDK in this process.
    "ours" is the protocol upload alone (what MAVSDK's client does); "ours + verify" adds the
    read-back and comparison that ``gcsplan upload`` always does.
 2. ``--fleet`` simulated autopilots (one process, real time) each get a ``--fleet-items`` mission
@@ -17,12 +18,15 @@ Times are wall-clock seconds (median, min and max over the runs).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import multiprocessing
 import platform
 import socket
 import statistics
 import time
 from dataclasses import replace
+from typing import Any
 
 import mavsdk
 from mavsdk import ComponentType, Configuration, Mavsdk
@@ -112,6 +116,32 @@ class MavsdkServerVehicle:
         self.mavsdk.destroy()
 
 
+def _proxy_main(port: int, drop: float, seed: int, conn: Any) -> None:
+    """Child process: a lossy proxy in front of ``port`` until told to stop."""
+    with LossyUdpProxy(("127.0.0.1", port), LossParams(drop=drop), seed=seed).start() as proxy:
+        conn.send(proxy.url)
+        conn.recv()
+
+
+class ProxyProcess:
+    """A lossy UDP proxy in its own process, so that its relaying takes no time (or GIL) from
+    the client being measured."""
+
+    def __init__(self, port: int, drop: float, seed: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_proxy_main, args=(port, drop, seed, child), daemon=True)
+        self._proc.start()
+        self.url: str = self._conn.recv()
+
+    def __enter__(self) -> ProxyProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._conn.send("stop")
+        self._proc.join(timeout=5)
+
+
 def ours_upload(url: str, items: list[MissionItem], verify: bool) -> tuple[float, bool]:
     with MavConnection(url) as conn:
         info = conn.wait_vehicle(1, timeout=10)
@@ -193,14 +223,14 @@ def bench_mavsdk(n: int, runs: int, loss: float) -> None:
             }
             for run in range(runs):
                 for name in results:
-                    params = LossParams(drop=p)
-                    with LossyUdpProxy(
-                        ("127.0.0.1", vehicle.port), params, seed=run
-                    ).start() as proxy:
+                    with contextlib.ExitStack() as stack:
+                        url = f"udpout:127.0.0.1:{vehicle.port}"  # clean: straight to the server
+                        if p > 0:
+                            url = stack.enter_context(ProxyProcess(vehicle.port, p, run)).url
                         if name == "MAVSDK":
-                            results[name].append(mavsdk_upload(proxy.url, items))
+                            results[name].append(mavsdk_upload(url, items))
                         else:
-                            results[name].append(ours_upload(proxy.url, items, name != "ours"))
+                            results[name].append(ours_upload(url, items, name != "ours"))
                     time.sleep(0.6)  # let the server's transfer state time out before the next
             for name, r in results.items():
                 print(row(name, link_name, r))

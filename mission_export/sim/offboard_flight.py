@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import threading
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from typing import Any
 
@@ -42,11 +42,7 @@ from .clock import WarpClock
 from .fleet_run import SimFleet
 from .takeoff import TakeoffRate
 
-__all__ = ["PacedWarpClock", "fly_offboard", "pace"]
-
-#: Real seconds a vehicle may hold simulated time without hearing a setpoint before its hold
-#: is dropped (its link is cut; the simulation goes on and its failsafe acts).
-_CUT_REAL_S = 0.5
+__all__ = ["PacedWarpClock", "VehiclePacing", "fly_offboard", "pace"]
 
 
 class PacedWarpClock(WarpClock):
@@ -149,8 +145,7 @@ def fly_offboard(sim: SimFleet, params: StreamParams | None = None) -> list[int]
     for v in vehicles:
         _full_climb(v)
     sim.warp()
-    clock = pace(sim.clock)
-    stopped: set[int] = set()  # sysids no longer streamed to: they do not hold the clock
+    pacing = VehiclePacing(pace(sim.clock), vehicles, p.rate)
 
     def started(t0: float) -> None:
         # Mission time 0 on the fleet clock's POSIX time line, as mark_start() would say.
@@ -164,19 +159,9 @@ def fly_offboard(sim: SimFleet, params: StreamParams | None = None) -> list[int]
         sim.recorder.pump()
         if sim.start_utc is not None:
             sim.progress.update(sim.params.status_interval)
-        for s in streamer.sessions if streamer is not None else ():
-            if not s.streaming and s.track.sysid not in stopped:
-                stopped.add(s.track.sysid)
-                clock.hold(math.inf, ("vehicle", s.track.sysid))
-        for key, waited in clock.holding().items():
-            if isinstance(key, tuple) and key[0] == "vehicle" and waited > _CUT_REAL_S:
-                clock.hold(math.inf, key)  # it hears nothing: a cut link, not a busy machine
+        if streamer is not None:
+            pacing.poll(s.track.sysid for s in streamer.sessions if not s.streaming)
 
-    originals = {v.sysid: v.handlers["SET_POSITION_TARGET_LOCAL_NED"] for v in vehicles}
-    for v in vehicles:
-        v.handlers["SET_POSITION_TARGET_LOCAL_NED"] = _holding(
-            v, originals[v.sysid], clock, p, stopped
-        )
     try:
         streamer = FleetStreamer(
             tracks,
@@ -190,10 +175,7 @@ def fly_offboard(sim: SimFleet, params: StreamParams | None = None) -> list[int]
         )
         report = streamer.run()
     finally:
-        for v in vehicles:
-            with v.lock:
-                v.handlers["SET_POSITION_TARGET_LOCAL_NED"] = originals[v.sysid]
-            clock.hold(math.inf, ("vehicle", v.sysid))
+        pacing.close()
     for line in report.lines():
         sim.progress.say(line)
     if report.aborted:
@@ -212,21 +194,53 @@ def _full_climb(vehicle: Any) -> None:
             vehicle.step_hooks.remove(hook)
 
 
-def _holding(
-    vehicle: Any,
-    handler: Callable[[Any], None],
-    clock: PacedWarpClock,
-    p: StreamParams,
-    stopped: set[int],
-) -> Callable[[Any], None]:
-    """The vehicle's setpoint handler, and then: time may not run more than two ticks past
-    the last setpoint this vehicle has processed (a starved vehicle loop makes time wait)."""
-    lead = 2.0 / p.rate
-    key = ("vehicle", vehicle.sysid)
+class VehiclePacing:
+    """Hold a :class:`PacedWarpClock` at most ``2 / rate`` past the last setpoint each vehicle
+    has processed (wrapping their SET_POSITION_TARGET_LOCAL_NED handlers).
 
-    def on_setpoint(msg: Any) -> None:
-        handler(msg)
-        if vehicle.sysid not in stopped:
-            clock.hold(vehicle.now() + lead, key)
+    :meth:`poll` (call it often) drops the hold of the vehicles named (no longer streamed to)
+    and of any vehicle that has held time for ``cut_after`` real seconds without a setpoint
+    (its link is cut: the simulation goes on, and its failsafe acts). :meth:`close` restores
+    the handlers and drops every hold.
+    """
 
-    return on_setpoint
+    def __init__(
+        self, clock: PacedWarpClock, vehicles: list[Any], rate: float, cut_after: float = 0.5
+    ) -> None:
+        self.clock = clock
+        self.vehicles = list(vehicles)
+        self.lead = 2.0 / rate
+        self.cut_after = cut_after
+        self.stopped: set[int] = set()
+        self._originals: dict[int, Callable[[Any], None]] = {}
+        for v in self.vehicles:
+            with v.lock:
+                self._originals[v.sysid] = v.handlers["SET_POSITION_TARGET_LOCAL_NED"]
+                v.handlers["SET_POSITION_TARGET_LOCAL_NED"] = self._wrap(v)
+
+    def _wrap(self, vehicle: Any) -> Callable[[Any], None]:
+        handler, key = self._originals[vehicle.sysid], ("vehicle", vehicle.sysid)
+
+        def on_setpoint(msg: Any) -> None:
+            handler(msg)
+            if vehicle.sysid not in self.stopped:
+                self.clock.hold(vehicle.now() + self.lead, key)
+
+        return on_setpoint
+
+    def poll(self, not_streamed: Iterable[int] = ()) -> None:
+        """Drop the holds of vehicles no longer streamed to, or that hear nothing."""
+        for sysid in not_streamed:
+            if sysid not in self.stopped:
+                self.stopped.add(sysid)
+                self.clock.hold(math.inf, ("vehicle", sysid))
+        for key, waited in self.clock.holding().items():
+            if isinstance(key, tuple) and key[0] == "vehicle" and waited > self.cut_after:
+                self.clock.hold(math.inf, key)
+
+    def close(self) -> None:
+        """Restore the handlers and drop every vehicle's hold."""
+        for v in self.vehicles:
+            with v.lock:
+                v.handlers["SET_POSITION_TARGET_LOCAL_NED"] = self._originals[v.sysid]
+            self.clock.hold(math.inf, ("vehicle", v.sysid))

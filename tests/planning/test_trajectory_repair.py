@@ -94,8 +94,9 @@ def test_random_routes_meet_every_limit(seed: int) -> None:
     v, a, limit = _dense_check(result, result.knots)
     assert np.all(v <= limit + 1e-9)
     assert np.all(a <= A_MAX + 1e-9)
-    assert result.max_speed == pytest.approx(v.max(), rel=1e-3)
-    assert result.max_acceleration == pytest.approx(a.max(), rel=1e-2)
+    assert v.max() <= result.max_speed * (1 + 1e-9)  # refined peaks, at least every sample
+    assert a.max() <= result.max_acceleration * (1 + 1e-9)
+    assert result.max_speed == pytest.approx(v.max(), rel=1e-2)
 
 
 def test_planner_mean_speed_alone_breaks_the_limit() -> None:

@@ -103,8 +103,9 @@ def test_son_and_fathers_in_their_zones_on_time(flights, name: str, flavour: str
 
 
 @pytest.mark.xfail(
-    reason="exporter: straight chords between mission waypoints cut up to 1.5 m into inflated "
-    "obstacles (chord placement keeps the tolerance to the polynomial, not the clearance)",
+    reason="exporter: straight legs between mission waypoints enter inflated obstacles (chords "
+    "keep the tolerance to the polynomial, not the clearance: up to 1.5 m; the leg from where "
+    "the items leave a sloped descent at 2.5 m to the slot: 7 m into a building)",
     strict=False,
 )
 @pytest.mark.parametrize(("name", "flavour"), CASES)

@@ -84,6 +84,12 @@ class PacedWarpClock(WarpClock):
             return self._held
         return t
 
+    def sleep(self, seconds: float) -> None:
+        """Sleep ``seconds`` of simulated time at the current speedup (a hold may make the
+        clock show less time passed)."""
+        if seconds > 0:
+            _time.sleep(seconds / self._pace[2])
+
     def monotonic(self) -> float:
         """Simulated seconds since the clock was made, never past the hold."""
         with self._pace_lock:

@@ -218,12 +218,10 @@ class OffboardController:
             return "no offboard setpoints"
         age = now - self.last.t
         if age > 1.0 / p.min_rate:
-            return f"no offboard setpoints for {age:.1f} s"
+            return f"setpoints stopped {age:.1f} s ago"
         if now - self.stream_since < p.engage_after:
-            return (
-                f"offboard setpoints for {now - self.stream_since:.1f} s only "
-                f"(need {p.engage_after:g} s)"
-            )
+            # Short enough for a STATUSTEXT (50 characters) with the "mode ... denied: " head.
+            return f"setpoints for {now - self.stream_since:.1f} s of {p.engage_after:g} s"
         return None
 
     def _arm(self, arm: Any, v: Vehicle, c: CommandRequest) -> Outcome:

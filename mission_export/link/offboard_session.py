@@ -32,7 +32,6 @@ __all__ = ["GroundFlavour", "Phase", "VehicleSession", "ground_flavour"]
 M = mavlink
 _CUSTOM = float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 _BLOCK = 256  # setpoint rows evaluated at once
-_WHY_WAIT = 0.3  # link-clock seconds to wait for the STATUSTEXT explaining a refusal
 
 
 @dataclass(frozen=True)
@@ -260,6 +259,9 @@ class VehicleSession:
     ) -> None:
         """COMMAND_LONG until its COMMAND_ACK; raises CommandError or TransferTimeout."""
         link = self.connection.vehicle(self.track.sysid, self.info.compid, self.label)
+        # A second subscriber queues what the vehicle says meanwhile: the exchange consumes the
+        # messages it is fed, and the STATUSTEXT that explains a refusal follows the ACK.
+        said = self.connection.vehicle(self.track.sysid, self.info.compid, self.label)
         try:
             machine = CommandMachine(
                 command, params, (self.track.sysid, self.info.compid), self.label, timeout, retries
@@ -268,7 +270,7 @@ class VehicleSession:
                 run_exchange(machine, link)
             except CommandError as exc:
                 # COMMAND_ACK has no text; the vehicle says why in a STATUSTEXT right after it.
-                why = _statustext(link, min(timeout, _WHY_WAIT))
+                why = _statustext(said, timeout)
                 if why is None:
                     raise
                 raise CommandError(
@@ -276,6 +278,7 @@ class VehicleSession:
                 ) from None
         finally:
             link.close()
+            said.close()
 
     def set_mode(self, mode: tuple[float, float], timeout: float, retries: int) -> None:
         """MAV_CMD_DO_SET_MODE to a (param2, param3) mode of :attr:`flavour`."""

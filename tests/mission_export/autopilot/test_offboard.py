@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -108,12 +109,12 @@ def test_offboard_refused_without_a_stream(harness: Any) -> None:
     h = harness()
     assert h.v.set_mode(FlightMode.OFFBOARD) == "mode OFFBOARD denied: no offboard setpoints"
     h.run(0.5, still((0, 0, 0)))
-    assert "only" in (h.v.set_mode(FlightMode.OFFBOARD) or "")
+    assert re.search(r"setpoints for 0\.\d s of 1 s", h.v.set_mode(FlightMode.OFFBOARD) or "")
     h.run(0.7, still((0, 0, 0)))
     assert h.v.set_mode(FlightMode.OFFBOARD) is None and h.v.mode == FlightMode.OFFBOARD
     h.v.set_mode(FlightMode.HOLD)
     h.run(0.8)
-    assert "no offboard setpoints for" in (h.v.set_mode(FlightMode.OFFBOARD) or "")
+    assert "setpoints stopped 0.8 s ago" in (h.v.set_mode(FlightMode.OFFBOARD) or "")
     assert h.v.mode == FlightMode.HOLD
 
 
@@ -127,7 +128,7 @@ def test_arming_in_offboard_needs_the_stream(harness: Any) -> None:
     result, why = handler(
         h.v, CommandRequest(M.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0), (255, 190))
     )
-    assert result == M.MAV_RESULT_DENIED and "no offboard setpoints" in why
+    assert result == M.MAV_RESULT_DENIED and "setpoints stopped" in why
     assert not h.v.armed
 
 

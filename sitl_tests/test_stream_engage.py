@@ -1,0 +1,98 @@
+"""Engaging offboard over UDP: refused without a running stream; a refusal grounds the fleet."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import pytest
+
+from mission_export.autopilot import Fleet, FlightMode, VehicleParams
+from mission_export.link.mav import mavlink as M
+from mission_export.link.offboard import FleetStreamer, StreamParams
+from mission_export.link.offboard_source import track_through
+from sitl_tests.pymav_ground import running_vehicle
+
+SPEEDUP = 2.0
+OFFBOARD = (float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), 6.0, 0.0)  # PX4 main mode 6
+PX4_OFFBOARD_CUSTOM = 6 << 16
+
+
+def stream(g: Any, seconds: float, rate: float = 20.0) -> None:
+    """Send hold-here setpoints at ``rate`` Hz of the vehicle's clock for ``seconds``."""
+    end = time.monotonic() + seconds / SPEEDUP
+    while time.monotonic() < end:
+        g.mav.set_position_target_local_ned_send(
+            0, g.target, 1, M.MAV_FRAME_LOCAL_NED, 0x0800, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+        time.sleep(1.0 / rate / SPEEDUP)
+
+
+def set_offboard(g: Any) -> tuple[int, str | None]:
+    """DO_SET_MODE to OFFBOARD: the ACK's result and the STATUSTEXT that explains a refusal."""
+    g.drain()
+    ack = g.command(M.MAV_CMD_DO_SET_MODE, *OFFBOARD)
+    assert ack is not None
+    text = None
+    if ack.result != M.MAV_RESULT_ACCEPTED:
+        st = g.recv("STATUSTEXT", 2.0)
+        text = st.text if st is not None else None
+    return int(ack.result), text
+
+
+def heartbeat_mode(g: Any) -> int:
+    g.drain()
+    hb = g.recv("HEARTBEAT", 3.0, lambda m: m.get_srcSystem() == g.target)
+    assert hb is not None
+    return int(hb.custom_mode)
+
+
+def test_offboard_refused_until_setpoints_have_streamed_for_a_second() -> None:
+    """No setpoints: DENIED, with the reason, and the vehicle stays in HOLD; after 0.5 s of
+    stream still DENIED; after 1.5 s ACCEPTED (HEARTBEAT says OFFBOARD); with the stream
+    stopped, arming in OFFBOARD is DENIED and the vehicle stays disarmed."""
+    params = VehicleParams(position_rate=5.0)
+    with running_vehicle(params, speedup=SPEEDUP) as (vehicle, g):
+        result, why = set_offboard(g)
+        assert result == M.MAV_RESULT_DENIED and why is not None
+        assert "no offboard setpoints" in why
+        assert heartbeat_mode(g) != PX4_OFFBOARD_CUSTOM
+        stream(g, 0.5)
+        result, why = set_offboard(g)
+        assert result == M.MAV_RESULT_DENIED and why is not None and "setpoints for" in why
+        stream(g, 1.5)
+        assert set_offboard(g) == (M.MAV_RESULT_ACCEPTED, None)
+        assert heartbeat_mode(g) == PX4_OFFBOARD_CUSTOM
+        time.sleep(1.0 / SPEEDUP)  # the stream has stopped: 1 s of silence
+        ack = g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack is not None and ack.result == M.MAV_RESULT_DENIED
+        g.drain()
+        hb = g.recv("HEARTBEAT", 3.0)
+        assert hb is not None and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        with vehicle.lock:
+            assert not vehicle.armed
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_one_refusal_grounds_the_whole_fleet(flavour: str) -> None:
+    """If one vehicle refuses offboard, the streamer reports its reason and nobody takes off:
+    the vehicles that had armed are disarmed again and none left the ground."""
+    fleet = Fleet.launch(3, VehicleParams(flavour=flavour, trace_interval=0.1), speedup=10.0)
+    try:
+        refuse = fleet.by_sysid(2)
+        with refuse.lock:
+            mode = FlightMode.OFFBOARD if flavour == "px4" else FlightMode.GUIDED
+            refuse.mode_guards[mode] = lambda v: "preflight check failed"
+        pts = [(0, 0, 0), (0, 0, -5), (20, 0, -5), (20, 0, 0)]
+        tracks = [track_through(i + 1, pts, [4.0, 6.0, 4.0]) for i in range(3)]
+        report = FleetStreamer(tracks, fleet.urls, StreamParams(), fleet.clock).run()
+        assert report.aborted is not None and "preflight check failed" in report.aborted
+        assert "nobody took off" in report.aborted and not report.ok
+        for v in fleet.vehicles:
+            with v.lock:
+                assert not v.armed, v.sysid
+                assert max(row[3] for row in v.trace) == 0.0, v.sysid  # z, ENU metres
+                kinds = [k for _, k, _ in v.events if k in ("armed", "disarmed")]
+            assert kinds in ([], ["armed", "disarmed"]), (v.sysid, kinds)
+    finally:
+        fleet.stop()

@@ -275,9 +275,15 @@ class FleetStreamer:
 
     def _signing_hint(self, url: str) -> str:
         signer = getattr(self._connections[url].mavfile, "gcsplan_signer", None)
-        if signer is None or not signer.rejected:
+        if signer is None:
             return ""
-        return f" ({signer.rejected} packets refused by signing: does the vehicle have the key?)"
+        if signer.rejected:
+            return (
+                f" ({signer.rejected} packets from it refused by signing: does the vehicle "
+                "have the same key?)"
+            )
+        # A vehicle that refuses our packets never learns our address, so it says nothing.
+        return " (signing is on: a vehicle with another key, or none, ignores us)"
 
     # ----------------------------------------------------------------- streaming
     def _tick(self, k: int) -> None:

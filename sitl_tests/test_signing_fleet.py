@@ -92,7 +92,7 @@ def test_stream_with_another_key_cannot_connect() -> None:
         streamer = FleetStreamer(
             tracks, fleet.urls, params, fleet.clock, signing=SigningParams(OTHER)
         )
-        with pytest.raises(LinkError, match=r"no heartbeat .* signing is on"):
+        with pytest.raises(LinkError, match=r"no heartbeat .* \(signing is on"):
             streamer.run()
         with fleet.vehicles[0].lock:
             assert not fleet.vehicles[0].armed

@@ -17,7 +17,7 @@ import sys
 __all__ = ["register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
     """Declare the subcommand and its arguments."""
     p = sub.add_parser(
         "stream",

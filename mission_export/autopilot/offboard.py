@@ -229,7 +229,7 @@ class OffboardController:
             why = self.not_streaming()
             if why and c.int_param(2) != FORCE_MAGIC:
                 return (M.MAV_RESULT_DENIED, f"arming denied: {why}")
-        return arm(v, c)  # type: ignore[no-any-return]
+        return arm(v, c)
 
     # ----------------------------------------------------------------- following
     def following(self) -> bool:

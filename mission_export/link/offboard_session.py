@@ -192,7 +192,7 @@ class VehicleSession:
     def row(self, k: int, k0: int | None, rate: float) -> list[float]:
         """The setpoint row of tick ``k`` when t = 0 is tick ``k0`` (None: not started)."""
         if self.hold_row is not None:
-            return self.hold_row.tolist()  # type: ignore[no-any-return]
+            return self.hold_row.tolist()
         if k0 is None:
             return self._first
         j = k - k0

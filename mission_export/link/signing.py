@@ -128,14 +128,14 @@ class SigningParams:
         return SigningParams(self.key, link_id, self.new_stream_window, self.allow_unsigned)
 
 
-class _ClockedSigning(mavlink.MAVLinkSigning):  # type: ignore[misc]
+class _ClockedSigning(mavlink.MAVLinkSigning):
     """pymavlink's signing state whose outgoing timestamp never falls behind the wall clock."""
 
     def __init__(self, clock: Clock) -> None:
         super().__init__()
         self._clock = clock
 
-    @property  # type: ignore[override]
+    @property
     def timestamp(self) -> int:
         return max(self._stored, signing_timestamp(self._clock.time()))
 

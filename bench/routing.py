@@ -170,18 +170,28 @@ def partition_milp(cost: np.ndarray, n: int, m: int, minmax: bool) -> tuple[floa
         res = milp(c, constraints=cons, integrality=np.ones(k), bounds=(0, 1))
         chosen = [int(masks[i]) for i in np.flatnonzero(res.x > 0.5)]
         return float(res.fun), chosen
-    # variables: y (k), z; min z; z >= c_S y_S
+    # variables: y (k), z; min z; z >= c_S y_S. Valid cuts keep the LP bound tight:
+    # m z >= the total length, and z >= the cost of the tour through each target.
     obj = np.r_[np.zeros(k), 1.0]
     a_cover = np.c_[cover, np.zeros(n)]
     a_count = np.r_[np.ones(k), 0.0][None, :]
     a_max = np.c_[np.diag(c), -np.ones(k)]
+    a_avg = np.r_[c, -float(m)][None, :]
+    # the tour through target i is the one column covering i: its cost is at most z
+    a_tour = np.c_[cover * c[None, :], -np.ones(n)]
+    single = max(cost[1 << i] for i in range(n))
     cons = [
         LinearConstraint(a_cover, 1, 1),
         LinearConstraint(a_count, 0, m),
         LinearConstraint(a_max, -np.inf, 0),
+        LinearConstraint(a_avg, -np.inf, 0),
+        LinearConstraint(a_tour, -np.inf, 0),
     ]
     res = milp(obj, constraints=cons, integrality=np.r_[np.ones(k), 0.0],
                bounds=(np.zeros(k + 1), np.r_[np.ones(k), np.inf]))
+    if res.x is None:  # pragma: no cover - HiGHS always solves these small models
+        raise RuntimeError(f"min-max MILP failed: {res.message}")
+    assert res.x[-1] >= single - 1e-6
     chosen = [int(masks[i]) for i in np.flatnonzero(res.x[:k] > 0.5)]
     return float(res.x[-1]), chosen
 

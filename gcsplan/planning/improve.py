@@ -3,8 +3,9 @@
 Moves, all evaluated with numpy over every candidate at once from the edge-cost
 matrix:
 
-- **relocate** a unit (a target, a father point, or a son's whole block of zone
-  targets, either way round) to any open position of any route;
+- **relocate** a unit (a target, a chain of two or three targets, a father point,
+  or a son's whole block of zone targets, either way round) to any open position
+  of any route (or-opt);
 - **swap** two units of different routes;
 - **2-opt** inside a route (reverse a stretch);
 - **2-opt\\*** between two routes (exchange their tails).
@@ -19,6 +20,7 @@ in order of their objective until one passes the checks.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 from typing import Protocol
@@ -43,10 +45,12 @@ _EPS = 1e-6
 
 @dataclass(frozen=True)
 class ImproveParams:
-    """Limits of the local search: iterations, candidates tried per iteration, seconds."""
+    """Limits of the local search: rounds, feasibility checks per round, how many times a
+    fruitless round may look further, and an optional wall-clock limit (seconds)."""
 
     max_iterations: int = 400
     tries_per_iteration: int = 40
+    wider_rounds: int = 2
     time_limit: float | None = None
     """Seconds; None (the default) keeps the result independent of the machine's speed."""
 
@@ -82,7 +86,18 @@ def _units(routes: Routes) -> list[_Unit]:
             out.append(_Unit(h, i, i, inf.zone if inf.kind == "father" else None,
                              inf.kind == "father"))
             i += 1
-    return out
+    # or-opt: chains of two and three consecutive free targets move together
+    chains = []
+    for k in range(len(out)):
+        for length in (2, 3):
+            last = k + length - 1
+            if last >= len(out):
+                break
+            part = out[k : last + 1]
+            if all(u.uav == out[k].uav and u.zone is None and u.start == u.end for u in part) \
+                    and all(b.start == a.end + 1 for a, b in itertools.pairwise(part)):
+                chains.append(_Unit(out[k].uav, out[k].start, out[last].end, None, False))
+    return out + chains
 
 
 Roles = tuple[dict[str, int], dict[str, list[tuple[int, int]]]]
@@ -145,9 +160,14 @@ class _Search:
         r, L = self.r, self.r.lengths
         out: list = []  # (new_max, new_sum, make(k) -> maker) per move type
         units = _units(r)
+        single = [u for u in units if u.start == u.end or u.zone is not None]
+        chains = [u for u in units if u.start != u.end and u.zone is None]
         gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
-        if units and gaps:
-            out.append(self._relocate(units, gaps))
+        if single and gaps:
+            out.append(self._relocate(single, gaps))
+        if chains and gaps:
+            out.append(self._relocate(chains, gaps))
+        if units:
             out.append(self._swap(units))
         out.append(self._two_opt())
         out.append(self._two_opt_star())
@@ -180,13 +200,36 @@ class _Search:
                 break
         return [(m_, s_, out[g][2](k)) for m_, s_, g, k in merged[:cap]]
 
+    def _unit_arrays(self, units: list[_Unit]) -> tuple[NDArray[np.intp], ...]:
+        """Per unit: UAV, first and last point, the points before and after, and its own
+        length (from per-route prefix sums), all as arrays."""
+        r, d = self.r, self.d
+        pref = []
+        for rt in r.routes:
+            ra = np.asarray(rt)
+            pref.append(np.concatenate([[0.0], np.cumsum(d[ra[:-1], ra[1:]])]))
+        uh = np.array([u.uav for u in units], dtype=np.intp)
+        st = np.array([u.start for u in units], dtype=np.intp)
+        en = np.array([u.end for u in units], dtype=np.intp)
+        flat = [np.asarray(rt) for rt in r.routes]
+        f = np.array([flat[h][a] for h, a in zip(uh, st, strict=True)], dtype=np.intp)
+        last = np.array([flat[h][b] for h, b in zip(uh, en, strict=True)], dtype=np.intp)
+        prv = np.array([flat[h][a - 1] for h, a in zip(uh, st, strict=True)], dtype=np.intp)
+        nxt = np.array([flat[h][b + 1] for h, b in zip(uh, en, strict=True)], dtype=np.intp)
+        inner = np.array([pref[h][b] - pref[h][a] for h, a, b in zip(uh, st, en, strict=True)])
+        return uh, f, last, prv, nxt, inner
+
+    def _allowed_matrix(self, units: list[_Unit]) -> NDArray[np.bool_]:
+        roles = self.r.summary_roles()
+        ok = np.ones((len(units), self.r.m), dtype=bool)
+        for k, u in enumerate(units):
+            if u.zone is not None:
+                ok[k] = _allowed(self.r, u, roles)
+        return ok
+
     def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):
         r, d, L = self.r, self.d, self.r.lengths
-        uh = np.array([u.uav for u in units])
-        f = np.array([r.routes[u.uav][u.start] for u in units])
-        last = np.array([r.routes[u.uav][u.end] for u in units])
-        prv = np.array([r.routes[u.uav][u.start - 1] for u in units])
-        nxt = np.array([r.routes[u.uav][u.end + 1] for u in units])
+        uh, f, last, prv, nxt, inner = self._unit_arrays(units)
         gain = d[prv, f] + d[last, nxt] - d[prv, nxt]
         gh = np.array([g[0] for g in gaps])
         gk = np.array([g[1] for g in gaps])
@@ -197,17 +240,17 @@ class _Search:
         rev = d[b0[None, :], last[:, None]] + d[f[:, None], b1[None, :]] - base[None, :]
         flip = rev < fwd - 1e-12
         cost = np.where(flip, rev, fwd)
-        roles = r.summary_roles()
-        allowed = np.array([_allowed(r, u, roles) for u in units])  # (U, m)
+        allowed = self._allowed_matrix(units)  # (U, m)
         ok = allowed[:, gh]
         same = uh[:, None] == gh[None, :]
         start = np.array([u.start for u in units])
         end = np.array([u.end for u in units])
         adj = same & (gk[None, :] >= start[:, None]) & (gk[None, :] <= end[:, None] + 1)
         ok &= ~adj
-        la = L[uh][:, None] - gain[:, None]
-        lb = np.where(same, la + cost, L[gh][None, :] + cost)
-        la = np.where(same, lb, la)
+        # a unit's own length (a chain or a son block) leaves its route with it
+        keep_a = L[uh][:, None] - gain[:, None]
+        la = np.where(same, keep_a + cost, keep_a - inner[:, None])
+        lb = np.where(same, la, L[gh][None, :] + cost + inner[:, None])
         ui, gi = np.nonzero(ok)
         new_a, new_b = la[ui, gi], lb[ui, gi]
         rest = self._max_except(uh[ui], gh[gi])
@@ -221,19 +264,13 @@ class _Search:
         return new_max, new_sum, make
 
     def _swap(self, units: list[_Unit]):
-        r, d, L = self.r, self.d, self.r.lengths
-        uh = np.array([u.uav for u in units])
-        f = np.array([r.routes[u.uav][u.start] for u in units])
-        last = np.array([r.routes[u.uav][u.end] for u in units])
-        prv = np.array([r.routes[u.uav][u.start - 1] for u in units])
-        nxt = np.array([r.routes[u.uav][u.end + 1] for u in units])
-        inner = np.array([r.route_length(r.routes[u.uav][u.start : u.end + 1]) for u in units])
+        d, L = self.d, self.r.lengths
+        uh, f, last, prv, nxt, inner = self._unit_arrays(units)
         out_edges = d[prv, f] + d[last, nxt]
         # unit b placed where unit a was
         put = d[prv[:, None], f[None, :]] + d[last[None, :], nxt[:, None]]
         da = put - out_edges[:, None] + inner[None, :] - inner[:, None]
-        roles = r.summary_roles()
-        allowed = np.array([_allowed(r, u, roles) for u in units])
+        allowed = self._allowed_matrix(units)
         ok = (uh[:, None] < uh[None, :]) & allowed[:, uh].T & allowed[:, uh]
         ai, bi = np.nonzero(ok)
         new_a = L[uh[ai]] + da[ai, bi]
@@ -342,6 +379,41 @@ class _Search:
             self._pairs = c + c.T
         return self._pairs
 
+    def _new_edges_clear(self, new: dict[int, list[int]], inside: NDArray[np.bool_]) -> bool:
+        """Whether the legs a move adds cross no other route (their new or old segments)."""
+        r = self.r
+        a0s, a1s, owners = [], [], []
+        for h, route in new.items():
+            old = set(itertools.pairwise(r.routes[h]))
+            for a, b in itertools.pairwise(route):
+                if (a, b) in old:
+                    continue
+                p = r.table.path(a, b)
+                if p.shape[0] >= 2:
+                    a0s.append(p[:-1])
+                    a1s.append(p[1:])
+                    owners.append(np.full(p.shape[0] - 1, h))
+        if not a0s:
+            return True
+        a0, a1, own = np.vstack(a0s), np.vstack(a1s), np.concatenate(owners)
+        b0, b1 = r.others_segments(list(new))
+        if crossing_pairs(a0, a1, b0, b1, r.vertical)[0].size:
+            return False
+        hs = list(new)
+        if len(hs) > 1:
+            polys = {h: r.path_of(new[h]) for h in hs}
+            for h in hs:
+                mine = own == h
+                if not mine.any():
+                    continue
+                for g in hs:
+                    if g == h:
+                        continue
+                    q = polys[g]
+                    if crossing_pairs(a0[mine], a1[mine], q[:-1], q[1:], r.vertical)[0].size:
+                        return False
+        return True
+
     def _crossings_ok(self, new: dict[int, list[int]], strict: bool = False) -> bool:
         r = self.r
         hs = list(new)
@@ -350,6 +422,8 @@ class _Search:
         inside[hs] = True
         before = int(pairs[inside][:, ~inside].sum())
         before += int(np.triu(pairs[np.ix_(inside, inside)], 1).sum())
+        if before == 0 and not strict and not self._new_edges_clear(new, inside):
+            return False  # quick refusal: a new leg crosses another route
         polys = [r.path_of(new[h]) for h in hs]
         a0 = np.vstack([p[:-1] for p in polys])
         a1 = np.vstack([p[1:] for p in polys])
@@ -414,35 +488,48 @@ class _Search:
     # -------------------------------------------------------------- loop
     def run(self) -> int:
         """Best-improvement rounds; in each round, after the best feasible move, further
-        listed moves on untouched routes are applied while they still improve."""
+        listed moves on untouched routes are applied while they still improve. A round
+        that finds nothing within ``tries_per_iteration`` checks looks four times further
+        (at most ``wider_rounds`` times in all) before the search stops."""
         moves = 0
         t_end = None if self.p.time_limit is None else time.perf_counter() + self.p.time_limit
+        budget = self.p.tries_per_iteration
+        wider = self.p.wider_rounds
         for _ in range(self.p.max_iterations):
             if t_end is not None and time.perf_counter() > t_end:
                 break
-            applied = 0
-            tries = 0
-            touched: set[int] = set()
-            for _nm, _ns, maker in self.candidates():
-                new = maker.build(self.r)
-                if new is None or touched & set(new):
-                    continue
-                if applied and not self._still_better(new):
-                    continue
-                tries += 1
-                if tries > self.p.tries_per_iteration:
-                    break
-                if self.feasible(new):
-                    for h, route in new.items():
-                        self.r.set_route(h, route)
-                    self._pairs = None
-                    self._refresh_roles()
-                    touched |= set(new)
-                    moves += 1
-                    applied += 1
-            if not applied:
+            applied = self._round(budget)
+            moves += applied
+            if applied:
+                budget = self.p.tries_per_iteration
+            elif budget == self.p.tries_per_iteration and wider > 0:
+                budget *= 4
+                wider -= 1
+            else:
                 break
         return moves
+
+    def _round(self, budget: int) -> int:
+        applied = 0
+        tries = 0
+        touched: set[int] = set()
+        for _nm, _ns, maker in self.candidates(limit=budget * 4):
+            new = maker.build(self.r)
+            if new is None or touched & set(new):
+                continue
+            if not self._still_better(new):  # predictions are checked on the real routes
+                continue
+            tries += 1
+            if tries > budget:
+                break
+            if self.feasible(new):
+                for h, route in new.items():
+                    self.r.set_route(h, route)
+                self._pairs = None
+                self._refresh_roles()
+                touched |= set(new)
+                applied += 1
+        return applied
 
     def _still_better(self, new: dict[int, list[int]]) -> bool:
         """Whether a move, re-evaluated on the current routes, improves the objective."""

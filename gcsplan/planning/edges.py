@@ -204,9 +204,6 @@ class EdgeTable:
             zi, zj = p[ri, 2], p[rj, 2]
             zlo, zhi = np.minimum(zi, zj), np.maximum(zi, zj)
             dz = zhi - zlo
-            # gradient paths
-            lg, gg, sg = self._graph_lengths(ri, rj, self._active(ri, rj, zlo, zhi))
-            cand_g = np.hypot(lg, dz)
             # climb-first paths, only where the endpoints differ in altitude
             cand_c = np.full(rest.size, np.inf)
             gc = np.full(rest.size, -1)
@@ -224,6 +221,20 @@ class EdgeTable:
                 cand_c[climb] = np.where(leg_ok, lc + dz[climb], np.inf)
                 gc[climb] = gcc
                 sc[climb] = scc
+            # gradient paths, where they could still be shorter: never below the straight
+            # line, so a climb-first path within that bound needs no second search
+            straight = np.hypot(np.linalg.norm(p[ri, :2] - p[rj, :2], axis=1), dz)
+            need = np.flatnonzero(straight < cand_c - 1e-9)
+            cand_g = np.full(rest.size, np.inf)
+            gg = np.full(rest.size, -1)
+            sg = np.full(rest.size, -1)
+            if need.size:
+                gi_, gj_ = ri[need], rj[need]
+                lg, g1, s1 = self._graph_lengths(gi_, gj_, self._active(gi_, gj_, zlo[need],
+                                                                          zhi[need]))
+                cand_g[need] = np.hypot(lg, dz[need])
+                gg[need] = g1
+                sg[need] = s1
             use_c = cand_c < cand_g
             best[rest] = np.where(use_c, cand_c, cand_g)
             method[rest] = np.where(use_c, _CLIMB, _GRADIENT)
@@ -266,11 +277,17 @@ class EdgeTable:
         w, blk, edge_of, indptr, indices, owner = self._graph_structure()
         n_e = w.shape[0]
         acts = active[first]  # (groups, blockers)
+        # which edges each group blocks: any active blocker among the edge's blockers
+        if blk.size:
+            starts = np.searchsorted(owner, np.arange(n_e))
+            has = np.diff(np.append(starts, blk.size)) > 0
+            red = np.logical_or.reduceat(acts[:, blk], np.minimum(starts, blk.size - 1), axis=1)
+            blocked_all = red & has[None, :]
+        else:
+            blocked_all = np.zeros((keys.shape[0], n_e), dtype=bool)
         for g in range(keys.shape[0]):
             members = np.flatnonzero(inverse == g)
-            hit = acts[g][blk]
-            blocked = np.bincount(owner[hit], minlength=n_e) > 0
-            data = np.where(blocked, np.inf, w)[edge_of]
+            data = np.where(blocked_all[g], np.inf, w)[edge_of]
             graph = csr_matrix((data, indices, indptr), shape=(n_nodes, n_nodes))
             a_, b_ = i[members], j[members]
             ua, ub = np.unique(a_), np.unique(b_)

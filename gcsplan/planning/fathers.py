@@ -164,6 +164,7 @@ def all_face_candidates(
                    dtype=bool)
     clear[si[~own]] = False
     pts, owner, count = [], [], []
+    shrunk = {z.id: z.footprint.buffer(-1.0) for z in zones}
     for f, (_, _, _, centre, direction, fa, fb, needed) in enumerate(faces):
         for c in range(1, max(needed, 1) + 1):
             offs = (np.arange(c) - (c - 1) / 2.0) * spacing
@@ -174,8 +175,8 @@ def all_face_candidates(
                 if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
                     break
             else:  # over the top: every point at least a metre inside the footprint
-                zone_fp = next(z.footprint for z in zones if z.id == faces[f][0])
-                if not bool(shapely.contains_xy(zone_fp.buffer(-1.0), xy[:, 0], xy[:, 1]).all()):
+                inner = shrunk[faces[f][0]]
+                if not bool(shapely.contains_xy(inner, xy[:, 0], xy[:, 1]).all()):
                     break
             pts.append(np.c_[xy, np.full(c, centre[2])])
             owner += [f] * c

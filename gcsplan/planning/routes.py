@@ -291,22 +291,44 @@ class Routes:
         out = np.zeros(len(cands), dtype=np.intp)
         if not cands:
             return out
-        starts, ends, owner = [], [], []
-        for c, (_, legs) in enumerate(cands):
+        # every distinct leg is tested once, against every route at once
+        leg_id: dict[tuple[int, int], int] = {}
+        starts, ends, seg_leg = [], [], []
+        for _, legs in cands:
             for a, b in legs:
-                p = self.table.path(a, b)
+                key = (a, b) if a <= b else (b, a)
+                if key in leg_id:
+                    continue
+                leg_id[key] = len(leg_id)
+                p = self.table.path(*key)
                 if p.shape[0] >= 2:
                     starts.append(p[:-1])
                     ends.append(p[1:])
-                    owner.append(np.full(p.shape[0] - 1, c, dtype=np.intp))
+                    seg_leg.append(np.full(p.shape[0] - 1, leg_id[key], dtype=np.intp))
         if starts:
-            a0, a1, cown = np.vstack(starts), np.vstack(ends), np.concatenate(owner)
+            a0, a1, lown = np.vstack(starts), np.vstack(ends), np.concatenate(seg_leg)
             b0, b1, rown = self._all_segments()
             ki, mi = crossing_pairs(a0, a1, b0, b1, self.vertical)
-            uav_of = np.array([h for h, _ in cands], dtype=np.intp)
-            keep = rown[mi] != uav_of[cown[ki]]
-            seg = np.unique(ki[keep])
-            out += np.bincount(cown[seg], minlength=len(cands)).astype(np.intp)
+            hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
+            hits[ki, rown[mi]] = True
+            if ki.size:
+                # a leg segment counts when it crosses some route other than the candidate's
+                n_own = hits.sum(axis=1)
+                order = np.argsort(lown, kind="stable")
+                first = np.searchsorted(lown[order], np.arange(len(leg_id)))
+                size = np.bincount(lown, minlength=len(leg_id))
+                cid, sid = [], []
+                for c, (_, legs) in enumerate(cands):
+                    for a, b in legs:
+                        k = leg_id[(a, b) if a <= b else (b, a)]
+                        if size[k]:
+                            sid.append(order[first[k] : first[k] + size[k]])
+                            cid.append(np.full(size[k], c, dtype=np.intp))
+                if sid:
+                    cc, ss = np.concatenate(cid), np.concatenate(sid)
+                    uav_of = np.array([h for h, _ in cands], dtype=np.intp)
+                    val = (n_own[ss] - hits[ss, uav_of[cc]]) > 0
+                    out += np.bincount(cc, weights=val, minlength=len(cands)).astype(np.intp)
         touch = [c for c, (_, legs) in enumerate(cands)
                  if legs and (legs[0][0] == 0 or legs[-1][1] == 0)]
         if touch:

@@ -336,9 +336,9 @@ class Routes:
             for c in touch:
                 h, legs = cands[c]
                 r = self.routes[h]
-                first = legs[0][1] if legs[0][0] == 0 else r[1]
-                last = legs[-1][0] if legs[-1][1] == 0 else r[-2]
-                mine = self.depot_angles([0, first, last, 0])
+                out_pt = legs[0][1] if legs[0][0] == 0 else r[1]
+                in_pt = legs[-1][0] if legs[-1][1] == 0 else r[-2]
+                mine = self.depot_angles([0, out_pt, in_pt, 0])
                 if mine is None:
                     continue
                 hit = _interleave_many(mine, out_b, in_b) & live

@@ -18,6 +18,9 @@ Model of a path between points ``i`` and ``j`` (ENU m), the shortest of:
 4. a concatenation of such paths through other mission points outside zones
    (metric closure), so lengths obey the triangle inequality there.
 
+Paths to and from the depot (index 0) climb or descend vertically there (take-off
+and landing), so for them only the climb-first path counts when the altitudes differ.
+
 Zone rules (Sections 2, 3): a zone is an obstacle for a pair unless ``i`` or
 ``j`` lies in it; for a pair inside the same non-convex zone, the outside of the
 zone is an obstacle (the son stays inside). Corner points of a path become
@@ -193,6 +196,10 @@ class EdgeTable:
     def _solve_pairs(self, i: IntArray, j: IntArray) -> None:
         p = self.points
         direct_ok = ~self._blocked_3d(i, j, p[i], p[j]) & ~self._complement_hit(i, j)
+        # the depot is left and reached vertically (take-off and landing): no slanted legs
+        dz_all = np.abs(p[i, 2] - p[j, 2])
+        vertical_only = ((i == 0) | (j == 0)) & (dz_all > 1e-9)
+        direct_ok &= ~vertical_only
         d3 = np.linalg.norm(p[i] - p[j], axis=1)
         best = np.where(direct_ok, d3, np.inf)
         method = np.full(i.shape[0], _DIRECT)
@@ -224,7 +231,7 @@ class EdgeTable:
             # gradient paths, where they could still be shorter: never below the straight
             # line, so a climb-first path within that bound needs no second search
             straight = np.hypot(np.linalg.norm(p[ri, :2] - p[rj, :2], axis=1), dz)
-            need = np.flatnonzero(straight < cand_c - 1e-9)
+            need = np.flatnonzero((straight < cand_c - 1e-9) & ~vertical_only[rest])
             cand_g = np.full(rest.size, np.inf)
             gg = np.full(rest.size, -1)
             sg = np.full(rest.size, -1)

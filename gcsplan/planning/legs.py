@@ -189,22 +189,46 @@ def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
     return wps
 
 
+def _run_end(spans: list[tuple[int, float, float]], seg: int, forward: bool
+             ) -> tuple[int, float] | None:
+    """Where the stretch inside the projection that touches segment ``seg``'s start
+    (forward) or end (backward) ends: (segment, parameter), following contiguous spans."""
+    by_seg = {k: (s0, s1) for k, s0, s1 in spans}
+    if forward:
+        if seg not in by_seg or by_seg[seg][0] > 1e-9:
+            return None
+        while by_seg[seg][1] >= 1 - 1e-9 and seg + 1 in by_seg and by_seg[seg + 1][0] <= 1e-9:
+            seg += 1
+        return seg, by_seg[seg][1]
+    if seg not in by_seg or by_seg[seg][1] < 1 - 1e-9:
+        return None
+    while by_seg[seg][0] <= 1e-9 and seg - 1 in by_seg and by_seg[seg - 1][1] >= 1 - 1e-9:
+        seg -= 1
+    return seg, by_seg[seg][0]
+
+
 def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawWaypoint]:
     f = next(i for i, w in enumerate(wps) if w.kind == "father" and w.zone == zone)
     a = max(i for i in range(f) if wps[i].kind != "corner" or i == 0)
     b = min(i for i in range(f + 1, len(wps)) if wps[i].kind != "corner" or i == len(wps) - 1)
-    after = _zone_crossings(wps, f, b, poly, -np.inf, np.inf, False)
-    if after and after[0][0] == f and after[0][1] <= 1e-9:
-        k, _, e = after[0]
-        wps, _ = _cut(wps, k, e, RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
-                                             None, zone))
+    after = _run_end(_zone_crossings(wps, f, b, poly, -np.inf, np.inf, False), f, True)
+    if after is not None and after[1] < 1 - 1e-9:
+        wps, _ = _cut(wps, after[0], after[1],
+                      RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0, None, zone))
+    elif after is not None:  # the stretch ends exactly at a waypoint
+        k = after[0] + 1
+        wps[k] = replace(wps[k], kind="exit", exit_of=zone, zone=zone) \
+            if wps[k].kind == "corner" else replace(wps[k], exit_of=zone)
     else:
         wps[f] = replace(wps[f], exit_of=zone)
-    before = _zone_crossings(wps, a, f, poly, -np.inf, np.inf, False)
-    if before and before[-1][0] == f - 1 and before[-1][2] >= 1 - 1e-9:
-        k, s, _ = before[-1]
-        wps, _ = _cut(wps, k, s, RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0,
-                                             zone, None))
+    before = _run_end(_zone_crossings(wps, a, f, poly, -np.inf, np.inf, False), f - 1, False)
+    if before is not None and before[1] > 1e-9:
+        wps, _ = _cut(wps, before[0], before[1],
+                      RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0, zone, None))
+    elif before is not None:
+        k = before[0]
+        wps[k] = replace(wps[k], kind="entry", entry_of=zone, zone=zone) \
+            if wps[k].kind == "corner" else replace(wps[k], entry_of=zone)
     else:
         wps[f] = replace(wps[f], entry_of=zone)
     return wps
@@ -238,10 +262,13 @@ def expand_route(
         inner = [np.asarray(c) for c in poly[1:-1]]
         if e == 0:
             shifted = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
-            inner = _slot_path(routes, air, b) if shifted is None else shifted
+            inner = _slot_path(routes, air, b, _climb(inner, d, air), field, uav, sons) \
+                if shifted is None else shifted
         elif e == n_edges - 1:
-            back = _shift_from_depot(inner[::-1], d, air, np.asarray(poly[0]), field, uav, sons)
-            inner = _slot_path(routes, air, a) if back is None else back[::-1]
+            rev = inner[::-1]
+            back = _shift_from_depot(rev, d, air, np.asarray(poly[0]), field, uav, sons)
+            inner = (_slot_path(routes, air, a, _climb(rev, d, air), field, uav, sons)[::-1]
+                     if back is None else back[::-1])
         for c in inner:
             wps.append(RawWaypoint("corner", (float(c[0]), float(c[1]), float(c[2]))))
         if e < n_edges - 1:
@@ -278,13 +305,31 @@ def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[flo
     return None
 
 
-def _slot_path(routes: Routes, air: tuple[float, float, float], p: int) -> list[FloatArray]:
-    """Corners of the shortest obstacle-free path from a slot (climbed) to route point ``p``,
-    computed on demand by adding the slot to the edge table."""
+def _climb(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float]) -> float:
+    """Altitude of the vertical leg leaving the depot on this path (the slot's own otherwise)."""
+    if inner and np.linalg.norm(inner[0][:2] - depot[:2]) < 1e-9:
+        return float(inner[0][2])
+    return float(air[2])
+
+
+def _slot_path(routes: Routes, air: tuple[float, float, float], p: int, climb: float,
+               field: ObstacleField, uav: int, sons: Mapping[str, int]) -> list[FloatArray]:
+    """Corners of a path from a slot to route point ``p``, planned on demand: a vertical
+    climb at the slot to the altitude the depot leg climbed to (if that is clear), then the
+    shortest obstacle-free path on the edge table, to which the climbed slot is added.
+    Ordered from the slot."""
     table = routes.table
-    k = int(table.add_points(np.asarray([air], dtype=float), partners=sorted({0, p}))[0])
+    top = (air[0], air[1], max(float(air[2]), climb))
+    corners: list[FloatArray] = []
+    start = top
+    if top[2] > air[2] + 1e-9:
+        if bool(field.segments_clear(np.array([air]), np.array([top]), uav, sons)[0]):
+            corners.append(np.asarray(top, dtype=float))
+        else:
+            start = air
+    k = int(table.add_points(np.asarray([start], dtype=float), partners=sorted({0, p}))[0])
     routes.info.append(PointInfo("slot"))
     if not np.isfinite(table.lengths[k, p]):
         raise PlanningError(f"launch slot at {tuple(round(c, 1) for c in air)} m: no path to "
                             f"{routes.info[p].label or 'its first waypoint'}")
-    return [np.asarray(c) for c in table.path(k, p)[1:-1]]
+    return corners + [np.asarray(c) for c in table.path(k, p)[1:-1]]

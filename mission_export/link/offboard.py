@@ -51,14 +51,15 @@ import sys
 import time as _time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
 from typing import Any
 
-from gcsplan.errors import GcsplanError, LinkError, ParameterError, check_option
+from gcsplan.errors import GcsplanError, LinkError, ParameterError
 
 from ..clock import Clock, ScaledClock, SystemClock
-from .connection import ConnectionParams, MavConnection, parse_url, real_seconds
+from .connection import MavConnection, VehicleInfo, parse_url, real_seconds
 from .mav import mavlink
+from .offboard_params import ON_LOSS, TYPE_MASK, StreamParams
+from .offboard_phases import Phases
 from .offboard_report import StreamReport, VehicleOutcome
 from .offboard_schedule import StreamScheduler
 from .offboard_session import Phase, VehicleSession
@@ -69,75 +70,11 @@ from .signing import SigningParams, connection_signing
 __all__ = ["ON_LOSS", "TYPE_MASK", "FleetStreamer", "StreamParams", "stream_fleet"]
 
 M = mavlink
-#: type_mask of every setpoint sent: all of position, velocity, acceleration and yaw; no yaw rate.
-TYPE_MASK = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
-#: Choices of what the others do when one vehicle is lost.
-ON_LOSS = ("continue", "hold-all")
 _POLL_REAL = 0.02  # real seconds between two looks at the vehicles
 _log = logging.getLogger("mission_export.link.offboard")
 
 
-@dataclass(frozen=True)
-class StreamParams:
-    """How the fleet is streamed (seconds are fleet-clock seconds).
-
-    Parameters
-    ----------
-    rate : float
-        Setpoints per second per vehicle (>= 20 recommended; PX4 drops out below 2).
-    prestream : float
-        Seconds of setpoints before the switch to offboard (PX4 wants more than 1).
-    start_delay : float
-        Seconds from the last vehicle engaged to the common t = 0.
-    heartbeat_timeout : float
-        Seconds without a vehicle HEARTBEAT after which it is lost.
-    on_loss : str
-        ``"continue"`` or ``"hold-all"`` (module docstring).
-    command_timeout : float
-        Seconds to wait for a COMMAND_ACK before resending.
-    command_retries : int
-        Resends of a command before giving up.
-    end_settle : float
-        Seconds after its last setpoint before a vehicle is switched to LAND or HOLD.
-    finish_timeout : float
-        Seconds to wait, after the end action, for a landing vehicle to disarm.
-    switch_interval : float or None
-        While streaming, the interpreter's thread switch interval is at most this (real
-        seconds; Python's default 5 ms is longer than a tick at high rates or speedups, so
-        the stream thread would wait for the others); None leaves it alone.
-    connection : ConnectionParams
-        Our ids, heartbeat rate and the time to wait for each vehicle's first heartbeat.
-    """
-
-    rate: float = 20.0
-    prestream: float = 1.5
-    start_delay: float = 1.0
-    heartbeat_timeout: float = 3.0
-    on_loss: str = "continue"
-    command_timeout: float = 1.0
-    command_retries: int = 3
-    end_settle: float = 1.0
-    finish_timeout: float = 30.0
-    switch_interval: float | None = 0.0005
-    connection: ConnectionParams = field(default_factory=ConnectionParams)
-
-    def __post_init__(self) -> None:
-        for name in ("rate", "heartbeat_timeout", "command_timeout", "finish_timeout"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"stream {name}: expected a number > 0, got {value!r}")
-        for name in ("prestream", "start_delay", "end_settle"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"stream {name}: expected seconds >= 0, got {value!r}")
-        if not (isinstance(self.command_retries, int) and self.command_retries >= 0):
-            raise ParameterError(
-                f"stream command_retries: expected >= 0, got {self.command_retries!r}"
-            )
-        check_option("--on-loss", self.on_loss, ON_LOSS)
-
-
-class FleetStreamer:
+class FleetStreamer(Phases):
     """Stream setpoint tracks to their vehicles (module docstring); :meth:`run` does it all.
 
     Parameters
@@ -242,6 +179,40 @@ class FleetStreamer:
             raise LinkError(f"the setpoint stream stopped: {self._scheduler.error!r}")
         return self._report(aborted)
 
+    def dry_run(self, seconds: float) -> StreamReport:
+        """Stream every track from t = 0 for ``seconds`` without waiting for vehicles or
+        commanding them (a recorder or a benchmark sink at the other end); returns the report.
+
+        The connections still send GCS heartbeats; each endpoint is taken to be a PX4 vehicle
+        with the track's sysid and component 1.
+        """
+        switch = sys.getswitchinterval()
+        if self.p.switch_interval is not None:
+            sys.setswitchinterval(min(switch, self.p.switch_interval))
+        try:
+            self._open()
+            for tr, url in zip(self.tracks, self.urls, strict=True):
+                info = VehicleInfo(tr.sysid, 1, M.MAV_AUTOPILOT_PX4, M.MAV_TYPE_QUADROTOR)
+                session = VehicleSession(tr, self._connections[url], info, url, self.clock)
+                session.phase = Phase.FLYING
+                self.sessions.append(session)
+            self.k0 = 0
+            self._scheduler.start()
+            if isinstance(self.clock, SystemClock | ScaledClock):
+                _time.sleep(real_seconds(self.clock, seconds))
+            else:
+                self.clock.sleep(seconds)
+        finally:
+            sys.setswitchinterval(switch)
+            self._scheduler.stop()
+            self._pool.shutdown(wait=True)
+            for session in self.sessions:
+                session.close()
+            for url, conn in self._connections.items():
+                if url not in self._given:
+                    conn.close()
+        return self._report(None)
+
     def mission_time(self) -> float | None:
         """Seconds since the common t = 0 (None before it is set)."""
         if self.k0 is None:
@@ -249,7 +220,8 @@ class FleetStreamer:
         return self.clock.monotonic() - self._scheduler.deadline(self.k0)
 
     # ----------------------------------------------------------------- connecting
-    def _connect(self) -> None:
+    def _open(self) -> None:
+        """One connection per distinct URL (given ones as they are), link ids 1, 2, ..."""
         for i, url in enumerate(dict.fromkeys(self.urls)):
             if url in self._given:
                 self._connections[url] = self._given[url]
@@ -258,6 +230,9 @@ class FleetStreamer:
             if self.signing is not None:
                 hook = connection_signing(self.signing.with_link_id(i + 1))
             self._connections[url] = MavConnection(url, self.p.connection, self.link_clock, hook)
+
+    def _connect(self) -> None:
+        self._open()
         waits = {
             tr.name: self._pool.submit(self._connections[url].wait_vehicle, tr.sysid)
             for tr, url in zip(self.tracks, self.urls, strict=True)
@@ -306,184 +281,7 @@ class FleetStreamer:
             )
             s.sent += 1
 
-    # ----------------------------------------------------------------- engaging
-    def _prestream(self) -> str | None:
-        """Stream until the stream has been steady for ``prestream`` seconds."""
-        sched, limit = self._scheduler, self.clock.monotonic() + 5.0 * self.p.prestream + 5.0
-        while True:
-            self._look()
-            now = self.clock.monotonic()
-            since = sched.steady_since
-            if since is not None and now - since >= self.p.prestream:
-                return None
-            if now > limit:
-                for s in self.sessions:
-                    s.phase = Phase.FAILED
-                    s.streaming = False
-                return (
-                    f"the setpoint stream was never steady for {self.p.prestream:g} s (this "
-                    "process is too busy for the rate and speedup); nobody took off"
-                )
-            self._pause()
-
-    def _engage(self) -> str | None:
-        for s in self.sessions:
-            s.phase = Phase.ENGAGING
-        self._show()
-        jobs = [(s, self._pool.submit(self._engage_one, s)) for s in self.sessions]
-        failed = []
-        for s, job in jobs:
-            try:
-                job.result()
-                s.phase = Phase.FLYING
-                self._event(s, "engaged: offboard and armed")
-            except GcsplanError as exc:
-                s.phase = Phase.FAILED
-                failed.append(f"{s.track.name}: {exc}")
-                self._event(s, f"FAILED to engage: {exc}")
-        if not failed:
-            self.k0 = self._scheduler.index_at(self.clock.monotonic() + self.p.start_delay) + 1
-            t0 = self._scheduler.deadline(self.k0)
-            _log.info("t = 0 at fleet clock %.3f s", t0)
-            if self.on_start is not None:
-                self.on_start(t0)
-            return None
-        # Nobody flies a partial fleet: sons and fathers need each other.
-        for s, _ in jobs:
-            if s.phase is Phase.FLYING:
-                s.phase = Phase.FAILED
-            self._pending[id(s)] = self._pool.submit(self._stand_down, s)
-        for job in list(self._pending.values()):
-            job.result()
-        return "engaging failed (" + "; ".join(failed) + "); nobody took off"
-
-    def _engage_one(self, s: VehicleSession) -> None:
-        p = self.p
-        s.set_mode(s.flavour.offboard, p.command_timeout, p.command_retries)
-        s.arm(p.command_timeout, p.command_retries)
-        s.engaged_at = self.clock.monotonic()
-
-    def _stand_down(self, s: VehicleSession) -> None:
-        p = self.p
-        for step in (
-            lambda: s.arm(p.command_timeout, p.command_retries, arm=False),
-            lambda: s.set_mode(s.flavour.hold, p.command_timeout, p.command_retries),
-        ):
-            try:
-                step()
-            except GcsplanError as exc:
-                self._event(s, f"stand-down: {exc}")
-        s.streaming = False
-
-    # ----------------------------------------------------------------- flying
-    def _fly(self) -> None:
-        last_end = max(s.track.end for s in self.sessions)
-        deadline = last_end + self.p.end_settle + self.p.finish_timeout + 10.0
-        while True:
-            self._look()
-            tau = self.mission_time() or 0.0
-            active = [s for s in self.sessions if s.phase in (Phase.FLYING, Phase.ENDING)]
-            if not active and not self._pending:
-                return
-            if self.held_all and not self._pending:
-                return
-            if tau > deadline:
-                for s in active:
-                    self._event(s, f"still {s.phase.value} at t = {tau:.1f} s: giving up")
-                    s.phase = Phase.FAILED
-                return
-            for s in active:
-                if s.phase is Phase.FLYING and tau > s.track.end + self.p.end_settle:
-                    self._end(s)
-            self._pause()
-
-    def _look(self) -> None:
-        tau = self.mission_time()
-        for s in self.sessions:
-            for text in s.poll(self.p.heartbeat_timeout):
-                self._event(s, text)
-            if s.phase is Phase.FLYING:
-                self._check(s)
-            elif s.phase is Phase.ENDING and id(s) not in self._pending and not s.telemetry.armed:
-                s.phase = Phase.DONE
-                self._event(s, "landed and disarmed" if s.end_action == "land" else "done")
-            if (
-                s.phase is Phase.ENDING
-                and s.end_action == "land"
-                and tau is not None
-                and tau > s.track.end + self.p.end_settle + self.p.finish_timeout
-            ):
-                s.phase = Phase.FAILED
-                self._event(s, f"did not disarm within {self.p.finish_timeout:g} s of landing")
-        for key, job in list(self._pending.items()):
-            if job.done():
-                del self._pending[key]
-        self._show()
-        if self.on_poll is not None:
-            self.on_poll()
-
-    def _check(self, s: VehicleSession) -> None:
-        tel = s.telemetry
-        engaged = s.engaged_at if s.engaged_at is not None else math.inf
-        if s.in_offboard and tel.armed and tel.heartbeat_at >= engaged:
-            s.seen_offboard = True
-        why = None
-        if s.lost and s.lost.startswith("no heartbeat") and not s.reported:
-            why = s.lost
-        elif s.seen_offboard and not (s.in_offboard and tel.armed) and not s.reported:
-            why = f"left offboard by itself (now {s.mode_name}{'' if tel.armed else ', disarmed'})"
-            s.lost = why
-            s.streaming = False
-            s.phase = Phase.HOLDING if tel.armed else Phase.FAILED
-        if why is None:
-            return
-        s.reported = True
-        self._event(s, f"LOST: {why}")
-        _log.warning("%s lost: %s", s.label, why)
-        if self.p.on_loss == "hold-all" and self.held_all is None:
-            self.held_all = f"{s.track.name} lost ({why})"
-            for other in self.sessions:
-                if other.phase is Phase.FLYING:
-                    other.phase = Phase.HOLDING
-                    self._pending[id(other)] = self._pool.submit(self._hold, other)
-
-    def _hold(self, s: VehicleSession) -> None:
-        p = self.p
-        try:
-            s.set_mode(s.flavour.hold, p.command_timeout, p.command_retries)
-            s.streaming = False
-            self._event(s, "holding (HOLD mode)")
-        except GcsplanError as exc:
-            s.hold_here()
-            self._event(s, f"HOLD refused ({exc}): streaming a constant setpoint where it is")
-
-    def _end(self, s: VehicleSession) -> None:
-        last = s.track.rows([s.track.end])[0]
-        s.end_action = "land" if last[2] > -0.3 else "hold"
-        s.phase = Phase.ENDING
-        self._pending[id(s)] = self._pool.submit(self._end_one, s)
-
-    def _end_one(self, s: VehicleSession) -> None:
-        p = self.p
-        mode = s.flavour.land if s.end_action == "land" else s.flavour.hold
-        try:
-            s.set_mode(mode, p.command_timeout, p.command_retries)
-            s.streaming = False
-            self._event(s, f"track finished: {s.end_action.upper()}")
-            if s.end_action == "hold":
-                s.phase = Phase.DONE
-        except GcsplanError as exc:
-            s.hold_here()
-            s.phase = Phase.FAILED
-            self._event(s, f"end of track: {exc}; holding its last setpoint")
-
     # ----------------------------------------------------------------- helpers
-    def _wait(self, seconds: float) -> None:
-        end = self.clock.monotonic() + seconds
-        while self.clock.monotonic() < end:
-            self._look()
-            self._pause(end - self.clock.monotonic())
-
     def _pause(self, at_most: float = math.inf) -> None:
         if isinstance(self.clock, SystemClock | ScaledClock):
             _time.sleep(max(0.0, min(_POLL_REAL, real_seconds(self.clock, at_most))))

@@ -35,7 +35,9 @@ from paper_vrp import (
     figure10,
     figure11,
     run_vrp,
+    vrp_notes,
 )
+from shapely.geometry import Point
 
 from gcsplan.errors import PlanningError
 from gcsplan.planning.model import FleetPlan
@@ -127,17 +129,20 @@ def table2(base: Scenario, ms: list[int], repeats: int) -> tuple[str, dict[bool,
         r, ri = runs[False][m], runs[True][m]
         p = paper.TABLE2.get(m)
         t = r.timings
+        assign = t["assignment"] + t.get("fathers", 0.0)
+        timing = t.get("slots", 0.0) + t["timing"]
         rows.append([
             m,
             f"{p[0]:.2f} / {t['edges']:.3f}" if p else f"- / {t['edges']:.3f}",
-            f"{p[1]:.2f} / {t['assignment']:.3f}" if p else f"- / {t['assignment']:.3f}",
-            f"{p[2]:.2f} / {t['slots'] + t['timing']:.3f}" if p else "-",
+            f"{p[1]:.2f} / {assign:.3f}" if p else f"- / {assign:.3f}",
+            f"{p[2]:.2f} / {timing:.3f}" if p else "-",
             f"{p[3]:.2f} / {t['trajectory']:.3f}" if p else "-",
             f"{p[4]:.2f} / {r.total:.3f}" if p else f"- / {r.total:.3f}",
             f"{ri.timings.get('improve', 0.0):.3f}", f"{ri.total:.3f}",
             f"{p[5]:.2f}" if p else "-", _mission(r), _mission(ri),
         ])
-    text = md_table(["m", "edge cost, s: paper / ours", "assignment", "timing (+ slots)",
+    text = md_table(["m", "edge cost, s: paper / ours", "assignment (+ fathers)",
+                     "timing (+ slots)",
                      "trajectory", "total", "improve, s", "total with improve, s",
                      "mission time, s: paper", "ours (paper mode)", "ours (improved)"],
                     rows, "r" * 11)
@@ -236,8 +241,9 @@ def table3(runs: dict[bool, dict[int, Run]]) -> tuple[str, list[str]]:
 # ---------------------------------------------------------------------- Table 4
 def district_scenario(base: Scenario, n: int, m: int, seed: int) -> Scenario:
     """``base`` with n - 2 targets (the paper counts start and end): its zone targets kept,
-    the rest drawn uniformly in the district, 10-50 m up, outside every inflated obstacle
-    and zone, 15 m from the depot and 4 m from each other."""
+    the rest drawn uniformly in the district, 10-50 m up, outside every inflated obstacle,
+    5 m clear of the zones' footprints (at any height), 15 m from the depot and 4 m from
+    each other."""
     rng = np.random.default_rng(seed)
     field_ = ObstacleField.from_scenario(base)
     keep = [t for t in base.targets if t.zone]
@@ -246,6 +252,8 @@ def district_scenario(base: Scenario, n: int, m: int, seed: int) -> Scenario:
     x1, y1 = max(b[2] for b in fps), max(b[3] for b in fps)
     depot = np.asarray(base.depot.position)
     pts = [np.asarray(t.position) for t in keep]
+    clear = base.planning.safety_margin + 2.0
+    near_zone = [z.footprint.buffer(clear) for z in base.zones]
     new: list[Target] = []
     while len(keep) + len(new) < n - 2:
         cand = np.column_stack([rng.uniform(x0, x1, 64), rng.uniform(y0, y1, 64),
@@ -254,6 +262,8 @@ def district_scenario(base: Scenario, n: int, m: int, seed: int) -> Scenario:
         for p, ok in zip(cand, free, strict=True):
             if not ok or np.linalg.norm(p[:2] - depot[:2]) < 15.0:
                 continue
+            if any(poly.contains(Point(p[0], p[1])) for poly in near_zone):
+                continue  # not over a zone either: a flyover father's leg is cut there
             if any(np.linalg.norm(p - q) < 4.0 for q in pts):
                 continue
             pts.append(p)
@@ -264,13 +274,27 @@ def district_scenario(base: Scenario, n: int, m: int, seed: int) -> Scenario:
                    targets=tuple(keep + new)).with_uavs(m)
 
 
+def _district_run(base: Scenario, n: int, m: int, seed: int, improve: bool,
+                  skipped: list[str]) -> Run:  # fmt: skip
+    """``plan_once`` on a district instance; an instance the planner refuses before the
+    trajectory stage is recorded in ``skipped`` and replaced by the next seed."""
+    for attempt in range(10):
+        sc = district_scenario(base, n, m, seed + 1000 * attempt)
+        try:
+            return plan_once(sc, improve)
+        except PlanningError as exc:
+            skipped.append(f"n = {n}, m = {m}, seed {seed + 1000 * attempt}: {exc}")
+    raise PlanningError(f"n = {n}, m = {m}: ten instances in a row refused")
+
+
 def table4(base: Scenario, ns: list[int], ms: list[int], seeds: int) -> tuple[str, list[str]]:
     """Total compute time (s, mean of seeds) per (n, m), paper beside ours, both modes."""
     cells: dict[tuple[int, int, bool], list[Run]] = {}
+    skipped: list[str] = []
     for n in ns:
         for m in ms:
             for imp in (False, True):
-                cells[(n, m, imp)] = [plan_once(district_scenario(base, n, m, s), imp)
+                cells[(n, m, imp)] = [_district_run(base, n, m, s, imp, skipped)
                                       for s in range(seeds)]  # fmt: skip
             print(f"  table 4: n = {n}, m = {m}", flush=True)
     rows = []
@@ -303,6 +327,10 @@ def table4(base: Scenario, ns: list[int], ms: list[int], seeds: int) -> tuple[st
         f"- The trajectory stage refused {refused} of {len(cells) * seeds} runs (their time "
         "up to the refusal is counted).",
     ]
+    if skipped:
+        notes.append(f"- {len(skipped)} random instance(s) refused before the trajectory stage "
+                     "were replaced by another seed:")
+        notes += [f"  - {msg}" for msg in skipped]
     return text, notes
 
 
@@ -379,6 +407,12 @@ def main(argv: list[str] | None = None) -> int:
            "![Speed](paper-synthetic-m3/speed.png)", ""]
     if run3.trajectory_error:
         md += [f"Trajectory stage refused: {run3.trajectory_error}", ""]
+    hel = plan_once(load_scenario("helsinki-centre"), improve=True)
+    write_report(hel.plan, out / "helsinki-centre", force=True)
+    md += ["The same report for the OpenStreetMap scenario `helsinki-centre` (default "
+           "settings, improvement on): [helsinki-centre/report.md](helsinki-centre/report.md)"
+           + (f"; its trajectory stage refused: {hel.trajectory_error}" if hel.trajectory_error
+              else "") + ".", ""]
 
     print("Table 2", flush=True)
     ms = list(range(3, 21)) if not q else [3, 4, 5, 7, 9, 11, 14, 17, 20]
@@ -418,6 +452,7 @@ def main(argv: list[str] | None = None) -> int:
            f"{cfg.classic_limit:g} s; the last column is how often our insertion with a "
            "constant high α split the targets exactly as the min-sum optimum (the paper: "
            "always).", "", md_table(FIG10_HEADERS, fig10_rows(cases), "rr" + "r" * 6), "",
+           *vrp_notes(cases, paper.DELTA_RHO_BOUND, paper.MILP_MAX_TARGETS), "",
            "![Figure 10](fig10_assignment_time.png)", "",
            "## Figure 11: Δρ against n", "",
            "Δρ = (longest route - exact min-max) / exact min-max (eq. 11), adaptive α; "

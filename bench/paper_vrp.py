@@ -37,8 +37,21 @@ from scipy.sparse import coo_matrix
 from gcsplan.planning.pipeline import stage_edges
 from gcsplan.scenario.model import PlanningParams
 
-__all__ = ["VrpCase", "VrpConfig", "classic_milp", "minmax_partition", "ortools_descent",
-           "run_vrp"]  # fmt: skip
+__all__ = [
+    "FIG10_HEADERS",
+    "FIG11_HEADERS",
+    "VrpCase",
+    "VrpConfig",
+    "classic_milp",
+    "fig10_rows",
+    "fig11_rows",
+    "figure10",
+    "figure11",
+    "minmax_partition",
+    "ortools_descent",
+    "run_vrp",
+    "vrp_notes",
+]
 
 
 @dataclass(frozen=True)
@@ -395,3 +408,65 @@ def figure11(cases: list[VrpCase], path: str, seeds: int, bound: float) -> None:
     fig.suptitle("Figure 11 on our implementation: longest route against the exact min-max "
                  "optimum", fontsize=11)
     save_figure(fig, path)
+
+
+def vrp_notes(cases: list[VrpCase], bound: float, milp_max: int) -> list[str]:
+    """What matches the paper's Figures 10 and 11 and what does not, from the numbers."""
+    groups = _group(cases)
+    ns = sorted({c.n for c in cases})
+    ms = sorted({c.m for c in cases})
+
+    def mean_t(attr: str, m: int, n: int) -> float:
+        vals = [getattr(c, attr) for c in groups.get((m, n), []) if getattr(c, attr) is not None]
+        return _mean(vals)
+
+    notes = []
+    ins = {m: (1e3 * mean_t("t_insertion", m, ns[0]), 1e3 * mean_t("t_insertion", m, ns[-1]))
+           for m in ms}  # fmt: skip
+    spread = max(max(mean_t("t_insertion", m, n) for m in ms) /
+                 min(mean_t("t_insertion", m, n) for m in ms) for n in ns)  # fmt: skip
+    notes.append(
+        f"- Insertion: {min(v[0] for v in ins.values()):.1f}-{max(v[0] for v in ins.values()):.1f}"
+        f" ms at n = {ns[0]}, {min(v[1] for v in ins.values()):.0f}-"
+        f"{max(v[1] for v in ins.values()):.0f} ms at n = {ns[-1]}; the fleet sizes differ by at "
+        f"most {spread:.1f}x at one n (paper: almost independent of m, growing with n)."
+    )
+    for attr, name in (("t_partition", "set-partitioning MILP"), ("t_classic", "three-index MILP")):
+        over = [(m, n) for (m, n) in sorted(groups) if mean_t(attr, m, n) > 1.0]
+        first = {m: min((n for mm, n in over if mm == m), default=None) for m in ms}
+        solved = [n for (m, n), grp in groups.items()
+                  if any(getattr(c, attr) is not None for c in grp)]  # fmt: skip
+        passes = ", ".join(f"{first[m]} (m = {m})" for m in ms if first[m])
+        notes.append(
+            f"- {name}: run up to n = {max(solved) if solved else '-'}; its mean time "
+            + (f"passes 1 s at n = {passes}" if passes else "stays under 1 s")
+            + f" (paper: no MILP solution beyond {milp_max} targets, MMKP time independent of m)."
+        )
+    fails = [c for c in cases if c.classic_solved is False]
+    if fails:
+        notes.append(f"- The three-index MILP hit its time limit on {len(fails)} instance(s).")
+    same = [c.same_split for c in cases if c.same_split is not None]
+    notes.append(
+        f"- With a constant high α our insertion split the targets as the exact min-sum MILP did "
+        f"in {sum(same)} of {len(same)} instances (paper: the same assignment)."
+    )
+    for key, name in (("rho_paper", "paper mode"), ("rho_improved", "improved"),
+                      ("rho_ortools", "OR-Tools")):
+        means = {(m, n): _mean([getattr(c, key) for c in grp])
+                 for (m, n), grp in groups.items() if grp[0].opt_max is not None}
+        worst_mean = max(means, key=lambda k: means[k])
+        worst = max((c for c in cases if c.opt_max is not None), key=lambda c: getattr(c, key))
+        above = sum(v > bound for v in means.values())
+        notes.append(
+            f"- Δρ, {name}: mean per point at most {100 * means[worst_mean]:.1f} % (n = "
+            f"{worst_mean[1]}, m = {worst_mean[0]}), {above} of {len(means)} points above the "
+            f"paper's {100 * bound:.0f} %; worst single instance {100 * getattr(worst, key):.1f} %"
+            f" (n = {worst.n}, m = {worst.m})."
+        )
+    checks = [c.crosscheck for c in cases if c.crosscheck is not None]
+    if checks:
+        notes.append(
+            f"- The subset DP and the min-max MILP agree to {max(checks):.2g} m on "
+            f"{len(checks)} instances (HiGHS stops at a relative gap of 1e-4)."
+        )
+    return notes

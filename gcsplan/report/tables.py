@@ -22,7 +22,7 @@ __all__ = [
     "zone_table",
 ]
 
-STAGE_ORDER = ("edges", "assignment", "improve", "slots", "timing", "trajectory")
+STAGE_ORDER = ("edges", "assignment", "improve", "fathers", "slots", "timing", "trajectory")
 """The pipeline's stages in the order they run; other recorded stages follow."""
 
 

@@ -1,4 +1,4 @@
-"""``gcsplan plan``: plan routes, roles and the synchronised schedule of a scenario."""
+"""``gcsplan plan``: routes, roles, synchronised schedule and trajectories of a scenario."""
 
 from __future__ import annotations
 
@@ -40,12 +40,30 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         action="store_true",
         help="skip the improvement phase (the paper's insertion alone)",
     )
+    p.add_argument(
+        "--routes-only",
+        action="store_true",
+        help="stop after timing (Sections 3-5): no trajectories, nothing an exporter takes",
+    )
+    g = p.add_argument_group("GNSS-derived zones")
+    g.add_argument(
+        "--derive-zones",
+        action="store_true",
+        help="derive GNSS-challenging zones from the buildings and the sky at --time first",
+    )
+    g.add_argument("--time", help="mission time, ISO 8601 with a zone (with --derive-zones)")
+    g.add_argument(
+        "--coop",
+        default="rf-ranging",
+        choices=("rf-ranging", "camera"),
+        help="cooperative sensor that sets the fathers a derived zone needs (default rf-ranging)",
+    )
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    from ..planning.pipeline import plan_routes
+    from ..planning.pipeline import plan_mission, plan_routes
     from ..planning.plan_io import save_plan
     from ..scenario.load import load_scenario
 
@@ -56,7 +74,14 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.dir)
     if args.uavs is not None:
         scenario = scenario.with_uavs(args.uavs)
-    plan = plan_routes(scenario, improve=False if args.no_improve else None)
+    if args.derive_zones:
+        scenario = _derive_zones(scenario, args.time, args.coop)
+    elif args.time:
+        from ..errors import GcsplanError
+
+        raise GcsplanError("--time is only used with --derive-zones")
+    stage = plan_routes if args.routes_only else plan_mission
+    plan = stage(scenario, improve=False if args.no_improve else None)
     if args.json:
         save_plan(plan, args.json)
     print(format_plan(plan))
@@ -67,6 +92,23 @@ def run(args: argparse.Namespace) -> int:
 
         print(f"report written to {write_report(plan, args.report)}")
     return 0
+
+
+def _derive_zones(scenario: Any, when: str | None, coop: str) -> Any:
+    from ..errors import GnssError
+    from ..gnss.geojson import derived_ids, features_path
+    from ..gnss.regions import ZoneParams
+    from ..gnss.timeutil import parse_utc
+    from ..gnss.zones import derive_zones
+
+    if not when:
+        raise GnssError("--derive-zones needs --time (e.g. 2026-06-01T10:00:00Z)")
+    return derive_zones(
+        scenario,
+        parse_utc(when),
+        zones=ZoneParams(coop=coop),
+        replace_ids=derived_ids(features_path(scenario)),
+    )
 
 
 def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[bool]) -> str:
@@ -118,7 +160,23 @@ def format_plan(plan: Any) -> str:
         lines += ["", "Challenging zones, in the order they are served (paper Table 1):"]
         lines.append(_table(("Zone", "Father(s) ID", "Son ID", "Arrival s", "Exit s"), zrows,
                             (False, False, True, True, True)))
-    lines += ["", f"Mission time (longest flight): {plan.mission_time:.2f} s", ""]
+    lines += ["", f"Mission time (longest flight): {plan.mission_time:.2f} s"]
+    flown = [u for u in plan.uavs if u.trajectory is not None]
+    if flown:
+        lines += ["", "Trajectories (minimum snap, limits checked on the whole flight):"]
+        frows = [
+            (u.id, f"{u.max_speed:.2f}", f"{s.cruise_speed:g}", f"{u.max_acceleration:.2f}",
+             f"{s.max_acceleration:g}", sum(1 for w in u.waypoints if w.kind == "vertex"))
+            for u in flown
+        ]
+        lines.append(_table(("UAV", "Max speed m/s", "Limit", "Max accel m/s2", "Limit",
+                             "Repair vertices"), frows, (True,) * 6))
+        if plan.min_separation is not None:
+            lines.append(f"Minimum separation between UAVs: {plan.min_separation:.2f} m "
+                         f"(safety margin {s.safety_margin:g} m)")
+        for w in plan.metrics.get("warnings", []):
+            lines.append(f"warning: {w}")
+    lines.append("")
     trows = [(k, f"{v * 1e3:.1f}") for k, v in plan.timings.items()]
     trows.append(("total", f"{sum(plan.timings.values()) * 1e3:.1f}"))
     lines.append(_table(("Stage", "Compute ms"), trows, (False, True)))

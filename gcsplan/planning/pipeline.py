@@ -1,18 +1,19 @@
-"""The planning pipeline up to timing: scenario in, FleetPlan (without trajectories) out.
+"""The planning pipeline: scenario in, FleetPlan out.
 
-:func:`plan_routes` runs one small function per stage and records the compute
-time of each in ``FleetPlan.timings`` (seconds):
+:func:`plan_mission` is the whole pipeline (routes, schedule, trajectories);
+:func:`plan_routes` stops after timing. Each runs one small function per stage
+and records the compute time of each in ``FleetPlan.timings`` (seconds):
 
 ``edges``       obstacle field, father candidates, edge table (Section 3);
 ``assignment``  insertion with sons and fathers (Sections 4, 4.1, 4.2);
 ``improve``     local search (skipped with ``improve=False``);
 ``fathers``     father points slid off their son's way in and out;
 ``slots``       launch/landing slots and waypoint sequences;
-``timing``      synchronised schedule (Section 5).
+``timing``      synchronised schedule (Section 5);
+``trajectory``  minimum-snap trajectories with collision and limit repair (Section 6;
+                :func:`plan_mission` only).
 
-The trajectory stage (``build_trajectories(scenario, plan)``) takes the plan
-from here; :func:`run_stages` exposes the intermediate objects for tools that
-want them.
+:func:`run_stages` exposes the intermediate objects for tools that want them.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from .slots import assign_slots, slot_positions
 from .summary import summarise
 from .timing import Schedule, time_routes
 
-__all__ = ["Stages", "plan_routes", "run_stages"]
+__all__ = ["Stages", "plan_mission", "plan_routes", "run_stages"]
 
 T = TypeVar("T")
 
@@ -311,3 +312,22 @@ def plan_routes(scenario: Scenario, *, improve: bool | None = None) -> FleetPlan
         cannot be synchronised. The message names the zone or target.
     """
     return build_plan(run_stages(scenario, improve=improve))
+
+
+def plan_mission(scenario: Scenario, *, improve: bool | None = None) -> FleetPlan:
+    """The whole plan: routes, roles, schedule and a flyable trajectory per UAV.
+
+    :func:`plan_routes`, then :func:`~gcsplan.planning.trajectory.build_trajectories`
+    on the same inflated obstacles. The result respects every speed and acceleration
+    limit and enters no obstacle; it is what the exporter takes.
+
+    Raises
+    ------
+    PlanningError
+        As :func:`plan_routes`, or when no trajectory repair meets the limits or
+        clears the obstacles (the message names UAV, time or place, limit and value).
+    """
+    from .trajectory import build_trajectories
+
+    st = run_stages(scenario, improve=improve)
+    return build_trajectories(scenario, build_plan(st), field=st.obstacles)

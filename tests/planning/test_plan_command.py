@@ -8,7 +8,7 @@ import pytest
 
 from gcsplan.cli import main
 
-REQUIRED_WAYPOINT_KINDS = {"slot", "target", "father", "corner", "entry", "exit", "depot"}
+REQUIRED_WAYPOINT_KINDS = {"slot", "target", "father", "corner", "entry", "exit", "depot", "vertex"}
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +53,8 @@ def test_uavs_override_and_no_improve(capsys):
     assert main(["plan", "paper-synthetic", "--uavs", "5", "--no-improve"]) == 0
     text = capsys.readouterr().out
     assert "5 UAVs" in text
-    rows = [ln for ln in text.splitlines() if ln[:3].strip().isdigit()]
+    uav_table = text.split("Challenging zones")[0]
+    rows = [ln for ln in uav_table.splitlines() if ln[:3].strip().isdigit()]
     assert len(rows) == 5
 
 

@@ -15,8 +15,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test,plot]'
 	touch $(STAMP)
 
+# The main job on the shipped default scenario: check it, plan and export it, then fly the
+# export on simulated MAVLink vehicles over UDP loopback and compare the flight with the plan.
 demo: $(STAMP)
 	$(BIN)/gcsplan scenario check
+	$(BIN)/gcsplan export --out $(DEMO_OUT) --force
+	$(BIN)/gcsplan simulate $(DEMO_OUT) --speedup 20
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests sitl_tests

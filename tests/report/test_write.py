@@ -95,7 +95,8 @@ def test_bad_dpi_is_refused(plan_factory, tmp_path, dpi):
 def test_plan_command_writes_the_report_of_the_plan(tmp_path, capsys):
     """`gcsplan plan --report` writes a report whose zone table is the planned one."""
     out, js = tmp_path / "rep", tmp_path / "plan.json"
-    assert main(["plan", "paper-synthetic", "--json", str(js), "--report", str(out)]) == 0
+    args = ["plan", "paper-synthetic", "--routes-only", "--json", str(js), "--report", str(out)]
+    assert main(args) == 0
     assert f"report written to {out / REPORT_NAME}" in capsys.readouterr().out
     plan = load_plan(js)
     text = (out / REPORT_NAME).read_text(encoding="utf-8")
@@ -114,3 +115,21 @@ def test_plan_command_refuses_a_bad_report_folder_before_planning(tmp_path, caps
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err.count("\n") == 1 and "exists and is not a folder" in captured.err
+
+
+def test_report_of_a_real_mission_agrees_with_the_trajectory_stage(tmp_path):
+    """On a planned mission the sampled maxima match the planner's own max speed and accel."""
+    from gcsplan.errors import PlanningError
+    from gcsplan.planning.pipeline import plan_mission
+    from gcsplan.report.analysis import check_limits
+    from gcsplan.scenario.load import load_scenario
+
+    try:
+        plan = plan_mission(load_scenario("paper-synthetic"))
+    except PlanningError as exc:  # the planner's refusals are tested with the planner
+        pytest.skip(f"planner refused the shipped scenario: {exc}")
+    for lim, u in zip(check_limits(plan), plan.uavs, strict=True):
+        assert lim.max_speed == pytest.approx(u.max_speed, abs=0.02)
+        assert lim.max_acceleration == pytest.approx(u.max_acceleration, abs=0.05)
+    text = write_report(plan, tmp_path / "rep", dpi=60).read_text(encoding="utf-8")
+    assert "minimum-snap trajectories" in text

@@ -28,6 +28,8 @@ __all__ = [
     "ZoneRole",
     "check_limits",
     "flown_length",
+    "id_ranges",
+    "idle_uavs",
     "min_separation",
     "positions",
     "speeds",
@@ -139,6 +141,23 @@ def zone_roles(plan: FleetPlan) -> dict[int, list[ZoneRole]]:
     for lst in roles.values():
         lst.sort(key=lambda r: (r.entry, r.zone))
     return roles
+
+
+def idle_uavs(plan: FleetPlan) -> list[int]:
+    """Ids of the UAVs with nothing to do: no target and no zone role (they stay home)."""
+    roles = zone_roles(plan)
+    return [u.id for u in plan.uavs if not u.target_ids and not roles.get(u.id)]
+
+
+def id_ranges(ids: list[int]) -> str:
+    """``[2, 11, 12, 13]`` as ``"2, 11-13"``."""
+    out: list[str] = []
+    for i in sorted(ids):
+        if out and i == int(out[-1].split("-")[-1]) + 1:
+            out[-1] = f"{out[-1].split('-')[0]}-{i}"
+        else:
+            out.append(str(i))
+    return ", ".join(out)
 
 
 @dataclass(frozen=True)

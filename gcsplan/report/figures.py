@@ -1,6 +1,6 @@
-"""Top view and 3D view of a FleetPlan (the paper's Figures 14 and 15).
+"""Top view of a FleetPlan (the paper's Figure 14), and the pieces it shares with the 3D view.
 
-Both figures show the scene the plan carries in its
+Both views show the scene the plan carries in its
 :class:`~gcsplan.planning.model.ScenarioSummary` (buildings grey, challenging
 zones shaded orange and labelled with their ids, no-fly zones hatched red), each
 UAV's path in its own colour with its length in the legend, the targets, the
@@ -20,7 +20,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
 from ..planning.model import FleetPlan, UavPlan
-from .analysis import flown_length, positions, time_grid
+from .analysis import flown_length, id_ranges, idle_uavs, positions, time_grid
 from .style import (
     BUILDING_EDGE,
     BUILDING_FACE,
@@ -32,7 +32,14 @@ from .style import (
     uav_style,
 )
 
-__all__ = ["MAX_TARGET_LABELS", "path_points", "top_view", "view_3d", "zone_label_points"]
+__all__ = [
+    "MAX_TARGET_LABELS",
+    "draw_uav_paths",
+    "path_points",
+    "scene_legend",
+    "top_view",
+    "zone_label_points",
+]
 
 MAX_TARGET_LABELS = 40
 """Targets are labelled with their ids up to this many targets."""
@@ -54,12 +61,12 @@ def _legend_label(uav: UavPlan) -> str:
     return f"UAV {uav.id}: {length:.0f} m"
 
 
-def _father_points(plan: FleetPlan) -> np.ndarray:
+def father_points(plan: FleetPlan) -> np.ndarray:
     pts = [f.point for z in plan.zones for f in z.fathers]
     return np.array(pts, dtype=float).reshape(-1, 3)
 
 
-def _extent(plan: FleetPlan, paths: list[np.ndarray]) -> tuple[float, float, float, float]:
+def extent(plan: FleetPlan, paths: list[np.ndarray]) -> tuple[float, float, float, float]:
     """Bounds (x0, y0, x1, y1) of everything the mission touches, with a margin."""
     s = plan.scenario
     pts = [np.asarray(s.depot, dtype=float)[None, :2]]
@@ -91,7 +98,7 @@ def zone_label_points(plan: FleetPlan, paths: list[np.ndarray]) -> dict[str, tup
     s = plan.scenario
     busy = [_densify(p, 2.0) for p in paths if len(p)]
     busy.append(np.array(list(s.targets.values()), dtype=float).reshape(-1, 3)[:, :2])
-    busy.append(_father_points(plan)[:, :2])
+    busy.append(father_points(plan)[:, :2])
     pts = np.concatenate(busy) if busy else np.zeros((0, 2))
     out = {}
     for z in s.zones:
@@ -133,7 +140,7 @@ def _patch_path(mpl: Any, ring: Any, holes: Any = ()) -> Any:
     return mpl.path.Path(np.concatenate(verts), codes)
 
 
-def _legend_extras(mpl: Any, plan: FleetPlan) -> list[Any]:
+def scene_legend(mpl: Any, plan: FleetPlan) -> list[Any]:
     """Legend handles for the scene's symbols (UAV lines are added by the caller)."""
     patches, lines = mpl.patches, mpl.lines
     handles = [
@@ -157,7 +164,7 @@ def _legend_extras(mpl: Any, plan: FleetPlan) -> list[Any]:
     return handles
 
 
-def _attribution(fig: Any, plan: FleetPlan) -> None:
+def attribution(fig: Any, plan: FleetPlan) -> None:
     if plan.scenario.attribution:
         fig.text(
             0.995,
@@ -170,10 +177,30 @@ def _attribution(fig: Any, plan: FleetPlan) -> None:
         )
 
 
-def _title(plan: FleetPlan, what: str) -> str:
+def title(plan: FleetPlan, what: str) -> str:
     s = plan.scenario
     note = "" if all(u.trajectory is not None for u in plan.uavs) else " (waypoint legs)"
     return f"{s.name}: {what}, m = {len(plan.uavs)} UAVs, n = {len(s.targets)} targets{note}"
+
+
+def draw_uav_paths(ax: Any, plan: FleetPlan, paths: list[np.ndarray], plot: Any) -> list[Any]:
+    """Draw every busy UAV's path in its style; returns legend handles (idle UAVs in one).
+
+    ``plot(ax, points, kwargs)`` draws one path and returns the list of its lines.
+    """
+    mpl = matplotlib_modules()
+    idle = set(idle_uavs(plan))
+    handles = []
+    for k, (u, p) in enumerate(zip(plan.uavs, paths, strict=True)):
+        if u.id in idle:
+            continue
+        kw = {"lw": 1.6, "zorder": 5, "label": _legend_label(u)}
+        kw.update(uav_style(k).line_kwargs(len(p)))
+        handles.append(plot(ax, p, kw)[0])
+    if idle:
+        label = f"idle, stay home: UAV {id_ranges(sorted(idle))}"
+        handles.append(mpl.lines.Line2D([], [], ls="none", label=label))
+    return handles
 
 
 def top_view(plan: FleetPlan) -> Any:
@@ -181,7 +208,7 @@ def top_view(plan: FleetPlan) -> Any:
     mpl = matplotlib_modules()
     s = plan.scenario
     paths = [path_points(u) for u in plan.uavs]
-    x0, y0, x1, y1 = _extent(plan, paths)
+    x0, y0, x1, y1 = extent(plan, paths)
     w, h = _axes_size(x0, y0, x1, y1)
     fig = new_figure(w + 2.6, h + 0.9)
     fig.set_layout_engine("constrained")
@@ -221,17 +248,7 @@ def top_view(plan: FleetPlan) -> Any:
             zorder=6,
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
         )
-    handles = []
-    for k, (u, p) in enumerate(zip(plan.uavs, paths, strict=True)):
-        (line,) = ax.plot(
-            p[:, 0],
-            p[:, 1],
-            lw=1.6,
-            zorder=4,
-            label=_legend_label(u),
-            **uav_style(k).line_kwargs(len(p)),
-        )
-        handles.append(line)
+    handles = draw_uav_paths(ax, plan, paths, lambda ax, p, kw: ax.plot(p[:, 0], p[:, 1], **kw))
     tg = np.array(list(s.targets.values()), dtype=float).reshape(-1, 3)
     ax.plot(tg[:, 0], tg[:, 1], ls="", marker="o", mfc="white", mec="black", ms=5, zorder=5)
     if len(tg) <= MAX_TARGET_LABELS:
@@ -245,7 +262,7 @@ def top_view(plan: FleetPlan) -> Any:
                 color="0.15",
                 zorder=6,
             )
-    fp = _father_points(plan)
+    fp = father_points(plan)
     ax.plot(fp[:, 0], fp[:, 1], ls="", marker="x", color="black", ms=8, mew=2.0, zorder=7)
     homes = np.array([u.home for u in plan.uavs], dtype=float)
     ax.plot(homes[:, 0], homes[:, 1], ls="", marker="s", mfc="white", mec="0.35", ms=5, zorder=5)
@@ -256,8 +273,8 @@ def top_view(plan: FleetPlan) -> Any:
     ax.set_xlabel("east, m")
     ax.set_ylabel("north, m")
     ax.grid(True, color="0.9", lw=0.6, zorder=0)
-    ax.set_title(_title(plan, "top view"), fontsize=11)
-    handles += _legend_extras(mpl, plan)
+    ax.set_title(title(plan, "top view"), fontsize=11)
+    handles += scene_legend(mpl, plan)
     fig.legend(
         handles=handles,
         loc="outside right upper",
@@ -265,182 +282,5 @@ def top_view(plan: FleetPlan) -> Any:
         ncols=1 if len(handles) <= 22 else 2,
         frameon=False,
     )
-    _attribution(fig, plan)
-    return fig
-
-
-def _corners(xy: np.ndarray, min_turn_deg: float = 20.0) -> np.ndarray:
-    """Vertices of a closed ring (no closing point) where it turns by more than a few degrees."""
-    d_in = xy - np.roll(xy, 1, axis=0)
-    d_out = np.roll(xy, -1, axis=0) - xy
-    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
-    dot = np.einsum("ij,ij->i", d_in, d_out)
-    turn = np.degrees(np.abs(np.arctan2(cross, dot)))
-    return xy[turn > min_turn_deg]
-
-
-def _prism_parts(
-    ring: Any, holes: Any, floor: float, ceiling: float
-) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
-    """A vertical prism for a 3D axes: wall quads, roof polygons and outline segments.
-
-    The roof is triangulated around holes; the outlines are the roof and floor rings and
-    the vertical edges at the footprint's corners (not at every vertex of a curved wall).
-    """
-    walls, lines = [], []
-    for r in [ring, *holes]:
-        xy = np.asarray(r, dtype=float)
-        nxt = np.roll(xy, -1, axis=0)
-        for a, b in zip(xy, nxt, strict=True):
-            walls.append(
-                np.array(
-                    [
-                        [a[0], a[1], floor],
-                        [b[0], b[1], floor],
-                        [b[0], b[1], ceiling],
-                        [a[0], a[1], ceiling],
-                    ]
-                )
-            )
-        closed = np.vstack([xy, xy[:1]])
-        for z in (floor, ceiling):
-            lines.append(np.column_stack([closed, np.full(len(closed), z)]))
-        lines += [np.array([[x, y, floor], [x, y, ceiling]]) for x, y in _corners(xy)]
-    poly = Polygon(ring, list(holes))
-    if holes:
-        tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
-        roof = [np.asarray(t.exterior.coords)[:3] for t in tris]
-    else:
-        roof = [np.asarray(ring, dtype=float)]
-    roofs = [np.column_stack([r[:, :2], np.full(len(r), ceiling)]) for r in roof]
-    return walls, roofs, lines
-
-
-def _add_prisms(
-    ax: Any,
-    art3d: Any,
-    prisms: list[tuple[Any, Any, float, float]],
-    face: str,
-    edge: str,
-    alpha: float,
-    zorder: int,
-) -> None:
-    """Draw prisms translucent, outlined only along roof, floor and corners."""
-    walls: list[np.ndarray] = []
-    roofs: list[np.ndarray] = []
-    lines: list[np.ndarray] = []
-    for ring, holes, floor, ceiling in prisms:
-        w, r, ln = _prism_parts(ring, holes, floor, ceiling)
-        walls += w
-        roofs += r
-        lines += ln
-    if not walls:
-        return
-    ax.add_collection3d(
-        art3d.Poly3DCollection(
-            walls + roofs, facecolor=face, edgecolor="none", alpha=alpha, zorder=zorder
-        )
-    )
-    ax.add_collection3d(
-        art3d.Line3DCollection(
-            lines, colors=edge, linewidths=0.45, alpha=min(1.0, 2.0 * alpha), zorder=zorder
-        )
-    )
-
-
-def view_3d(plan: FleetPlan, elev: float = 32.0, azim: float = -62.0) -> Any:
-    """The plan in 3D (paper Figure 15); returns a matplotlib Figure.
-
-    Paths are drawn over the translucent buildings (not hidden by them) so every
-    UAV stays readable; heights are to scale unless the scene is very flat.
-    """
-    mpl = matplotlib_modules()
-    s = plan.scenario
-    fig = new_figure(10.5, 7.0)
-    fig.set_layout_engine("constrained")
-    ax = fig.add_subplot(projection="3d")
-    ax.computed_zorder = False
-    paths = [path_points(u) for u in plan.uavs]
-    x0, y0, x1, y1 = _extent(plan, paths)
-    view = shapely.box(x0, y0, x1, y1)
-    top = max([float(np.max(p[:, 2])) for p in paths if len(p)] + [1.0])
-    buildings = []
-    for o in s.obstacles:
-        if o.kind == "building" and Polygon(o.footprint).intersects(view):
-            buildings.append((o.footprint, o.holes, o.floor, o.ceiling))
-            top = max(top, o.ceiling)
-    z_top = 1.08 * top
-    art3d = mpl.art3d
-    _add_prisms(ax, art3d, buildings, BUILDING_FACE, BUILDING_EDGE, 0.35, 1)
-    nofly = [
-        (o.footprint, o.holes, o.floor, min(o.ceiling, z_top))
-        for o in s.obstacles
-        if o.kind == "no_fly"
-    ]
-    _add_prisms(ax, art3d, nofly, NO_FLY_EDGE, NO_FLY_EDGE, 0.12, 2)
-    zones = [(z.footprint, (), z.floor, z.ceiling) for z in s.zones]
-    _add_prisms(ax, art3d, zones, ZONE_FACE, ZONE_EDGE, 0.4, 2)
-    for z in s.zones:
-        c = Polygon(z.footprint).representative_point()
-        ax.text(
-            c.x,
-            c.y,
-            z.ceiling + 2.0,
-            z.id,
-            fontsize=10,
-            fontweight="bold",
-            color=ZONE_EDGE,
-            zorder=8,
-            ha="center",
-        )
-    handles = []
-    for k, (u, p) in enumerate(zip(plan.uavs, paths, strict=True)):
-        (line,) = ax.plot(
-            p[:, 0],
-            p[:, 1],
-            p[:, 2],
-            lw=1.6,
-            zorder=5,
-            label=_legend_label(u),
-            **uav_style(k).line_kwargs(len(p)),
-        )
-        handles.append(line)
-    tg = np.array(list(s.targets.values()), dtype=float).reshape(-1, 3)
-    ax.plot(
-        tg[:, 0], tg[:, 1], tg[:, 2], ls="", marker="o", mfc="white", mec="black", ms=4.5, zorder=6
-    )
-    fp = _father_points(plan)
-    ax.plot(fp[:, 0], fp[:, 1], fp[:, 2], ls="", marker="x", color="black", ms=8, mew=2.0, zorder=7)
-    homes = np.array([u.home for u in plan.uavs], dtype=float)
-    ax.plot(
-        homes[:, 0],
-        homes[:, 1],
-        homes[:, 2],
-        ls="",
-        marker="s",
-        mfc="white",
-        mec="0.35",
-        ms=4.5,
-        zorder=6,
-    )
-    ax.plot([s.depot[0]], [s.depot[1]], [0.0], ls="", marker="*", color="0.2", ms=10, zorder=6)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_zlim(0.0, z_top)
-    span = max(x1 - x0, y1 - y0)
-    ax.set_box_aspect((x1 - x0, y1 - y0, max(z_top, 0.3 * span)))
-    ax.view_init(elev=elev, azim=azim)
-    ax.set_xlabel("east, m")
-    ax.set_ylabel("north, m")
-    ax.set_zlabel("up, m")
-    ax.set_title(_title(plan, "3D view"), fontsize=11)
-    handles += _legend_extras(mpl, plan)
-    fig.legend(
-        handles=handles,
-        loc="outside right upper",
-        fontsize=8.5,
-        ncols=1 if len(handles) <= 22 else 2,
-        frameon=False,
-    )
-    _attribution(fig, plan)
+    attribution(fig, plan)
     return fig

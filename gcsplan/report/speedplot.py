@@ -1,6 +1,7 @@
 """Speed against time for every UAV (the paper's Figure 16).
 
-One panel per UAV on a common time axis (seconds from mission start). The
+One panel per UAV on a common time axis (seconds from mission start); UAVs with
+no target and no zone role (idle) get no panel and are named in the title. The
 intervals a UAV spends in a challenging zone are shaded grey and labelled with
 the zone id; inside them its curve is dashed where it is the son and dash-dotted
 where it is a father. v_cruise and v_chall are drawn as dotted lines. Without a
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..planning.model import FleetPlan
-from .analysis import ZoneRole, speeds, time_grid, zone_roles
+from .analysis import ZoneRole, id_ranges, idle_uavs, speeds, time_grid, zone_roles
 from .style import matplotlib_modules, new_figure, uav_style
 
 __all__ = ["speed_plot"]
@@ -39,17 +40,24 @@ def _pieces(t: np.ndarray, roles: list[ZoneRole]) -> list[tuple[slice, str]]:
 
 
 def _panel_title(uid: int, flight: float, roles: list[ZoneRole]) -> str:
-    son = ", ".join(r.zone for r in roles if r.role == "son") or "-"
-    father = ", ".join(r.zone for r in roles if r.role == "father") or "-"
-    return f"UAV {uid}: flight time {flight:.1f} s; son of {son}; father of {father}"
+    son = ", ".join(r.zone for r in roles if r.role == "son")
+    father = ", ".join(r.zone for r in roles if r.role == "father")
+    parts = [f"UAV {uid}: flight time {flight:.1f} s"]
+    parts += [f"son of {son}"] if son else []
+    parts += [f"father of {father}"] if father else []
+    return "; ".join(parts)
 
 
 def speed_plot(plan: FleetPlan) -> Any:
     """Speed magnitude (m/s) against time (s) of every UAV; returns a matplotlib Figure."""
     mpl = matplotlib_modules()
     s = plan.scenario
-    m = len(plan.uavs)
     roles = zone_roles(plan)
+    idle = idle_uavs(plan)
+    shown = [(k, u) for k, u in enumerate(plan.uavs) if u.id not in idle]
+    if not shown:  # nothing flies: one empty panel rather than none
+        shown = [(0, plan.uavs[0])]
+    m = len(shown)
     per = 1.55 if m <= 6 else 1.2
     fig = new_figure(10.5, 1.1 + per * m)
     fig.set_layout_engine("constrained")
@@ -57,9 +65,9 @@ def speed_plot(plan: FleetPlan) -> Any:
     end = max(plan.mission_time, max(u.flight_time for u in plan.uavs))
     step = max(0.02, end / _MAX_POINTS)
     t = time_grid(0.0, end, step)
-    curves = [speeds(u, t) for u in plan.uavs]
+    curves = [speeds(u, t) for _, u in shown]
     top = max(s.cruise_speed * 1.18, max(float(np.max(v)) for v in curves) * 1.08)
-    for k, (ax, u, v) in enumerate(zip(axes, plan.uavs, curves, strict=True)):
+    for ax, (k, u), v in zip(axes, shown, curves, strict=True):
         mine = roles.get(u.id, [])
         colour = uav_style(k).colour
         for r in mine:
@@ -105,6 +113,7 @@ def speed_plot(plan: FleetPlan) -> Any:
         lines.Line2D([], [], color="0.3", ls=":", label="speed limits"),
     ]
     note = "" if all(u.trajectory is not None for u in plan.uavs) else " (waypoint legs)"
-    fig.suptitle(f"{s.name}: speed of each UAV{note}", fontsize=11)
+    rest = f"; idle, stay home: UAV {id_ranges(idle)}" if idle else ""
+    fig.suptitle(f"{s.name}: speed of each UAV{note}{rest}", fontsize=11)
     fig.legend(handles=handles, loc="outside lower center", ncols=5, fontsize=8.5, frameon=False)
     return fig

@@ -21,10 +21,11 @@ from .. import __version__
 from ..errors import ExportError
 from ..planning.model import FleetPlan
 from .analysis import check_limits, min_separation
-from .figures import top_view, view_3d
+from .figures import top_view
 from .speedplot import speed_plot
 from .style import matplotlib_modules, save_figure
 from .tables import limits_table, separation_text, stage_table, uav_table, zone_table
+from .view3d import view_3d
 
 __all__ = ["FIGURES", "REPORT_NAME", "check_report_target", "render_markdown", "write_report"]
 

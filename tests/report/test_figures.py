@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from gcsplan.report.figures import _prism_parts, top_view, view_3d, zone_label_points
+from gcsplan.report.figures import top_view, zone_label_points
 from gcsplan.report.speedplot import speed_plot
 from gcsplan.report.style import UAV_COLOURS, ZONE_FACE, save_figure, uav_style
+from gcsplan.report.view3d import _prism_parts, view_3d
 
 pytest.importorskip("matplotlib")
 
@@ -139,3 +140,33 @@ def test_save_figure_writes_a_png_without_leftovers(plan_factory, tmp_path):
     path = save_figure(speed_plot(plan_factory(2, 0)), tmp_path / "s.png", dpi=60)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["s.png"]
+
+
+def test_idle_uavs_share_one_legend_entry_and_get_no_panel(plan_factory, helpers):
+    """UAVs with no target and no role are named once in the legend and have no speed panel."""
+    from dataclasses import replace
+
+    plan = plan_factory(5, 3)
+    home = plan.uavs[3].home
+    still = helpers.timed_waypoints(np.array([home, home]), 1.0)
+    idle = tuple(
+        replace(u, waypoints=still, path_length=0.0, flight_time=0.0) if u.id in (4, 5) else u
+        for u in plan.uavs
+    )
+    plan = replace(plan, uavs=idle)
+    labels = _legend_labels(top_view(plan))
+    assert "idle, stay home: UAV 4-5" in labels
+    assert not any(lab.startswith(("UAV 4:", "UAV 5:")) for lab in labels)
+    fig = speed_plot(plan)
+    assert len(fig.axes) == 3
+    assert "idle, stay home: UAV 4-5" in fig._suptitle.get_text()
+
+
+@pytest.mark.parametrize(
+    ("ids", "text"), [([2, 11, 12, 13], "2, 11-13"), ([5], "5"), ([3, 1, 2, 7, 8], "1-3, 7-8")]
+)
+def test_id_ranges(ids, text):
+    """Consecutive ids are written as ranges."""
+    from gcsplan.report.analysis import id_ranges
+
+    assert id_ranges(ids) == text

@@ -84,7 +84,7 @@ def speed_plot(plan: FleetPlan) -> Any:
                 zorder=5,
             )
         for sl, ls in _pieces(t, mine):
-            ax.plot(t[sl], v[sl], color=colour, ls=ls, lw=1.4, zorder=3)
+            ax.plot(t[sl], v[sl], color=colour, ls=ls, lw=1.6, zorder=3)
         for value, name in ((s.cruise_speed, "v_cruise"), (s.challenging_speed, "v_chall")):
             ax.axhline(value, color="0.3", ls=":", lw=1.0, zorder=2)
             ax.text(
@@ -100,7 +100,7 @@ def speed_plot(plan: FleetPlan) -> Any:
         ax.set_ylim(-0.04 * top, top)
         ax.set_ylabel("m/s", fontsize=8.5)
         ax.tick_params(labelsize=8)
-        ax.set_title(_panel_title(u.id, u.flight_time, mine), fontsize=9, loc="left", color=colour)
+        ax.set_title(_panel_title(u.id, u.flight_time, mine), fontsize=9, loc="left", color="0.1")
         ax.grid(True, axis="x", color="0.92", lw=0.6)
     axes[-1].set_xlim(0.0, end)
     axes[-1].set_xlabel("time from mission start, s")

@@ -3,11 +3,11 @@ with another key, or replayed, commands are refused and nothing they ask for hap
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import socket
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from typing import Any
 
 import pytest
@@ -17,12 +17,13 @@ from mission_export.autopilot import Fleet, FlightMode, VehicleParams, VehicleRu
 from mission_export.autopilot.vehicle import Vehicle
 from mission_export.clock import ScaledClock
 from mission_export.items import MavCmd, MissionItem
-from mission_export.link.connection import MavConnection
+from mission_export.link.connection import ConnectionParams
 from mission_export.link.fleet_upload import FleetUploadParams, VehiclePlan, upload_fleet
 from mission_export.link.mav import mavlink as M
 from mission_export.link.offboard import FleetStreamer, StreamParams
 from mission_export.link.offboard_source import track_through
-from mission_export.link.signing import Signer, SigningParams, connection_signing
+from mission_export.link.signing import Signer, SigningParams
+from mission_export.link.transfer import TransferParams
 
 KEY = bytes.fromhex("5e" * 16 + "a7" * 16)
 OTHER = bytes.fromhex("11" * 32)
@@ -44,27 +45,9 @@ def test_signed_upload_and_stream_work() -> None:
             MissionItem.at(1, MavCmd.NAV_WAYPOINT, LAT + 4e-4, LON, 8.0),
             MissionItem.at(2, MavCmd.NAV_LAND, LAT, LON, 0.0),
         )
-        conns: dict[str, MavConnection] = {}
-
-        @contextlib.contextmanager
-        def opener(plan: VehiclePlan) -> Iterator[Any]:
-            if plan.url not in conns:
-                hook = connection_signing(SigningParams(KEY, link_id=len(conns) + 1))
-                conns[plan.url] = MavConnection(plan.url, clock=fleet.clock, signing=hook)
-            conn = conns[plan.url]
-            info = conn.wait_vehicle(plan.sysid)
-            link = conn.vehicle(plan.sysid, info.compid, plan.label)
-            try:
-                yield link
-            finally:
-                link.close()
-
         plans = [VehiclePlan(f"uav {v.sysid}", v.sysid, v.url, mission) for v in fleet.vehicles]
-        try:
-            outcomes = upload_fleet(plans, FleetUploadParams(with_fence=False), open_link=opener)
-        finally:
-            for c in conns.values():
-                c.close()
+        signed = FleetUploadParams(with_fence=False, signing=SigningParams(KEY))
+        outcomes = upload_fleet(plans, signed, clock=fleet.clock)
         assert all(o.ok for o in outcomes), [o.line() for o in outcomes]
         for v in fleet.vehicles:
             with v.lock:
@@ -78,6 +61,32 @@ def test_signed_upload_and_stream_work() -> None:
         for v in fleet.vehicles:
             assert v.signer.rejected == 0 and v.signer.counts["ok"] > 100
             assert v.offboard.received > 100
+    finally:
+        fleet.stop()
+
+
+def test_upload_without_the_key_fails_and_changes_nothing() -> None:
+    """An unsigned or wrongly signed fleet upload is refused by keyed vehicles: it fails, says
+    so, and the vehicles still hold no mission."""
+    fleet = signed_fleet(1)
+    try:
+        mission = (
+            MissionItem.at(0, MavCmd.NAV_TAKEOFF, LAT, LON, 8.0),
+            MissionItem.at(1, MavCmd.NAV_LAND, LAT, LON, 0.0),
+        )
+        v = fleet.vehicles[0]
+        plans = [VehiclePlan("uav 1", v.sysid, v.url, mission)]
+        fast = FleetUploadParams(
+            with_fence=False,
+            transfer=TransferParams(timeout=0.3, retries=1, attempts=1),
+            connection=ConnectionParams(heartbeat_timeout=2.0),
+        )
+        for signing in (None, SigningParams(OTHER)):
+            outcomes = upload_fleet(plans, replace(fast, signing=signing), clock=fleet.clock)
+            assert not outcomes[0].ok and outcomes[0].error
+            with v.lock:
+                assert list(v.store.items()) == []
+            assert v.signer.rejected > 0
     finally:
         fleet.stop()
 

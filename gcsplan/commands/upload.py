@@ -43,6 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k, "
         "e.g. udpout:127.0.0.1:14540",
     )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing key file (gcsplan keygen); default the file named by "
+        "$GCSPLAN_SIGNING_KEY, else no signing",
+    )
     p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
     p.add_argument("--no-fence", action="store_true", help="upload the missions only")
     p.add_argument(
@@ -149,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
     from mission_export.link.connection import ConnectionParams
     from mission_export.link.fleet_upload import FleetUploadParams, VehiclePlan, upload_fleet
     from mission_export.link.progress import ProgressDisplay
+    from mission_export.link.signing import SigningParams, resolve_key
     from mission_export.link.transfer import TransferParams
 
     from ..errors import ParameterError
@@ -164,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         connection=ConnectionParams(heartbeat_timeout=args.heartbeat_timeout),
         max_parallel=args.parallel,
         with_fence=not args.no_fence,
+        signing=None if (key := resolve_key(args.signing_key)) is None else SigningParams(key),
     )
     plans = [
         VehiclePlan(

@@ -24,6 +24,7 @@ from ..items import MissionItem, MissionType
 from .connection import ConnectionParams, MavConnection, parse_url
 from .progress import ProgressDisplay
 from .results import MissionUnsupported
+from .signing import SigningParams, connection_signing
 from .transfer import Link, MissionClient, MissionState, TransferParams, UploadFailed
 
 __all__ = [
@@ -84,12 +85,15 @@ class FleetUploadParams:
         Largest number of vehicles served at once.
     with_fence : bool
         Also upload (and verify) each vehicle's fence.
+    signing : SigningParams, optional
+        MAVLink 2 signing on every connection (each connection gets its own link id).
     """
 
     transfer: TransferParams = field(default_factory=TransferParams)
     connection: ConnectionParams = field(default_factory=ConnectionParams)
     max_parallel: int = 32
     with_fence: bool = True
+    signing: SigningParams | None = None
 
     def __post_init__(self) -> None:
         if self.max_parallel < 1:
@@ -134,8 +138,10 @@ LinkOpener = Callable[[VehiclePlan], contextlib.AbstractContextManager[Link]]
 class _Connections:
     """One MavConnection per distinct URL, opened on first use, closed together."""
 
-    def __init__(self, params: ConnectionParams, clock: Clock) -> None:
-        self.params, self.clock = params, clock
+    def __init__(
+        self, params: ConnectionParams, clock: Clock, signing: SigningParams | None = None
+    ) -> None:
+        self.params, self.clock, self.signing = params, clock, signing
         self._open: dict[str, MavConnection] = {}
         self._lock = threading.Lock()
 
@@ -143,7 +149,14 @@ class _Connections:
         key = parse_url(url).url
         with self._lock:
             if key not in self._open:
-                self._open[key] = MavConnection(key, self.params, self.clock)
+                # One link id per connection: the vehicle tracks signing timestamps per
+                # (sysid, compid, link id), so two connections must not share one.
+                hook = (
+                    None
+                    if self.signing is None
+                    else connection_signing(self.signing.with_link_id(len(self._open) + 1))
+                )
+                self._open[key] = MavConnection(key, self.params, self.clock, signing=hook)
             return self._open[key]
 
     @contextlib.contextmanager
@@ -274,7 +287,7 @@ def upload_fleet(
     """
     params = params or FleetUploadParams()
     _check_plans(plans)
-    connections = _Connections(params.connection, clock or SystemClock())
+    connections = _Connections(params.connection, clock or SystemClock(), params.signing)
     opener = open_link or connections.link
     try:
         workers = max(1, min(params.max_parallel, len(plans)))

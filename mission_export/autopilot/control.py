@@ -171,7 +171,7 @@ class FlightControl:
         self.task = Goto(
             self.pm.position,
             (x, y, height),
-            self.params.dynamics.max_climb,
+            ex.climb_speed(self.params.dynamics.max_climb),
             ex.acceptance_radius,
             ex.stop_speed,
             takeoff=True,

@@ -67,10 +67,14 @@ class ExecutorParams:
         Waypoint acceptance radius (m) when an item's param2 is 0.
     stop_speed : float
         A stopping item is reached only when slower than this (m/s) as well as within radius.
+    takeoff_speed : float or None
+        Climb rate (m/s) of NAV_TAKEOFF and of a takeoff command, like PX4's MPC_TKO_SPEED;
+        None climbs at the vehicle's climb limit. Legs that climb keep the full climb limit.
     land_speed : float
-        Final descent speed (m/s).
+        Final descent speed (m/s) of a landing, like PX4's MPC_LAND_SPEED.
     land_slow_altitude : float
-        Height (m) below which the descent slows to ``land_speed``.
+        Height (m) below which the descent slows to ``land_speed`` (``inf``: the whole
+        descent at ``land_speed``).
     rtl_altitude : float
         Return altitude above home (m).
     """
@@ -78,6 +82,7 @@ class ExecutorParams:
     default_speed: float = 5.0
     acceptance_radius: float = 1.0
     stop_speed: float = 0.3
+    takeoff_speed: float | None = None
     land_speed: float = 0.7
     land_slow_altitude: float = 5.0
     rtl_altitude: float = 30.0
@@ -86,9 +91,19 @@ class ExecutorParams:
         for name in ("default_speed", "acceptance_radius", "stop_speed", "land_speed"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"executor {name}: expected > 0, got {getattr(self, name)!r}")
+        if self.takeoff_speed is not None and not self.takeoff_speed > 0:
+            raise ParameterError(
+                f"executor takeoff_speed: expected > 0 m/s or None, got {self.takeoff_speed!r}"
+            )
         for name in ("land_slow_altitude", "rtl_altitude"):
             if not getattr(self, name) >= 0:
                 raise ParameterError(f"executor {name}: expected >= 0, got {getattr(self, name)!r}")
+
+    def climb_speed(self, climb_limit: float) -> float:
+        """The takeoff climb rate (m/s) of a vehicle whose climb limit is ``climb_limit``."""
+        if self.takeoff_speed is None:
+            return climb_limit
+        return min(self.takeoff_speed, climb_limit)
 
 
 def next_time_of_day(now_utc: float, hour: float, minute: float, second: float) -> float:
@@ -283,7 +298,7 @@ class MissionExecutor:
             self.task = Goto(
                 pm.position,
                 top,
-                pm.params.max_climb,
+                p.climb_speed(pm.params.max_climb),
                 p.acceptance_radius,
                 p.stop_speed,
                 takeoff=True,

@@ -120,12 +120,15 @@ class VehicleParams:
         descent_rate: float | None = None,
         acceleration: float | None = None,
     ) -> VehicleParams:
-        """A copy whose flight model is an exported mission's speed model.
+        """A copy that flies an exported mission's speed model.
 
-        ``climb_rate`` becomes the takeoff and climb limit, ``descent_rate`` the whole landing
-        descent (no fast phase), ``acceleration`` both acceleration limits, ``max_speed`` the
-        horizontal limit; None keeps a value. (The manifest's ``takeoff.climb_rate_mps``,
-        ``landing.descent_rate_mps`` and ``speed_model.acceleration_mps2``.)
+        ``climb_rate`` becomes the takeoff climb rate (``executor.takeoff_speed``, PX4's
+        MPC_TKO_SPEED) and ``descent_rate`` the whole landing descent (``executor.land_speed``
+        from any height, PX4's MPC_LAND_SPEED): NAV_TAKEOFF and NAV_LAND only, every other leg
+        keeps the climb and descent limits. ``acceleration`` becomes both acceleration limits,
+        ``max_speed`` the horizontal limit; None keeps a value. (The manifest's
+        ``takeoff.climb_rate_mps``, ``landing.descent_rate_mps`` and
+        ``speed_model.acceleration_mps2``.)
         """
         from dataclasses import replace
 
@@ -133,12 +136,11 @@ class VehicleParams:
         if max_speed is not None:
             dyn = replace(dyn, max_speed=max_speed)
         if climb_rate is not None:
-            dyn = replace(dyn, max_climb=climb_rate)
+            ex = replace(ex, takeoff_speed=climb_rate)
         if acceleration is not None:
             dyn = replace(dyn, max_accel=acceleration, max_accel_z=acceleration)
         if descent_rate is not None:
-            dyn = replace(dyn, max_descent=descent_rate)
-            ex = replace(ex, land_speed=descent_rate, land_slow_altitude=0.0)
+            ex = replace(ex, land_speed=descent_rate, land_slow_altitude=math.inf)
         return replace(self, dynamics=dyn, executor=ex)
 
     def store_params(self) -> StoreParams:

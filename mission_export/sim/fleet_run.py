@@ -30,7 +30,6 @@ from gcsplan.errors import LinkError, ParameterError
 
 from ..autopilot import Fleet, Vehicle
 from ..clock import SystemClock
-from ..items import MavCmd
 from ..link.command import CommandMachine
 from ..link.connection import MavConnection, VehicleLink
 from ..link.transfer import Exchange
@@ -38,7 +37,6 @@ from .clock import WarpClock
 from .inputs import SimInputs, UavInput
 from .params import SimParams, vehicle_params
 from .progress import FlightProgress
-from .takeoff import TakeoffRate
 from .telemetry import TelemetryRecorder, Track
 
 __all__ = ["SimFleet", "SimParams", "vehicle_params"]
@@ -82,10 +80,6 @@ class SimFleet:
         rate = min(2000.0, max(200.0, 1.2 * params.speedup * params.position_rate))
         self.fleet = Fleet(vparams, self.clock, max_rate=rate)
         self._vehicles = {u.id: v for u, v in zip(inputs.uavs, self.fleet.vehicles, strict=True)}
-        for u in inputs.uavs:
-            takeoff = next((it.seq for it in u.mission if it.command == MavCmd.NAV_TAKEOFF), None)
-            if takeoff is not None:
-                TakeoffRate(self._vehicles[u.id], u.climb_rate, takeoff)
         try:
             self.fleet.start()
             taps = {}

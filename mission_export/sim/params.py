@@ -13,8 +13,6 @@ from .inputs import SimInputs, UavInput
 
 __all__ = ["SimParams", "vehicle_params"]
 
-_WHOLE_DESCENT = 1e4  # m: a "slow landing" altitude above any takeoff
-
 
 @dataclass(frozen=True)
 class SimParams:
@@ -77,13 +75,12 @@ def vehicle_params(inputs: SimInputs, uav: UavInput, params: SimParams) -> Vehic
     """The simulated vehicle of one UAV: its sysid, flavour, home and the export's speed model.
 
     The acceleration is the speed model's (the vehicle's default where the model assumed
-    instant speed changes); the landing descends at the rate the export timed it with. The
-    speed limits, horizontal and vertical, are ``vehicle_speed_factor`` times the cruise speed:
-    an airframe able to fly every leg at the speed its DO_CHANGE_SPEED commands, whatever the
-    leg's slope (the speed check then sees what the mission commands, not the airframe's cap).
-
-    The takeoff climbs at the export's ``takeoff.climb_rate_mps``: :class:`~.takeoff.TakeoffRate`
-    (installed by :class:`SimFleet`) holds the climb limit there until the takeoff is done.
+    instant speed changes); NAV_TAKEOFF climbs at the export's ``takeoff.climb_rate_mps`` and
+    NAV_LAND descends all the way at its ``landing.descent_rate_mps`` (the autopilot's takeoff
+    and landing speeds, PX4's MPC_TKO_SPEED and MPC_LAND_SPEED). The speed limits, horizontal
+    and vertical, are ``vehicle_speed_factor`` times the cruise speed: an airframe able to fly
+    every leg at the speed its DO_CHANGE_SPEED commands, whatever the leg's slope (the speed
+    check then sees what the mission commands, not the airframe's cap).
     """
     flavour = params.flavour or inputs.firmware
     top = params.vehicle_speed_factor * inputs.plan.scenario.cruise_speed
@@ -93,11 +90,10 @@ def vehicle_params(inputs: SimInputs, uav: UavInput, params: SimParams) -> Vehic
         home=uav.home,
         position_rate=params.position_rate,
         trace_interval=params.trace_interval,
-    ).with_limits(acceleration=inputs.acceleration)
-    dynamics = replace(base.dynamics, max_speed=top, max_climb=top, max_descent=top)
-    # The whole landing descent at the export's rate: the vehicle descends at land_speed below
-    # land_slow_altitude (and at its descent limit above it).
-    executor = replace(
-        base.executor, land_speed=uav.descent_rate, land_slow_altitude=_WHOLE_DESCENT
+    ).with_limits(
+        climb_rate=uav.climb_rate,
+        descent_rate=uav.descent_rate,
+        acceleration=inputs.acceleration,
     )
-    return replace(base, dynamics=dynamics, executor=executor)
+    dynamics = replace(base.dynamics, max_speed=top, max_climb=top, max_descent=top)
+    return replace(base, dynamics=dynamics)

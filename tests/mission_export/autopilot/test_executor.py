@@ -263,3 +263,33 @@ def test_params_validation() -> None:
         ExecutorParams(default_speed=0)
     with pytest.raises(ValueError, match="rtl_altitude"):
         ExecutorParams(rtl_altitude=-1)
+
+
+def test_takeoff_and_landing_speeds_apply_to_those_items_only() -> None:
+    """NAV_TAKEOFF climbs at takeoff_speed and NAV_LAND descends at land_speed all the way,
+    while a climbing and a descending waypoint leg use the full vertical limits."""
+    items = [
+        at(0, MavCmd.NAV_TAKEOFF, 0, 0, 10),
+        speed(1, 12),
+        at(2, MavCmd.NAV_WAYPOINT, 0, 0, 40, param1=1),
+        at(3, MavCmd.NAV_WAYPOINT, 0, 0, 12, param1=1),
+        at(4, MavCmd.NAV_LAND, 0, 0, 0),
+    ]
+    sim = Sim(items, takeoff_speed=1.2, land_speed=0.6, land_slow_altitude=math.inf)
+    climb: dict[int, float] = {}
+    sim.ex.start(sim.pm)
+    while not sim.finished and sim.t < 300:
+        v = sim.ex.step(sim.pm, sim.t)
+        sim.pm.step(v)
+        sim.t += sim.dyn.dt
+        seq = sim.ex.seq
+        climb[seq] = max(climb.get(seq, 0.0), abs(sim.pm.velocity[2]))
+    assert sim.finished == [True]
+    assert climb[0] == pytest.approx(1.2, abs=0.01)
+    assert climb[2] == pytest.approx(sim.dyn.max_climb, abs=0.01)
+    assert climb[3] == pytest.approx(sim.dyn.max_descent, abs=0.01)
+    assert climb[4] == pytest.approx(0.6, abs=0.01)
+    # The takeoff takes the textbook time at 1.2 m/s, the landing 12 m at 0.6 m/s.
+    t = dict(sim.reached)
+    assert t[0] == pytest.approx(trapezoid(10, 1.2, DynamicsParams().max_accel_z), abs=0.3)
+    assert t[4] - t[3] - 1.0 == pytest.approx(12 / 0.6, abs=1.0)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from gcsplan.errors import ParameterError
@@ -34,17 +36,14 @@ def test_storage_override_and_flavour_default() -> None:
 
 
 def test_with_limits_matches_a_speed_model() -> None:
-    """with_limits sets climb, descent, acceleration and speed, and a one-rate landing."""
+    """with_limits sets speed and acceleration limits, the takeoff rate and a one-rate
+    landing, and leaves the climb and descent limits of other legs alone."""
     p = VehicleParams().with_limits(max_speed=9, climb_rate=1.5, descent_rate=0.8, acceleration=2)
-    d = p.dynamics
-    assert (d.max_speed, d.max_climb, d.max_descent, d.max_accel, d.max_accel_z) == (
-        9,
-        1.5,
-        0.8,
-        2,
-        2,
-    )
-    assert p.executor.land_speed == 0.8 and p.executor.land_slow_altitude == 0.0
+    d, base = p.dynamics, VehicleParams().dynamics
+    assert (d.max_speed, d.max_accel, d.max_accel_z) == (9, 2, 2)
+    assert (d.max_climb, d.max_descent) == (base.max_climb, base.max_descent)
+    assert p.executor.takeoff_speed == 1.5
+    assert p.executor.land_speed == 0.8 and p.executor.land_slow_altitude == math.inf
     assert VehicleParams().with_limits().dynamics == VehicleParams().dynamics
 
 

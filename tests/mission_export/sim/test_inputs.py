@@ -47,7 +47,8 @@ def test_reads_what_each_vehicle_gets(exported: Path, hand_plan) -> None:
 
 
 def test_vehicle_follows_the_speed_model(exported: Path, hand_plan) -> None:
-    """Each vehicle gets the export's landing rate and acceleration, and caps above cruise."""
+    """Each vehicle gets the export's takeoff and landing rates and acceleration, and caps
+    above cruise."""
     inputs = load_inputs(exported)
     params = SimParams(vehicle_speed_factor=1.5)
     cap = 1.5 * hand_plan.scenario.cruise_speed
@@ -55,6 +56,7 @@ def test_vehicle_follows_the_speed_model(exported: Path, hand_plan) -> None:
         vp = vehicle_params(inputs, u, params)
         assert vp.sysid == u.sysid and vp.flavour == "ardupilot" and vp.home == u.home
         assert vp.executor.land_speed == u.descent_rate
+        assert vp.executor.takeoff_speed == u.climb_rate  # NAV_TAKEOFF only, not climbing legs
         assert vp.executor.land_slow_altitude >= 1000.0  # the whole descent at land_speed
         assert vp.dynamics.max_accel == vp.dynamics.max_accel_z == inputs.acceleration
         d = vp.dynamics

@@ -9,6 +9,8 @@ does not exist), and the old folder is then deleted.
 Folder layout::
 
     fleet.json              manifest (mission_export.manifest)
+    plan.json               the FleetPlan exported (gcsplan.planning.plan_io), which
+                            ``gcsplan simulate`` checks the flight against
     routes.geojson          trajectories, waypoints, zones, obstacles (mission_export.geojson)
     uav<N>.plan             QGroundControl plan (mission_export.qgc_plan)
     uav<N>.waypoints        Mission Planner QGC WPL 110 (mission_export.wpl)
@@ -32,6 +34,7 @@ import numpy as np
 
 from gcsplan.errors import ExportError
 from gcsplan.planning.model import FleetPlan
+from gcsplan.planning.plan_io import save_plan
 
 from .geojson import routes_document, write_routes
 from .manifest import manifest_document, write_manifest
@@ -41,7 +44,17 @@ from .sampling import SamplingParams, fleet_missions, is_idle, setpoints_for_uav
 from .setpoints import write_setpoints
 from .wpl import write_wpl
 
-__all__ = ["ExportParams", "ExportResult", "check_plan", "export_fleet", "uav_file_names"]
+__all__ = [
+    "PLAN_FILE",
+    "ExportParams",
+    "ExportResult",
+    "check_plan",
+    "export_fleet",
+    "uav_file_names",
+]
+
+#: The plan written into every export folder (what ``gcsplan simulate OUT`` reads).
+PLAN_FILE = "plan.json"
 
 #: Relative slack on limits when re-checking a plan's trajectories.
 _LIMIT_SLACK = 1e-3
@@ -226,6 +239,7 @@ def export_fleet(
                 tmp / names["setpoints"], setpoints_for_uav(plan.uav(m.uav), params.rate)
             )
         write_routes(tmp / "routes.geojson", routes_document(plan, missions, params.routes_dt))
+        save_plan(plan, tmp / PLAN_FILE)
         start = params.sampling.start_utc
         doc = manifest_document(
             plan,
@@ -235,7 +249,7 @@ def export_fleet(
             setpoint_rate=params.rate,
             start_utc=None if start is None else _iso_utc(start),
             sysids=params.sysids,
-            fleet_files={"routes": "routes.geojson"},
+            fleet_files={"routes": "routes.geojson", "plan": PLAN_FILE},
             idle=[u.id for u in plan.uavs if is_idle(u)],
         )
         write_manifest(tmp / "fleet.json", doc)

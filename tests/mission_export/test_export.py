@@ -17,19 +17,32 @@ from mission_export.export import export_fleet
 
 EXPECTED = {
     "fleet.json",
+    "plan.json",
     "routes.geojson",
     *(f"uav{i}{suffix}" for i in (1, 2, 3) for suffix in (".plan", ".waypoints", "_setpoints.csv")),
 }
 
 
 def test_writes_every_file_and_nothing_else(tmp_path, hand_plan):
-    """The folder holds the manifest, routes and three files per UAV; no temporary is left."""
+    """The folder holds the manifest, the plan, routes and three files per UAV; no temporary
+    is left."""
     result = export_fleet(hand_plan, tmp_path / "out")
     assert set(result.files) == EXPECTED
     assert {p.name for p in (tmp_path / "out").iterdir()} == EXPECTED
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
     for p in (tmp_path / "out").iterdir():
         assert p.stat().st_mode & 0o044  # readable by others like any exported file
+
+
+def test_plan_json_is_the_exported_plan(tmp_path, hand_plan):
+    """OUT/plan.json reads back (plan_io) as the plan exported, and the manifest lists it."""
+    from gcsplan.planning.plan_io import load_plan, plan_to_dict
+
+    export_fleet(hand_plan, tmp_path / "out")
+    back = load_plan(tmp_path / "out" / "plan.json")
+    assert plan_to_dict(back) == plan_to_dict(hand_plan)
+    doc = json.loads((tmp_path / "out" / "fleet.json").read_text())
+    assert doc["files"]["plan"] == "plan.json"
 
 
 def test_non_empty_out_refused_then_replaced_with_force(tmp_path, hand_plan):

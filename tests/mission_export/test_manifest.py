@@ -35,7 +35,7 @@ def test_top_level_keys(exported, hand_plan):
     assert doc["mission_start_utc"] == "2025-06-01T10:00:00Z"
     assert (doc["firmware"], doc["sync"], doc["alt_frame"]) == ("ardupilot", "delays", "relative")
     assert doc["attribution"] == hand_plan.scenario.attribution
-    assert doc["files"] == {"routes": "routes.geojson"}
+    assert doc["files"] == {"routes": "routes.geojson", "plan": "plan.json"}
     assert [u["id"] for u in doc["uavs"]] == [1, 2, 3]
     assert doc["zones"][0]["son"] == 1 and [f["uav"] for f in doc["zones"][0]["fathers"]] == [2, 3]
 

@@ -22,7 +22,7 @@ from ..errors import PlanningError
 from .minsnap import solve_min_snap
 from .model import Trajectory, Waypoint
 
-__all__ = ["Knot", "describe", "knot_arrays", "solve_knots"]
+__all__ = ["Knot", "check_times", "describe", "knot_arrays", "solve_knots"]
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -69,6 +69,31 @@ def describe(knot: Knot, index: int) -> str:
     return f"waypoint {index} ({label})"
 
 
+def check_times(knots: Sequence[Knot], uav: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`knot_arrays` of knots in strict time order, each left after it is reached.
+
+    Raises
+    ------
+    PlanningError
+        Fewer than two knots, a knot reached before the previous one is left, or a
+        knot left before it is reached (the message names UAV and waypoints).
+    """
+    if len(knots) < 2:
+        raise PlanningError(f"UAV {uav}: a trajectory needs at least two waypoints")
+    p, arr, dep = knot_arrays(knots)
+    bad = np.flatnonzero(~(arr[1:] - dep[:-1] > 0))
+    if bad.size:
+        i = int(bad[0])
+        raise PlanningError(
+            f"UAV {uav}: {describe(knots[i + 1], i + 1)} is reached at {arr[i + 1]:.3f} s, "
+            f"not after {describe(knots[i], i)} is left at {dep[i]:.3f} s"
+        )
+    if np.any(dep < arr):
+        i = int(np.flatnonzero(dep < arr)[0])
+        raise PlanningError(f"UAV {uav}: {describe(knots[i], i)} departs before it arrives")
+    return p, arr, dep
+
+
 def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray, FloatArray]:
     """The minimum-snap trajectory through the knots, with a hold segment at every hold.
 
@@ -80,22 +105,11 @@ def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray
         Fewer than two knots, a knot reached before the previous one is left, or a
         knot left before it is reached (the message names UAV and waypoints).
     """
-    if len(knots) < 2:
-        raise PlanningError(f"UAV {uav}: a trajectory needs at least two waypoints")
-    p, arr, dep = knot_arrays(knots)
+    p, arr, dep = check_times(knots, uav)
     tau = arr[1:] - dep[:-1]
     hold = dep - arr
-    bad = np.flatnonzero(~(tau > 0))
-    if bad.size:
-        i = int(bad[0])
-        raise PlanningError(
-            f"UAV {uav}: {describe(knots[i + 1], i + 1)} is reached at {arr[i + 1]:.3f} s, "
-            f"not after {describe(knots[i], i)} is left at {dep[i]:.3f} s"
-        )
-    if np.any(hold < 0):
-        i = int(np.flatnonzero(hold < 0)[0])
-        raise PlanningError(f"UAV {uav}: {describe(knots[i], i)} departs before it arrives")
     fixed = np.array([k.rest or k.velocity is not None for k in knots])
+
     deriv = np.zeros((len(knots), 3, 3))
     for i, k in enumerate(knots):
         if k.velocity is not None and not k.rest:

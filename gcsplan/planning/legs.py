@@ -4,8 +4,8 @@ Each UAV's route (depot ... depot over the edge table) becomes the sequence the
 timing stage and the trajectory stage work on:
 
 ``slot`` (ground, stop) -> ``slot`` (climbed vertically to the depot's altitude,
-stop) -> corners and targets along the edge polylines -> ... -> ``slot`` (air,
-stop) -> ``slot`` (ground, stop).
+or to where the depot leg climbs to, stop) -> corners and targets along the edge
+polylines -> ... -> ``slot`` (air, stop) -> ``slot`` (ground, stop).
 
 The depot of the paper is replaced by the UAV's slot: a vertical leg leaving
 the depot is moved above the slot, and where the shifted first (or last) leg
@@ -14,9 +14,11 @@ on the edge table. A son gets an
 ``entry`` and an ``exit`` waypoint where its path enters and leaves its zone's
 prism (a_h^c, b_h^c), and comes to rest at both: it changes there between
 cruise flight and the slow cooperative flight (below v_chall) inside, with its
-fathers already in place. A flyover father gets pass-through entry and exit
-waypoints where its path crosses into and out of the projection of the zone's
-top face. Consecutive duplicate points
+fathers already in place. A flyover father gets entry and exit waypoints where
+its path crosses into and out of the projection of the zone's top face, and
+also comes to rest at both: every synchronisation point is a stop, so the
+intervals between them can be timed and smoothed independently (the crossing
+itself is slow, so the stops cost next to nothing). Consecutive duplicate points
 are merged, so no leg has zero length.
 """
 
@@ -214,23 +216,23 @@ def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawW
     after = _run_end(_zone_crossings(wps, f, b, poly, -np.inf, np.inf, False), f, True)
     if after is not None and after[1] < 1 - 1e-9:
         wps, _ = _cut(wps, after[0], after[1],
-                      RawWaypoint("exit", (0.0, 0.0, 0.0), zone, False, zone, 0.0, None, zone))
+                      RawWaypoint("exit", (0.0, 0.0, 0.0), zone, True, zone, 0.0, None, zone))
     elif after is not None:  # the stretch ends exactly at a waypoint
         k = after[0] + 1
-        wps[k] = replace(wps[k], kind="exit", exit_of=zone, zone=zone) \
-            if wps[k].kind == "corner" else replace(wps[k], exit_of=zone)
+        wps[k] = replace(wps[k], kind="exit", exit_of=zone, zone=zone, stop=True) \
+            if wps[k].kind == "corner" else replace(wps[k], exit_of=zone, stop=True)
     else:
-        wps[f] = replace(wps[f], exit_of=zone)
+        wps[f] = replace(wps[f], exit_of=zone, stop=True)
     before = _run_end(_zone_crossings(wps, a, f, poly, -np.inf, np.inf, False), f - 1, False)
     if before is not None and before[1] > 1e-9:
         wps, _ = _cut(wps, before[0], before[1],
-                      RawWaypoint("entry", (0.0, 0.0, 0.0), zone, False, zone, 0.0, zone, None))
+                      RawWaypoint("entry", (0.0, 0.0, 0.0), zone, True, zone, 0.0, zone, None))
     elif before is not None:
         k = before[0]
-        wps[k] = replace(wps[k], kind="entry", entry_of=zone, zone=zone) \
-            if wps[k].kind == "corner" else replace(wps[k], entry_of=zone)
+        wps[k] = replace(wps[k], kind="entry", entry_of=zone, zone=zone, stop=True) \
+            if wps[k].kind == "corner" else replace(wps[k], entry_of=zone, stop=True)
     else:
-        wps[f] = replace(wps[f], entry_of=zone)
+        wps[f] = replace(wps[f], entry_of=zone, stop=True)
     return wps
 
 
@@ -283,7 +285,25 @@ def expand_route(
         for g, slot in slots:
             if g == h and slot.mode == "flyover":
                 wps = _mark_flyover(wps, z, zones[z][0])
-    return _merge(wps)
+    return _vertical_ends(_merge(wps))
+
+
+def _vertical_ends(wps: list[RawWaypoint]) -> list[RawWaypoint]:
+    """Stop at the top of the vertical take-off climb and of the landing descent.
+
+    Where the slot's climb goes straight on to a corner above it (a depot leg that
+    climbs before it leaves), that corner becomes the climbed slot: take-off and
+    landing stay vertical and the UAV turns on the spot, not in a swing over the
+    slots of its neighbours.
+    """
+    for top, ground in ((1, 0), (len(wps) - 2, len(wps) - 1)):
+        if not 0 < top < len(wps) - 1:
+            continue
+        w, g = wps[top], wps[ground]
+        above = np.hypot(w.pos[0] - g.pos[0], w.pos[1] - g.pos[1]) < _MERGE and w.pos[2] > g.pos[2]
+        if above and w.kind in ("corner", "slot", "depot"):
+            wps[top] = replace(w, kind="slot", stop=True, id=None)
+    return wps
 
 
 def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float],

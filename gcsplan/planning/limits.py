@@ -156,7 +156,7 @@ class Retimer:
         route: Sequence[Knot],
         q: int,
         interval: tuple[int, int, bool],
-        sol: Solved,
+        sol: Solved | None,
         violating: bool,
     ) -> IntervalPlan | None:
         """A fitting profile for interval ``q``, tightened if it failed before.
@@ -179,6 +179,7 @@ class Retimer:
         legs = np.arange(a, b)
         n = self.tries.get(q, 0)
         if violating and n >= prm.max_retimes:
+            assert sol is not None  # only the first pass plans without a solve
             raise limit_error(
                 route,
                 sol,
@@ -190,6 +191,7 @@ class Retimer:
         previous = self.designs.get(q, Design(prm.speed_design, prm.accel_design))
         design = previous
         if violating and n:
+            assert sol is not None
             lim = np.array([k.leg_limit for k in route[a:b]])
             ratio = np.maximum(sol.speed[legs] / lim, sol.accel[legs] / amax)
             j = int(legs[int(np.argmax(ratio))])
@@ -222,6 +224,7 @@ class Retimer:
             design = previous
             plan = self._plan(route, a, b, open_end, design)
         if plan.sigma > 1.0:
+            assert sol is not None
             raise limit_error(
                 route,
                 sol,
@@ -318,14 +321,18 @@ class Retimer:
                 self.stops += 1
                 return
 
-    def run(self, route: list[Knot], sol: Solved, bad: NDArray[np.bool_]) -> list[Knot]:
-        """Re-time every violating interval and its neighbours across flown-through sync points."""
+    def run(self, route: list[Knot], sol: Solved | None, bad: NDArray[np.bool_]) -> list[Knot]:
+        """Re-time every violating interval and its neighbours across flown-through sync points.
+
+        ``sol`` is the solved route whose legs ``bad`` break a limit; None (with every leg
+        bad) plans every interval by its profile before any solve.
+        """
         route = list(route)
         intervals = _intervals(route)
         self.caps = route_speed_caps(route, self.amax)
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
         for q in violating:
-            if self.tries.get(q, 0) >= 1:
+            if self.tries.get(q, 0) >= 1 and sol is not None:
                 self._stop_worst(route, sol, bad, intervals[q])
         # Intervals joined by a flown-through synchronisation point share its speed: re-time
         # the whole chain they form with a violating one.

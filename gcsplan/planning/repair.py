@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PlanningError
-from .knots import Knot, Vec3, describe, knot_arrays
+from .knots import Knot, Vec3, check_times, describe, knot_arrays
 from .limits import Retimer, Solved, solve
 from .minsnap import evaluate_at
 from .model import Trajectory, Waypoint
@@ -250,9 +250,14 @@ def fit_route(
     """
     prm = params or RepairParams()
     route = list(knots)
+    check_times(route, uav)
     retimer = Retimer(prm, max_acceleration, uav)
     collision_passes = vertices = stops = 0
     max_passes = (prm.max_collision_passes + 1) * (prm.max_retimes + 2)
+    if len(route) > 1:
+        # Profile first: a minimum-snap leg between stops timed at its mean speed peaks at
+        # 35/16 of it, so nearly every interval would break a limit on the first solve anyway.
+        route = retimer.run(route, None, np.ones(len(route) - 1, dtype=bool))
     for passes in range(1, max_passes + 1):
         sol = solve(route, uav, prm.peak_samples)
         lim = np.array([k.leg_limit for k in route[:-1]])

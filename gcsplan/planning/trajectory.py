@@ -122,12 +122,15 @@ def route_knots(
 ) -> list[Knot]:
     """The knots of one UAV's route: rest, synchronisation and the speed limit of each leg.
 
+    The synchronisation knots are the zone entries and exits and the points of
+    hovering fathers (a flyover father's point is only a point of its crossing).
     A leg is the son's leg inside its zone (limit ``challenging_speed``) from the
     zone's ``entry`` waypoint to its ``exit`` waypoint, or, for a route without
     them, between two consecutive waypoints of that zone; every other leg has the
     limit ``cruise_speed``.
     """
     son_of = {z.id for z in zones if z.son == uav.id}
+    hovers = {z.id for z in zones for f in z.fathers if f.uav == uav.id and f.mode == "hover"}
     wps = uav.waypoints
     last = len(wps) - 1
     inside: str | None = None
@@ -145,7 +148,7 @@ def route_knots(
             Knot(
                 waypoint=w,
                 rest=rest,
-                sync=w.kind in SYNC_KINDS,
+                sync=w.kind in ("entry", "exit") or (w.kind == "father" and w.zone in hovers),
                 leg_limit=challenging_speed if leg_zone is not None else cruise_speed,
                 leg_zone=leg_zone,
             )

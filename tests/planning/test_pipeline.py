@@ -69,7 +69,8 @@ def test_only_the_son_enters_and_nobody_enters_an_obstacle(plans):
 
 
 def test_son_and_fathers_share_entry_and_exit_times(plans):
-    """Entry and exit times of son and fathers equal the zone's, to 1e-9 s."""
+    """Son and flyover fathers reach their entry at the zone's entry time and their exit at
+    its exit time, to 1e-9 s; a side father holds its point over the whole interval."""
     for _, plan in plans:
         for zp in plan.zones:
             if zp.son is None:
@@ -78,21 +79,24 @@ def test_son_and_fathers_share_entry_and_exit_times(plans):
             ent = [w for w in son.waypoints if w.kind == "entry" and w.zone == zp.id]
             ext = [w for w in son.waypoints if w.kind == "exit" and w.zone == zp.id]
             assert len(ent) == len(ext) == 1
-            assert abs(ent[0].arrival - zp.entry) <= 1e-9
+            assert abs(ent[0].arrival - zp.entry) <= 1e-9 and ent[0].departure == ent[0].arrival
             assert abs(ext[0].arrival - zp.exit) <= 1e-9
+            assert ent[0].stop and ext[0].stop
             for f in zp.fathers:
                 wps = plan.uav(f.uav).waypoints
                 fw = [w for w in wps if w.kind == "father" and w.zone == zp.id]
                 assert len(fw) == 1
                 if f.mode == "hover":
-                    assert abs(fw[0].arrival - zp.entry) <= 1e-9
+                    assert fw[0].arrival <= zp.entry + 1e-9
                     assert abs(fw[0].departure - zp.exit) <= 1e-9
                     assert fw[0].stop
                 else:
-                    e = [w for w in wps if w.zone == zp.id and w.kind in ("entry", "father")]
-                    x = [w for w in wps if w.zone == zp.id and w.kind in ("exit", "father")]
-                    assert min(abs(w.arrival - zp.entry) for w in e) <= 1e-9
-                    assert min(abs(w.departure - zp.exit) for w in x) <= 1e-9
+                    e = [w for w in wps if w.zone == zp.id and w.kind == "entry"]
+                    x = [w for w in wps if w.zone == zp.id and w.kind == "exit"]
+                    assert len(e) == len(x) == 1 and e[0].stop and x[0].stop
+                    assert abs(e[0].arrival - zp.entry) <= 1e-9 and e[0].hold == 0
+                    assert abs(x[0].arrival - zp.exit) <= 1e-9
+                    assert e[0].departure <= fw[0].arrival <= fw[0].departure <= x[0].arrival
 
 
 def test_mean_speeds(plans):

@@ -10,6 +10,7 @@ import pytest
 from gcsplan.planning.assignment import alpha_schedule, eq2_cost
 from gcsplan.planning.pipeline import plan_routes
 from gcsplan.planning.retime import required_time
+from gcsplan.planning.timing import TimingParams
 from gcsplan.scenario.load import load_scenario
 
 
@@ -23,6 +24,9 @@ def cases(city_factory):
     sc = load_scenario("paper-synthetic")
     out.append((sc, plan_routes(sc)))
     return out
+
+
+MARGIN = TimingParams().margin
 
 
 def _sync_points(plan):
@@ -43,9 +47,22 @@ def _sync_points(plan):
     return out
 
 
+def _fastest(wps, speed, accel):
+    """The model's fastest flight over waypoints ``wps``, stopping at both ends."""
+    p = np.array([w.enu for w in wps])
+    rest = [w.stop or w.hold > 0 or w.kind == "slot" for w in wps]
+    rest[0] = rest[-1] = True
+    return required_time(p, rest, np.full(len(p) - 1, speed), accel)
+
+
+def _path(wps):
+    p = np.array([w.enu for w in wps])
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
 def test_entry_times_follow_eq7_8_with_the_cap(cases):
-    """Each zone's entry is max over its UAVs of t_prev + service + d / (v_cruise / 2),
-    or of the vehicle's fastest feasible flight there if that is longer."""
+    """Each zone's entry is max over its UAVs of t_prev + service + d / (v_cruise / 2), or of
+    the margin times the vehicle's fastest feasible flight there if that is longer."""
     for sc, plan in cases:
         cap = sc.fleet.cruise_speed / 2
         sync = _sync_points(plan)
@@ -58,19 +75,55 @@ def test_entry_times_follow_eq7_8_with_the_cap(cases):
                         continue
                     i0 = 0 if n == 0 else events[n - 1][2]
                     t0 = wps[i0].departure if n else 0.0
-                    p = np.array([w.enu for w in wps[i0 : i_in + 1]])
-                    d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
-                    service = sum(w.departure - w.arrival for w in wps[i0 + 1 : i_in])
-                    rest = [w.stop or w.hold > 0 or w.kind == "slot" for w in wps[i0 : i_in + 1]]
-                    fastest = required_time(p, rest, np.full(len(p) - 1, 2 * cap),
-                                            sc.fleet.max_acceleration)
-                    arrivals.append(t0 + service + max(d / cap, fastest))
+                    service = sum(sc.target(w.id).service_time for w in wps[i0 + 1 : i_in]
+                                  if w.kind == "target")
+                    fastest = _fastest(wps[i0 : i_in + 1], 2 * cap, sc.fleet.max_acceleration)
+                    arrivals.append(t0 + service + max(_path(wps[i0 : i_in + 1]) / cap,
+                                                       MARGIN * fastest))
             assert len(arrivals) == 1 + len(zp.fathers)
             assert zp.entry == pytest.approx(max(arrivals), abs=1e-6)
 
 
+def _waits(wps):
+    """Indices of the wait stops (corners held before a zone entry)."""
+    return [k for k, w in enumerate(wps) if w.kind == "corner" and w.stop and w.hold > 0]
+
+
+def test_nobody_crawls_to_a_zone(cases):
+    """An approach to a zone is flown at v_cruise / 4 mean speed or faster, or as fast as it
+    can be; an early UAV waits hovering outside the zone, then moves up to its entry."""
+    for sc, plan in cases:
+        slowest = TimingParams().wait_speed * sc.fleet.cruise_speed / 2
+        waited = 0
+        for uid, events in _sync_points(plan).items():
+            wps = plan.uav(uid).waypoints
+            for n, (zone, i_in, _) in enumerate(events):
+                i0 = 0 if n == 0 else events[n - 1][2]
+                cuts = [i0, *(k for k in _waits(wps) if i0 < k < i_in), i_in]
+                assert len(cuts) <= 3
+                if len(cuts) == 3:
+                    waited += 1
+                    assert cuts[1] == i_in - 1 and wps[i_in - 1].departure < zp_entry(plan, zone)
+                for a, b in itertools.pairwise(cuts):
+                    seg = wps[a : b + 1]
+                    hold = sum(w.hold for w in seg[1:-1])
+                    moving = seg[-1].arrival - seg[0].departure - hold
+                    fastest = _fastest(seg, sc.fleet.cruise_speed, sc.fleet.max_acceleration)
+                    assert _path(seg) / moving >= slowest * (1 - 1e-9) or moving == pytest.approx(
+                        MARGIN * fastest, rel=1e-9
+                    )
+        if sc.name == "paper-synthetic":
+            assert waited > 0  # the shipped scenario has early UAVs
+
+
+def zp_entry(plan, zone):
+    """The common entry time of a zone."""
+    return plan.zone(zone).entry
+
+
 def test_zone_duration_is_eq4(cases):
-    """exit - entry = 2 d_in / v_chall + service inside, d_in along the son's path."""
+    """exit - entry = 2 d_in / v_chall + service inside, d_in along the son's path (unless the
+    son or a flyover father could not fly its part in that time)."""
     for sc, plan in cases:
         for zp in plan.zones:
             if zp.son is None:
@@ -78,11 +131,22 @@ def test_zone_duration_is_eq4(cases):
             wps = plan.uav(zp.son).waypoints
             i = next(k for k, w in enumerate(wps) if w.kind == "entry" and w.zone == zp.id)
             j = next(k for k, w in enumerate(wps) if w.kind == "exit" and w.zone == zp.id)
-            p = np.array([w.enu for w in wps[i : j + 1]])
-            d_in = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
             service = sum(sc.target(w.id).service_time for w in wps[i:j] if w.kind == "target")
-            expected = 2 * d_in / sc.fleet.challenging_speed + service
-            assert zp.exit - zp.entry == pytest.approx(expected, rel=1e-12)
+            fleet = sc.fleet
+            expected = [
+                2 * _path(wps[i : j + 1]) / fleet.challenging_speed + service,
+                service + MARGIN * _fastest(wps[i : j + 1], fleet.challenging_speed,
+                                            fleet.max_acceleration),
+            ]
+            for f in zp.fathers:
+                if f.mode == "flyover":
+                    fw = plan.uav(f.uav).waypoints
+                    a = next(k for k, w in enumerate(fw) if w.kind == "entry" and w.zone == zp.id)
+                    b = next(k for k, w in enumerate(fw) if w.kind == "exit" and w.zone == zp.id)
+                    expected += [_path(fw[a : b + 1]) / (fleet.cruise_speed / 2),
+                                 MARGIN * _fastest(fw[a : b + 1], fleet.cruise_speed,
+                                                   fleet.max_acceleration)]
+            assert zp.exit - zp.entry == pytest.approx(max(expected), rel=1e-12)
 
 
 def test_eq10_one_mean_speed_between_sync_points(cases):
@@ -92,7 +156,8 @@ def test_eq10_one_mean_speed_between_sync_points(cases):
         for u in plan.uavs:
             if len(u.waypoints) < 2:
                 continue
-            cuts = sorted({0, len(u.waypoints) - 1, *(k for e in sync[u.id] for k in e[1:])})
+            cuts = sorted({0, len(u.waypoints) - 1, *(k for e in sync[u.id] for k in e[1:]),
+                           *_waits(u.waypoints)})
             for a, b in itertools.pairwise(cuts):
                 speeds = []
                 for w0, w1 in itertools.pairwise(u.waypoints[a : b + 1]):
@@ -109,7 +174,7 @@ def test_eq10_one_mean_speed_between_sync_points(cases):
 
 def test_uavs_after_their_last_zone_fly_at_half_cruise(cases):
     """From the last synchronisation point to landing the mean speed is v_cruise / 2,
-    unless the vehicle's fastest feasible flight there is slower."""
+    unless the margin times the vehicle's fastest feasible flight there is slower."""
     for sc, plan in cases:
         sync = _sync_points(plan)
         for u in plan.uavs:
@@ -117,14 +182,10 @@ def test_uavs_after_their_last_zone_fly_at_half_cruise(cases):
                 continue
             start = sync[u.id][-1][2] if sync[u.id] else 0
             w = u.waypoints
-            p = np.array([x.enu for x in w[start:]])
-            d = np.linalg.norm(np.diff(p, axis=0), axis=1).sum()
             hold = sum(x.departure - x.arrival for x in w[start + 1 : -1])
             moving = w[-1].arrival - w[start].departure - hold
-            rest = [x.stop or x.hold > 0 or x.kind == "slot" for x in w[start:]]
-            fastest = required_time(p, rest, np.full(len(p) - 1, sc.fleet.cruise_speed),
-                                    sc.fleet.max_acceleration)
-            expected = max(d / (sc.fleet.cruise_speed / 2), fastest)
+            fastest = _fastest(w[start:], sc.fleet.cruise_speed, sc.fleet.max_acceleration)
+            expected = max(_path(w[start:]) / (sc.fleet.cruise_speed / 2), MARGIN * fastest)
             assert moving == pytest.approx(expected, rel=1e-9)
 
 

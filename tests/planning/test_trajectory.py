@@ -94,23 +94,24 @@ def test_no_trajectory_enters_what_blocks_it(built) -> None:
                 assert -field.clearance(p[inside], u.id, sons).min() <= TOL + 1e-9
 
 
+def _sync_times(u, hover):
+    """(kind, zone, arrival, departure) of a UAV's entries, exits and hovering father points."""
+    return [
+        (w.kind, w.zone, w.arrival, w.departure)
+        for w in u.waypoints
+        if w.kind in ("entry", "exit") or (w.kind == "father" and (u.id, w.zone) in hover)
+    ]
+
+
 def test_sync_times_never_move(built) -> None:
     """Zone entry/exit times of son and fathers are those of the input plan, bit for bit."""
     for _, plan, out in _ok(built):
         assert [(z.id, z.entry, z.exit) for z in out.zones] == [
             (z.id, z.entry, z.exit) for z in plan.zones
         ]
+        hover = {(f.uav, z.id) for z in plan.zones for f in z.fathers if f.mode == "hover"}
         for before, after in zip(plan.uavs, out.uavs, strict=True):
-            sync_in = [
-                (w.kind, w.zone, w.arrival, w.departure)
-                for w in before.waypoints
-                if w.kind in ("entry", "exit", "father")
-            ]
-            sync_out = [
-                (w.kind, w.zone, w.arrival, w.departure)
-                for w in after.waypoints
-                if w.kind in ("entry", "exit", "father")
-            ]
+            sync_in, sync_out = _sync_times(before, hover), _sync_times(after, hover)
             assert sync_in == sync_out
             kept = [w for w in after.waypoints if w.kind != "vertex"]
             assert [(w.kind, w.id, w.enu) for w in kept] == [

@@ -18,6 +18,7 @@ compare. Nothing is asserted. Run ``python bench/paper.py [--quick]``.
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import sys
 import time
@@ -91,6 +92,17 @@ def best_of(scenario: Scenario, improve: bool, repeats: int) -> Run:
     """The run with the smallest total compute time of ``repeats`` (plans are deterministic)."""
     runs = [plan_once(scenario, improve) for _ in range(repeats)]
     return min(runs, key=lambda r: r.total)
+
+
+def refusal_summary(runs: list[Run]) -> str:
+    """Trajectory-stage refusals grouped by kind (numbers and ids blanked), commonest first."""
+    kinds: dict[str, int] = {}
+    for r in runs:
+        if r.trajectory_error:
+            text = re.sub(r"UAV \d+", "UAV k", r.trajectory_error.split(" at ")[0])
+            text = re.sub(r"\d+(\.\d+)?", "#", text)
+            kinds[text] = kinds.get(text, 0) + 1
+    return "; ".join(f"{n} x '{k}'" for k, n in sorted(kinds.items(), key=lambda kv: -kv[1]))
 
 
 def _mission(run: Run) -> str:
@@ -175,7 +187,7 @@ def table2_notes(runs: dict[bool, dict[int, Run]]) -> list[str]:
             f"m = {_flat_from(mt)} (paper: 496 s falling to 266 s, flat from m = "
             f"{paper.MISSION_TIME_FLAT_FROM})."
             + (f" Trajectory stage refused at m = {', '.join(map(str, refused))} (* = schedule "
-               "time shown)." if refused else "")
+               f"time shown): {refusal_summary(list(runs[imp].values()))}." if refused else "")
         )
     return notes
 
@@ -325,7 +337,8 @@ def table4(base: Scenario, ns: list[int], ms: list[int], seeds: int) -> tuple[st
         f"n^4); at a given n the slowest fleet size takes {spread:.1f}x the fastest (paper: "
         "within 10 %).",
         f"- The trajectory stage refused {refused} of {len(cells) * seeds} runs (their time "
-        "up to the refusal is counted).",
+        "up to the refusal is counted): "
+        f"{refusal_summary([r for runs in cells.values() for r in runs])}.",
     ]
     if skipped:
         notes.append(f"- {len(skipped)} random instance(s) refused before the trajectory stage "

@@ -358,7 +358,8 @@ def figure10(cases: list[VrpCase], path: str, seeds: int) -> None:
                         mec=_METHOD_COLOURS[key], label="MILP hit its time limit")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ticks = sorted({n for (mm, n) in groups if mm == m})
+        have = {n for (mm, n) in groups if mm == m}
+        ticks = sorted(have & {3, 5, 7, 10, 15, 20, 30, 50, 70, 90}) or sorted(have)
         ax.set_xticks(ticks, [str(n) for n in ticks])
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_title(f"m = {m} UAVs", fontsize=10)

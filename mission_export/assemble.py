@@ -23,6 +23,10 @@ from .sync_delays import Sync
 
 __all__ = ["assemble"]
 
+#: Seconds of flight a stop's acceptance radius spans at most (the vehicle may count as
+#: arrived that much early where it approaches slowly).
+_STOP_LEAD_S = 0.5
+
 
 def _alt(z: np.ndarray | float, params: SamplingParams, home_z: float, ground: float) -> np.ndarray:
     if params.alt_frame == "relative":
@@ -87,8 +91,10 @@ def assemble(
     delay_at: dict[int, Sync],
     accel: float,
     warnings: list[str],
+    radius: np.ndarray,
 ) -> UavMission:
-    """The UavMission of one UAV from its route points, leg speeds and sync points."""
+    """The UavMission of one UAV from its route points, leg speeds, acceptance radii (m,
+    per point; for pass-through points) and sync points."""
     s = plan.scenario
     frame = s.frame
     home = np.asarray(uav.home, dtype=float)
@@ -103,7 +109,6 @@ def assemble(
         MavFrame.GLOBAL_RELATIVE_ALT if params.alt_frame == "relative" else MavFrame.GLOBAL
     )
     yaw = math.nan if params.firmware == "px4" else 0.0
-    length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1), 0.0]
     home_amsl = float(np.float32(s.ground_alt_amsl + home[2]))
     b = _Builder()
     if params.firmware == "ardupilot":
@@ -153,13 +158,17 @@ def assemble(
         )
         b.add(change, pts.dep[k - 1], pts.dep[k - 1], "speed")
         label = _label(pts.tags[k])
+        accept = float(radius[k])
         if stop[k]:
-            radius = params.accept_radius_stop
-        else:
-            radius = min(params.accept_radius_pass, 0.5 * min(length[k], length[k + 1]))
+            # A stop's sphere never reaches back past half its leg (a vehicle resting at the
+            # previous point would count as arrived without moving), nor more than half a
+            # second of flight: a slow vehicle counts as stopped once inside it.
+            into = float(np.linalg.norm(pts.p[k] - pts.p[k - 1]))
+            slow = max(params.accept_radius_min, _STOP_LEAD_S * float(speed[k]))
+            accept = min(params.accept_radius_stop, 0.5 * into, slow)
         sy = delay_at.get(k)
         if sy is not None and sy.release is not None and sy.utc is not None:
-            seq = b.add(waypoint(k, 0.0, radius), pts.arr[k], pts.arr[k], label, pts.p[k])
+            seq = b.add(waypoint(k, 0.0, accept), pts.arr[k], pts.arr[k], label, pts.p[k])
             delay = MissionItem(
                 seq=0,
                 frame=int(MavFrame.MISSION),
@@ -172,7 +181,7 @@ def assemble(
             dseq = b.add(delay, pts.arr[k], sy.release, f"delay {sy.zone}")
             if sy.residual >= params.min_hold:
                 b.add(
-                    waypoint(k, sy.residual, radius),
+                    waypoint(k, sy.residual, accept),
                     sy.release,
                     sy.release + sy.residual,
                     label,
@@ -183,7 +192,7 @@ def assemble(
             hold = pts.dep[k] - pts.arr[k]
             hold = hold if hold >= params.min_hold else 0.0
             seq_at[k] = (
-                b.add(waypoint(k, hold, radius), pts.arr[k], pts.arr[k] + hold, label, pts.p[k]),
+                b.add(waypoint(k, hold, accept), pts.arr[k], pts.arr[k] + hold, label, pts.p[k]),
                 None,
             )
     land = MissionItem(

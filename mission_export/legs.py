@@ -1,22 +1,9 @@
-"""Straight legs from a polynomial trajectory, and how long an autopilot takes to fly them.
+"""Straight legs from a polynomial trajectory: where to place the pass-through points.
 
-Two pure pieces of maths behind :mod:`mission_export.sampling`:
-
-- :func:`split_legs` places pass-through points on a trajectory so that every straight chord
-  between consecutive points stays within a tolerance of the polynomial;
-- :func:`leg_time` and :func:`speed_for_time` are the speed model of a multicopter flying straight
-  legs in a mission: at the start of each leg it changes from the speed it has to the newly
-  commanded one at a constant acceleration (a DO_CHANGE_SPEED takes effect when the waypoint
-  before it is reached), cruises, and if it must stop at the end of the leg (a hold, a NAV_DELAY,
-  the end of a takeoff or before a landing) brakes to rest at the same acceleration.
-  :func:`speed_for_time` inverts the model: the commanded speed that makes a leg take exactly its
-  planned time.
-
-Why the model and not simply ``speed = chord / time``: a vehicle that starts from rest, or must
-stop at a target, loses ``v / (2 a)`` seconds on each of those ends. At 5 m/s and 3 m/s^2 that is
-0.8 s per stop, and a route with a few targets before a challenging zone would arrive seconds late
-at the zone entry where son and fathers must meet. With the compensated speeds, a vehicle that
-accelerates as modelled reproduces every planned arrival time.
+:func:`split_legs` places pass-through points on a trajectory so that every straight chord
+between consecutive points stays within a tolerance of the polynomial. The speed model of a
+multicopter flying those legs (:func:`leg_time`, :func:`speed_for_time`, :func:`corner_speed`)
+lives in :mod:`mission_export.speed_model` and is re-exported here.
 """
 
 from __future__ import annotations
@@ -29,7 +16,16 @@ from numpy.typing import NDArray
 
 from gcsplan.planning.model import Trajectory
 
-__all__ = ["leg_time", "sample_spacing", "speed_for_time", "split_chords", "split_legs"]
+from .speed_model import corner_speed, leg_time, speed_for_time
+
+__all__ = [
+    "corner_speed",
+    "leg_time",
+    "sample_spacing",
+    "speed_for_time",
+    "split_chords",
+    "split_legs",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -158,94 +154,3 @@ def _violations(p: FloatArray, keep: np.ndarray, limit: float, idx: np.ndarray) 
     order = bad[np.lexsort((d[bad], seg[bad]))]
     last = np.r_[seg[order][1:] != seg[order][:-1], True]
     return idx[order[last]]
-
-
-def leg_time(
-    length: float, entry_speed: float, speed: float, accel: float, stop: bool
-) -> tuple[float, float]:
-    """Time (s) to fly a straight leg under the speed model, and the speed (m/s) at its end.
-
-    Parameters
-    ----------
-    length : float
-        Leg length, metres (> 0).
-    entry_speed : float
-        Speed at the start of the leg, m/s (0 after a stop).
-    speed : float
-        Commanded speed for the leg, m/s (> 0).
-    accel : float
-        Acceleration and braking magnitude, m/s^2; ``inf`` for instant speed changes.
-    stop : bool
-        Whether the vehicle comes to rest at the end of the leg.
-    """
-    u, v, d, a = entry_speed, speed, length, accel
-    if math.isinf(a):
-        return d / v, (0.0 if stop else v)
-    d_change = abs(v * v - u * u) / (2.0 * a)
-    d_brake = v * v / (2.0 * a) if stop else 0.0
-    if d_change + d_brake <= d:
-        t = abs(v - u) / a + (d - d_change - d_brake) / v + (v / a if stop else 0.0)
-        return t, (0.0 if stop else v)
-    if not stop:
-        # The commanded speed is not reached within the leg.
-        w = math.sqrt(u * u + 2.0 * a * d) if v > u else math.sqrt(max(u * u - 2.0 * a * d, 0.0))
-        return abs(w - u) / a, w
-    if 2.0 * a * d >= u * u:
-        # Triangular profile: speed up (or not) to a peak below the command, then brake to rest.
-        peak = math.sqrt(0.5 * (2.0 * a * d + u * u))
-        return (peak - u) / a + peak / a, 0.0
-    # Too fast to stop within the leg: it brakes all the way and overshoots the end.
-    w = math.sqrt(u * u - 2.0 * a * d)
-    return (u - w) / a, w
-
-
-def speed_for_time(
-    length: float, duration: float, entry_speed: float, accel: float, stop: bool
-) -> float:
-    """The commanded speed (m/s) that makes :func:`leg_time` equal ``duration``.
-
-    Solves the model in closed form (a quadratic in the speed on each side of the entry speed;
-    for a leg too short for the speed profile to complete, the speed it reaches). When no
-    commanded speed gives the planned time, returns ``length / duration``, the mean speed.
-    """
-    d, tt, u, a = length, duration, entry_speed, accel
-    mean = d / tt
-    if math.isinf(a) or a <= 0.0:
-        return mean
-    k = 1.0 if stop else 0.0
-    candidates: list[float] = []
-    # Branch v >= u: (1+k) v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0.
-    qa, qb, qc = 1.0 + k, -2.0 * (u + a * tt), u * u + 2.0 * a * d
-    disc = qb * qb - 4.0 * qa * qc
-    if disc >= 0.0:
-        v = (-qb - math.sqrt(disc)) / (2.0 * qa)
-        if v >= u and v > 0.0:
-            candidates.append(v)
-    # Branch v < u: (k-1) v^2 + 2 (u - aT) v + (2 a d - u^2) = 0.
-    qa, qb, qc = k - 1.0, 2.0 * (u - a * tt), 2.0 * a * d - u * u
-    if qa == 0.0:
-        if qb != 0.0:
-            candidates.append(-qc / qb)
-    else:
-        disc = qb * qb - 4.0 * qa * qc
-        if disc >= 0.0:
-            root = math.sqrt(disc)
-            candidates.extend(((-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)))
-    # Legs too short for the profile to complete: the time no longer depends on the command
-    # beyond the speed actually reached, which is then the natural command.
-    if stop:
-        candidates.append(math.sqrt(max(0.5 * (2.0 * a * d + u * u), 0.0)))
-    else:
-        candidates.append(math.sqrt(u * u + 2.0 * a * d))
-        candidates.append(math.sqrt(max(u * u - 2.0 * a * d, 0.0)))
-    best = mean
-    err = math.inf
-    for v in candidates:
-        if not (0.0 < v < math.inf):
-            continue
-        t, _ = leg_time(d, u, v, a, stop)
-        if abs(t - tt) < err:
-            best, err = v, abs(t - tt)
-    if err > 1e-6 * max(tt, 1.0):
-        return mean
-    return best

@@ -3,11 +3,22 @@
 Mission items (:func:`uav_mission`)
     NAV_TAKEOFF above the UAV's slot; then, for every leg, a DO_CHANGE_SPEED and a NAV_WAYPOINT;
     NAV_LAND at the slot. Waypoints keep every point of the plan that matters (slots, targets,
-    father points, zone entries and exits, and every point where the UAV stops or holds) and add
-    pass-through points where the straight chord would leave the polynomial by more than the
-    tolerance (:func:`mission_export.legs.split_legs`). Each leg's speed is the one with which
-    a vehicle that accelerates at ``acceleration`` (:mod:`mission_export.legs`) flies the leg in
-    its planned time; holds (param1) at service points and for a side father's hover.
+    father points, zone entries and exits, and every point where the plan rests or holds) and
+    add pass-through points where the straight chord would leave the polynomial by more than
+    the tolerance or enter an obstacle (:mod:`mission_export.route_points`). Where the plan
+    rests without holding (and at the son's zone entry and exit, always) the waypoint gets a
+    short hold (``stop_hold``, taken from the next leg) so that the vehicle stops there too.
+    Each pass-through waypoint gets the acceptance radius its corner needs
+    (:mod:`mission_export.radii`).
+
+Timing
+    The vehicle is modelled as an autopilot flies a mission: it switches to the next leg when
+    it enters a pass-through waypoint's acceptance radius, changes speed there at
+    ``acceleration``, brakes for corners to the speed their radius allows and to rest where it
+    stops (:mod:`mission_export.speed_model`). Legs are flown from switch to switch: each one's
+    commanded speed makes the vehicle reach the next switch when the plan is one radius before
+    that waypoint, so the vehicle is where the plan is at every switch. A son's legs inside
+    its zone are commanded at most 97 % of the challenging-zone speed.
 
 ``--sync delays``
     Each UAV of a zone (son, fathers) stops at its sync point (the son's or a top father's
@@ -35,25 +46,73 @@ from gcsplan.geodesy import enu_to_ned
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .assemble import assemble
-from .legs import leg_time, speed_for_time
+from .clearance import FlightClearance, PlanFields, plan_fields
 from .mission import UavMission
-from .route_points import RoutePoints, fail, is_stop, route_points
+from .radii import acceptance_radii, switch_leads, turn_geometry
+from .route_model import RoutePoints, fail, is_stop
+from .route_points import route_points
 from .sampling_params import SamplingParams
 from .setpoints import Setpoints
+from .speed_model import corner_speed, leg_time, speed_for_time
 from .sync_delays import Sync, apply_delays, sync_points
 
 __all__ = ["SamplingParams", "fleet_missions", "is_idle", "setpoints_for_uav", "uav_mission"]
 
+#: Share of the challenging-zone speed a son's legs inside its zone are commanded at most.
+ZONE_SPEED_SHARE = 0.97
+#: Largest commanded speed, as a multiple of the cruise speed.
+_OVER_CRUISE = 1.25
 
-def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMission:
+
+def _son_spans(plan: FleetPlan, uav: UavPlan, pts: RoutePoints) -> list[tuple[int, int]]:
+    """(entry index, exit index) of every stretch the UAV flies inside a zone it is son of."""
+    spans = []
+    for z in plan.zones:
+        if z.son != uav.id:
+            continue
+        k = 0
+        while k < len(pts.tags):
+            if any(t[0] == "entry" and t[2] == z.id for t in pts.tags[k]):
+                out = next(
+                    (
+                        j
+                        for j in range(k, len(pts.tags))
+                        if any(t[0] == "exit" and t[2] == z.id for t in pts.tags[j])
+                    ),
+                    None,
+                )
+                if out is None:
+                    break
+                spans.append((k, out))
+                k = out
+            k += 1
+    return spans
+
+
+def _rest_holds(pts: RoutePoints, hold: float, min_hold: float, skip: set[int]) -> None:
+    """Give every point where the plan rests without holding a hold of ``hold`` s, taken from
+    the leg after it (arrivals stay the plan's; ``skip``: points that stop otherwise)."""
+    n = len(pts.arr)
+    for k in range(2, n - 2):
+        if pts.rest[k] and pts.dep[k] - pts.arr[k] < min_hold and k not in skip:
+            room = pts.arr[k + 1] - pts.dep[k]
+            pts.dep[k] = pts.arr[k] + min(hold, 0.5 * room)
+
+
+def uav_mission(
+    plan: FleetPlan, uav: UavPlan, params: SamplingParams, fields: PlanFields | None = None
+) -> UavMission:
     """The timed mission items of one UAV (see the module docstring).
+
+    ``fields`` are the plan's obstacle fields for the exporter
+    (:func:`~mission_export.clearance.plan_fields`), built if not given.
 
     Raises
     ------
     ExportError
         The UAV has no trajectory, its waypoints and trajectory disagree, its route does not
-        start and end with a vertical leg at its slot, or a sync point cannot be reached in
-        time for its NAV_DELAY.
+        start and end with a vertical leg at its slot, a leg cannot be kept out of an
+        obstacle, or a sync point cannot be reached in time for its NAV_DELAY.
     """
     s = plan.scenario
     tr = uav.trajectory
@@ -66,19 +125,37 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
         )
     accel = s.max_acceleration if params.acceleration is None else params.acceleration
     speed_bound = 1.5 * max(s.cruise_speed, uav.max_speed or 0.0) + 1.0
-    pts, follow = route_points(uav, params, speed_bound, accel)
+    if fields is None:
+        fields = plan_fields(plan, params.track_margin)
+    clear = FlightClearance.for_uav(plan, uav.id, fields)
+    pts, follow, warnings = route_points(uav, params, speed_bound, accel, clear)
+    spans = _son_spans(plan, uav, pts)
+    for i, j in spans:  # the son stops on the zone boundary: slow inside, whatever came before
+        pts.rest[[i, j]] = True
     hold = pts.dep - pts.arr
     short = (hold < params.min_hold) & (hold > 0)
     pts.dep[short] = pts.arr[short]
-    base = RoutePoints(pts.p, pts.arr.copy(), pts.dep.copy(), pts.tags)
+    pts, radius = acceptance_radii(uav, pts, params, accel, clear)
+    spans = _son_spans(plan, uav, pts)  # (acceptance_radii may have added points)
+    delayed = (
+        {sy.k for sy in sync_points(plan, uav, pts, params)} if params.sync == "delays" else set()
+    )
+    _rest_holds(pts, params.rest_hold, params.min_hold, delayed)
+    lead = switch_leads(uav, pts, radius)
+    # Never command more than a quarter above cruise (a leg the model cannot fly in its time
+    # then runs late, and says so below).
+    caps = np.full(len(pts.arr), _OVER_CRUISE * s.cruise_speed)
+    for i, j in spans:
+        caps[i + 1 : j + 1] = ZONE_SPEED_SHARE * s.challenging_speed
+    base = pts.copy()
     extra: dict[str, float] = {}
     for _ in range(6):
-        pts = RoutePoints(base.p, base.arr.copy(), base.dep.copy(), base.tags)
+        pts = base.copy()
         syncs = sync_points(plan, uav, pts, params)
         if params.sync == "delays":
             apply_delays(uav, pts, syncs, params, extra)
         delay_at = {sy.k: sy for sy in syncs} if params.sync == "delays" else {}
-        stop, _, speed, pred = _speeds(uav, pts, delay_at, accel, params)
+        stop, speed, pred = _speeds(uav, pts, radius, lead, caps, delay_at, accel, params)
         # A UAV reaching its NAV_DELAY after the release second would wait for the next day:
         # where the speed model loses time before a sync point, plan the approach earlier.
         late = {
@@ -98,7 +175,6 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
             "(it would wait for the next day): use --sync speeds or a larger --sync-margin",
         )
     n = len(pts.arr)
-    warnings: list[str] = []
     for sy in syncs:
         drift = pred[sy.k] - pts.arr[sy.k]
         if abs(drift) > 0.5:
@@ -118,49 +194,76 @@ def uav_mission(plan: FleetPlan, uav: UavPlan, params: SamplingParams) -> UavMis
             f"UAV {uav.id}: commanded speed {fast:.2f} m/s exceeds the cruise speed "
             f"{s.cruise_speed:g} m/s"
         )
-    if follow[0] is not None:
-        warnings.append(
-            f"UAV {uav.id}: the plan climbs from its slot on a slope; the items climb vertically "
-            f"to {params.takeoff_alt:g} m and join it at {follow[0]:.1f} s"
-        )
-    if follow[1] is not None:
-        warnings.append(
-            f"UAV {uav.id}: the plan descends to its slot on a slope; the items leave it at "
-            f"{follow[1]:.1f} s and descend vertically from {params.takeoff_alt:g} m"
-        )
-    mission = assemble(plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings)
+    radius = np.where(stop, 0.0, radius)
+    mission = assemble(
+        plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings, radius
+    )
     mission.extra["follows_plan_from_s"] = follow[0]
     mission.extra["follows_plan_until_s"] = follow[1]
     return mission
 
 
 def _speeds(
-    uav: UavPlan, pts: RoutePoints, delay_at: dict[int, Sync], accel: float, params: SamplingParams
-) -> tuple[list[bool], np.ndarray, np.ndarray, np.ndarray]:
-    """Per point: at rest or not, length of the leg into it (m), its commanded speed (m/s), and
-    the arrival time the speed model predicts (s; NAV_DELAYs re-align it)."""
+    uav: UavPlan,
+    pts: RoutePoints,
+    radius: np.ndarray,
+    lead: np.ndarray,
+    caps: np.ndarray,
+    delay_at: dict[int, Sync],
+    accel: float,
+    params: SamplingParams,
+) -> tuple[list[bool], np.ndarray, np.ndarray]:
+    """Per point: at rest or not, the commanded speed of the leg into it (m/s), and the time
+    the speed model predicts the vehicle there (s; NAV_DELAYs re-align it).
+
+    Legs run from switch to switch (module docstring): the leg into point ``k`` is
+    ``L_k + R_{k-1} cos(theta_{k-1}) - R_k`` long along its line and is aimed at the switch
+    at ``k``, ``lead`` seconds before its point's planned time, from where the model is.
+    """
     n = len(pts.arr)
     stop = [is_stop(k, pts, params.min_hold) or k in delay_at for k in range(n)]
+    r = np.where(stop, 0.0, radius)
+    ld = np.where(stop, 0.0, lead)
     length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
-    duration = np.r_[0.0, pts.arr[1:] - pts.dep[:-1]]
+    _, _, theta = turn_geometry(pts.p)
+    cos = np.cos(theta)
+    start = pts.dep - ld
+    duration = np.r_[0.0, (pts.arr[1:] - ld[1:]) - start[:-1]]
+    dist = np.r_[0.0, length[1:] + r[:-1] * cos[:-1] - r[1:]]
+    dist = np.maximum(dist, 0.25 * length)
     bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
     if len(bad):
         raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
     speed = np.zeros(n)
     pred = np.zeros(n)
-    pred_dep = pts.dep[0]
-    u = 0.0
+    clock = pts.dep[0]
+    w = 0.0
     for k in range(1, n):
-        speed[k] = speed_for_time(length[k], duration[k], u, accel, stop[k])
-        t, w = leg_time(length[k], u, speed[k], accel, stop[k])
-        pred[k] = pred_dep + t
+        if stop[k]:
+            cap_end = 0.0
+        else:
+            c = corner_speed(theta[k], r[k], accel)
+            cap_end = math.sqrt(c * c + 2.0 * accel * r[k]) if math.isfinite(c) else math.inf
+        u = 0.0 if stop[k - 1] else w * max(cos[k - 1], 0.0)
+        # Aim at the planned switch time from where the model is: a vehicle running late
+        # (a leg it could not fly in its time) catches up on the next legs, at most twice as
+        # fast as planned on each.
+        aim = max(pts.arr[k] - ld[k] - clock, 0.5 * duration[k])
+        if length[k] <= 0.0:
+            speed[k], t, w = (speed[k - 1] or 1.0), 0.0, u
+        else:
+            v = speed_for_time(dist[k], aim, u, accel, end_speed=cap_end)
+            speed[k] = min(v, caps[k])
+            t, w = leg_time(dist[k], u, speed[k], accel, end_speed=cap_end)
+        pred[k] = clock + t + ld[k]
         sy = delay_at.get(k)
         if sy is not None and sy.release is not None:
-            pred_dep = max(pred[k], sy.release) + sy.residual
+            clock = max(pred[k], sy.release) + sy.residual
+        elif stop[k]:
+            clock = pred[k] + pts.dep[k] - pts.arr[k]
         else:
-            pred_dep = pred[k] + pts.dep[k] - pts.arr[k]
-        u = 0.0 if stop[k] else w
-    return stop, length, speed, pred
+            clock = pred[k] - ld[k]
+    return stop, speed, pred
 
 
 def is_idle(uav: UavPlan) -> bool:
@@ -173,7 +276,9 @@ def is_idle(uav: UavPlan) -> bool:
 
 def fleet_missions(plan: FleetPlan, params: SamplingParams) -> tuple[UavMission, ...]:
     """:func:`uav_mission` for every UAV of the plan that flies (:func:`is_idle`), in plan order."""
-    return tuple(uav_mission(plan, u, params) for u in plan.uavs if not is_idle(u))
+    flying = [u for u in plan.uavs if not is_idle(u)]
+    fields = plan_fields(plan, params.track_margin) if flying else None
+    return tuple(uav_mission(plan, u, params, fields) for u in flying)
 
 
 def setpoints_for_uav(uav: UavPlan, rate: float = 20.0, min_speed: float = 0.3) -> Setpoints:

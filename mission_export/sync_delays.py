@@ -13,9 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
+import numpy as np
+
 from gcsplan.planning.model import FleetPlan, UavPlan
 
-from .route_points import RoutePoints, fail, is_stop
+from .route_model import RoutePoints, fail
 from .sampling_params import SamplingParams
 
 __all__ = ["Sync", "apply_delays", "sync_points"]
@@ -59,6 +61,7 @@ class Sync:
     release: float | None = None
     utc: datetime | None = None
     residual: float = 0.0
+    utc_text: str = ""
 
 
 def sync_points(
@@ -77,6 +80,47 @@ def sync_points(
     return out
 
 
+def _window_start(pts: RoutePoints, k: int, delays: set[int], zones: set[int]) -> int:
+    """The first point of the stretch before sync point ``k`` that may be re-timed: after the
+    takeoff, the previous NAV_DELAY and the previous point of a zone."""
+    fixed = [i for i in range(k) if i <= 1 or i in delays or i in zones]
+    return max(fixed)
+
+
+def _compress(
+    uav: UavPlan,
+    pts: RoutePoints,
+    k: int,
+    target: float,
+    j: int,
+    s: Sync,
+    params: SamplingParams,
+) -> None:
+    """Fly the legs from point ``j`` to sync point ``k`` faster (holds kept) so as to arrive at
+    ``target``; ExportError if they would have to take less than half their time."""
+    legs = np.r_[0.0, pts.arr[j + 1 : k + 1] - pts.dep[j:k]]
+    holds = np.r_[0.0, pts.dep[j + 1 : k] - pts.arr[j + 1 : k], 0.0]
+    moving = float(legs.sum())
+    need = pts.arr[k] - target
+    if moving <= 0 or moving - need < 0.5 * moving:
+        raise fail(
+            uav,
+            f"cannot reach its sync point of zone {s.zone!r} {params.sync_margin:g} s before "
+            f"the release at {s.utc_text} UTC (its {moving:.1f} s of flight since "
+            f"{pts.dep[j]:.1f} s would have to take {moving - need:.1f} s); use a smaller "
+            "--sync-margin or --sync speeds",
+        )
+    f = (moving - need) / moving
+    dep_k = pts.dep[k]
+    t = pts.dep[j]
+    for i in range(j + 1, k + 1):
+        t += legs[i - j] * f
+        pts.arr[i] = t
+        t += holds[i - j]
+        pts.dep[i] = t
+    pts.dep[k] = dep_k
+
+
 def apply_delays(
     uav: UavPlan,
     pts: RoutePoints,
@@ -86,38 +130,28 @@ def apply_delays(
 ) -> None:
     """Re-time ``pts`` for NAV_DELAYs: early arrival at each sync point, then its release.
 
-    The approach to a sync point is compressed (from the last point where the UAV is at rest)
-    so that the UAV is planned there ``sync_margin`` seconds, plus ``extra[zone]``, before the
-    release: the caller adds ``extra`` where a speed model says the legs lose time.
+    The approach to a sync point is compressed (its legs flown faster, holds kept, back to the
+    previous NAV_DELAY or point of a zone of this UAV) so that the UAV is planned there
+    ``sync_margin`` seconds, plus ``extra[zone]``, before the release: the caller adds
+    ``extra`` where a speed model says the legs lose time.
     """
     start = params.start_utc
     assert start is not None
-    delay_at = set()
+    delay_at: set[int] = set()
+    # Points that belong to a zone of this UAV (its entries, exits, father points): the
+    # approach to a later sync point is never compressed past them.
+    zones = {
+        k for k, tg in enumerate(pts.tags) if any(t[2] is not None and t[0] != "target" for t in tg)
+    }
     for s in syncs:
         k = s.k
         utc = (start + timedelta(seconds=s.entry)).astimezone(UTC)
         utc = utc.replace(microsecond=0)
         release = (utc - start).total_seconds()
+        s.utc_text = f"{utc:%H:%M:%S}"
         target = release - params.sync_margin - (extra or {}).get(s.zone, 0.0)
         if pts.arr[k] > target:
-            j = max(
-                i for i in range(k) if i <= 1 or i in delay_at or is_stop(i, pts, params.min_hold)
-            )
-            t_a, window = pts.dep[j], pts.arr[k] - pts.dep[j]
-            if target - t_a < 0.5 * window:
-                raise fail(
-                    uav,
-                    f"cannot reach its sync point of zone {s.zone!r} {params.sync_margin:g} s "
-                    f"before the release at {utc:%H:%M:%S} UTC (the {window:.1f} s approach "
-                    f"would have to take {target - t_a:.1f} s); use a smaller --sync-margin "
-                    "or --sync speeds",
-                )
-            f = (target - t_a) / window
-            sl = slice(j + 1, k + 1)
-            dep_k = pts.dep[k]
-            pts.arr[sl] = t_a + (pts.arr[sl] - t_a) * f
-            pts.dep[sl] = t_a + (pts.dep[sl] - t_a) * f
-            pts.dep[k] = dep_k
+            _compress(uav, pts, k, target, _window_start(pts, k, delay_at, zones), s, params)
         residual = max(0.0, pts.dep[k] - max(pts.arr[k], s.entry))
         new_dep = release + residual
         delta = new_dep - pts.dep[k]

@@ -269,33 +269,54 @@ def make_hand_plan() -> Callable[..., FleetPlan]:
 # An independent point-mass flight of mission items, for the kinematic checks.
 
 
-def _fly_leg(p0, p1, speed, vmax, accel, stop, dt, t, trace):
-    """Fly the straight leg p0 -> p1 by time steps; returns (time, speed) at its end."""
+def _fly_leg(p0, p1, speed, vmax, accel, end, dt, t, trace, radius=0.0, turn=0.0):
+    """Fly straight from p0 toward p1 by time steps; returns (time, speed, position) at the end.
+
+    ``end`` is None to stop on p1 (braking at the constant rate that ends at rest on it), else
+    the leg ends (the autopilot switches to the next one) once within ``radius`` of p1 or past
+    it; on the way the speed stays below what the braking distance to a corner of ``turn``
+    radians allows (``sqrt(a radius / sin(turn / 2))`` at p1).
+    """
     length = float(np.linalg.norm(p1 - p0))
     if length < 1e-9:
-        return t, (0.0 if stop else speed)
+        return t, (0.0 if end is None else speed), p1
     u = (p1 - p0) / length
+    corner = np.inf
+    if end is not None and turn > 1e-6:
+        corner = 0.0 if turn >= np.pi * 0.999 else np.sqrt(accel * radius / np.sin(turn / 2))
     s = 0.0
     while True:
         rem = length - s
-        if stop and speed > 0 and rem <= speed * speed / (2 * accel) + speed * dt:
+        if end is None and speed > 0 and rem <= speed * speed / (2 * accel) + speed * dt:
             tb = 2 * rem / speed  # brake at the constant rate that ends at rest on the point
             for f in (0.25, 0.5, 0.75, 1.0):
                 trace.append((t + f * tb, *(p0 + u * (length - rem * (1 - f) ** 2))))
-            return t + tb, 0.0
-        if speed < vmax:
-            new = min(speed + accel * dt, vmax)
+            return t + tb, 0.0, p1
+        if end is not None and rem <= radius:
+            return t, speed, p0 + u * s
+        allowed = min(vmax, np.sqrt(corner**2 + 2 * accel * max(rem - speed * dt, 0.0)))
+        if speed < allowed:
+            new = min(speed + accel * dt, allowed)
         else:
-            new = max(speed - accel * dt, vmax)
+            new = max(speed - accel * dt, allowed)
         ds = 0.5 * (speed + new) * dt
         if s + ds >= length:
             step = dt * (length - s) / ds
             trace.append((t + step, *p1))
-            return t + step, new
+            return t + step, new, p1
         s += ds
         t += dt
         speed = new
         trace.append((t, *(p0 + u * s)))
+
+
+def _turn(a, b, c):
+    """Turn angle (radians) at b of the polyline a-b-c."""
+    u, v = b - a, c - b
+    nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+    if nu < 1e-9 or nv < 1e-9:
+        return 0.0
+    return float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0)))
 
 
 def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=None):
@@ -306,6 +327,11 @@ def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=N
     ``accel``; it stops at a NAV_WAYPOINT with a hold or before a NAV_DELAY or NAV_LAND, holds
     param1 seconds, and waits on a NAV_DELAY until its UTC time of day (the next one, as
     ArduPilot does); NAV_TAKEOFF climbs at ``climb`` and NAV_LAND descends at ``descent``.
+    A pass-through NAV_WAYPOINT is *reached* as an autopilot reaches it: once within its
+    acceptance radius (param2) it counts as arrived, and the vehicle cuts the corner straight to
+    the point as far past the waypoint on the next leg, then flies on along that leg, with the
+    speed it has (braking beforehand for the corner the radius allows). ``arrival`` is that
+    moment; see :func:`passage` for when the vehicle is closest to the point.
     """
     from datetime import timedelta
 
@@ -319,19 +345,32 @@ def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=N
             continue  # ArduPilot home
         if c == 22:
             top = np.asarray(enu[k], float)
-            t, speed = _fly_leg(cur, top, 0.0, climb, accel, True, dt, t, trace)
-            cur = top
+            t, speed, cur = _fly_leg(cur, top, 0.0, climb, accel, None, dt, t, trace)
         elif c == 178:
             vmax = it.param2
         elif c == 16:
-            nxt = next(
-                (items[j] for j in range(k + 1, len(items)) if items[j].command in navs), None
-            )
+            j = next((j for j in range(k + 1, len(items)) if items[j].command in navs), None)
+            nxt = None if j is None else items[j]
             stop = it.param1 > 0 or nxt is None or nxt.command != 16
             target = np.asarray(enu[k], float)
-            t, speed = _fly_leg(cur, target, speed, vmax, accel, stop, dt, t, trace)
-            cur = target
+            turn = 0.0 if stop else _turn(cur, target, np.asarray(enu[j], float))
+            end = None if stop else "switch"
+            t, speed, cur = _fly_leg(
+                cur, target, speed, vmax, accel, end, dt, t, trace, it.param2, turn
+            )
             arrival[k] = t
+            if not stop:
+                # Cut the corner: from where it switched straight to as far past the waypoint
+                # on the next leg (at most half that leg), then on along the next leg.
+                after = np.asarray(enu[j], float)
+                out = after - target
+                reach = min(it.param2, 0.5 * float(np.linalg.norm(out)))
+                rejoin = target + out / max(float(np.linalg.norm(out)), 1e-9) * reach
+                # The next leg has begun: its DO_CHANGE_SPEED (between the two) applies now.
+                for i in range(k + 1, j):
+                    if items[i].command == 178:
+                        vmax = items[i].param2
+                t, speed, cur = _fly_leg(cur, rejoin, speed, vmax, accel, "on", dt, t, trace)
             t += it.param1
             departure[k] = t
             continue
@@ -350,11 +389,19 @@ def fly_items(items, enu, climb, descent, accel, start_utc=None, dt=0.02, home=N
         elif c == 21:
             ground = np.asarray(enu[k], float)
             above = np.array([ground[0], ground[1], cur[2]])
-            t, speed = _fly_leg(cur, above, speed, vmax or descent, accel, True, dt, t, trace)
-            t, speed = _fly_leg(above, ground, 0.0, descent, accel, True, dt, t, trace)
-            cur = ground
+            t, speed, cur = _fly_leg(cur, above, speed, vmax or descent, accel, None, dt, t, trace)
+            t, speed, cur = _fly_leg(above, ground, 0.0, descent, accel, None, dt, t, trace)
         arrival[k] = departure[k] = t
     return arrival, departure, np.array(trace)
+
+
+def passage(trace, point, t0, t1):
+    """The time in [t0, t1] at which the flown ``trace`` (rows t, x, y, z) is closest to
+    ``point``: when the vehicle passes a waypoint it accepts early."""
+    rows = trace[(trace[:, 0] >= t0) & (trace[:, 0] <= t1)]
+    if len(rows) == 0:
+        return t0
+    return float(rows[int(np.argmin(np.linalg.norm(rows[:, 1:4] - point, axis=1))), 0])
 
 
 @pytest.fixture(scope="session")
@@ -407,8 +454,20 @@ def _fly_export(plan, out, accel_factor=1.0):
             start_utc=start,
             home=u.home_enu,
         )
-        flights[u.id] = (u, items, arr, dep, trace)
+        flights[u.id] = (u, items, arr, dep, trace, enu)
     return man, flights
+
+
+def _passed(flight, k):
+    """When the vehicle of ``flight`` passes item ``k``: its arrival if it stops there, else
+    its closest approach between the items before and after it."""
+    _, items, arr, _, trace = flight[:5]
+    enu = flight[5]
+    if items[k].param1 > 0:
+        return arr[k]
+    before = max((arr[j] for j in arr if j < k), default=0.0)
+    after = min((arr[j] for j in arr if j > k), default=arr[k])
+    return passage(trace, enu[k], before, after)
 
 
 def _zone_times(plan, flights):
@@ -418,7 +477,7 @@ def _zone_times(plan, flights):
         if z.son is None:
             continue
         for uid in (z.son, *z.father_ids):
-            u, items, arr, dep, _ = flights[uid]
+            u, items, arr, dep, *_ = flights[uid]
             sp = next(s for s in u.sync_points if s.zone == z.id)
             labels = [lab for *_, lab in u.item_times]
             if sp.role == "father" and sp.mode == "hover":
@@ -430,9 +489,11 @@ def _zone_times(plan, flights):
                     last += 1
                 rows.append((uid, "hover", z.entry, arr[sp.seq], z.exit, dep[last]))
                 continue
-            t_in = dep[sp.delay_seq] if sp.delay_seq is not None else arr[sp.seq]
             k_out = next(k for k in range(sp.seq, len(items)) if f"exit {z.id}" in labels[k])
-            rows.append((uid, sp.role, z.entry, t_in, z.exit, arr[k_out]))
+            t_in, t_out = _passed(flights[uid], sp.seq), _passed(flights[uid], k_out)
+            if sp.delay_seq is not None:
+                t_in = dep[sp.delay_seq]
+            rows.append((uid, sp.role, z.entry, t_in, z.exit, t_out))
     return rows
 
 

@@ -52,7 +52,7 @@ def test_delays_arrive_before_release(tmp_path, make_hand_plan, export_flight, s
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
     _, flights = export_flight.fly(plan, tmp_path / "out")
     delays = 0
-    for u, _items, arr, dep, _ in flights.values():
+    for u, _items, arr, dep, *_ in flights.values():
         for sp in u.sync_points:
             delays += 1
             # A time of day already past would wait for the next day: ~86400 s.
@@ -80,7 +80,7 @@ def test_flown_path_within_tolerance(tmp_path, make_hand_plan, export_flight, se
     plan = make_hand_plan(seed)
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=SamplingParams(tolerance=tolerance)))
     _, flights = export_flight.fly(plan, tmp_path / "out")
-    for uid, (_, _, _, _, trace) in flights.items():
+    for uid, (_, _, _, _, trace, _) in flights.items():
         tr = plan.uav(uid).trajectory
         t = np.arange(tr.start_time, tr.end_time, 0.01)
         curve = tr.evaluate(t)

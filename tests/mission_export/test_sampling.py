@@ -67,7 +67,12 @@ def test_holds_for_service_and_hover(hand_plan):
     target = next(w for w in hand_plan.uav(1).waypoints if w.kind == "target")
     served = [it for it, lab in zip(m1.items, m1.labels, strict=True) if lab == "target T1"]
     assert [it.param1 for it in served] == [pytest.approx(target.hold, abs=1e-5)]
-    assert served[0].param2 == 1.0  # acceptance radius at a stop
+    # The acceptance radius at a stop: 1 m, but no more than half a second of the approach
+    # (a slow vehicle inside it counts as stopped) nor half the leg into it.
+    k = m1.items.index(served[0])
+    v_in = next(it.param2 for it in reversed(m1.items[:k]) if it.command == 178)
+    leg = float(np.linalg.norm(m1.enu[k] - m1.enu[k - 2]))
+    assert served[0].param2 == pytest.approx(min(1.0, 0.5 * v_in, 0.5 * leg), rel=1e-6)
     father = next(it for it, lab in zip(m2.items, m2.labels, strict=True) if lab == "father Z1")
     f_wp = next(w for w in hand_plan.uav(2).waypoints if w.kind == "father")
     assert father.param1 == pytest.approx(f_wp.departure - f_wp.arrival, abs=1e-5)

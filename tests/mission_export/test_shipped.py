@@ -97,7 +97,7 @@ def test_flown_path_follows_the_polynomial(tmp_path, shipped_plans, export_fligh
         t1 = u.raw["landing"]["leaves_plan_at_s"] or tr.end_time
         curve = tr.evaluate(np.arange(t0, t1, 0.005))
         step = float(np.max(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
-        _, items, arr, _, trace = flights[u.id]
+        _, items, arr, _, trace, _ = flights[u.id]
         labels = [lab for *_, lab in u.item_times]
         # The flight between joining the plan's path and leaving it (the items so labelled).
         k_in = labels.index("climb") if "climb" in labels else labels.index("takeoff")
@@ -142,7 +142,7 @@ def test_recorded_plan_zone_times(tmp_path, recorded_plan, export_flight, sync, 
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
     man, flights = export_flight.fly(plan, tmp_path / "out")
     for u in man.uavs:
-        _, _, arr, dep, _ = flights[u.id]
+        _, _, arr, dep, *_ = flights[u.id]
         for sp in u.sync_points:
             if sp.delay_seq is not None:
                 assert arr[sp.delay_seq] <= sp.release - 1.0, (u.id, sp.zone)
@@ -155,13 +155,43 @@ def test_recorded_plan_zone_times(tmp_path, recorded_plan, export_flight, sync, 
         assert abs(t_out - exit_) <= 2.0, (uid, role, t_out, exit_)
 
 
+def _column(u, reverse=False):
+    """Height above the slot of the top of the run of waypoints straight above it (within
+    1 m) from the start (or, reversed, from the end) of the route."""
+    wps = list(u.waypoints[::-1] if reverse else u.waypoints)[1:-1]
+    top = 0.0
+    for w in wps:
+        if np.hypot(w.enu[0] - u.home[0], w.enu[1] - u.home[1]) > 1.0:
+            break
+        top = w.enu[2] - u.home[2]
+    return top
+
+
 def test_recorded_plan_slot_legs(recorded_plan):
-    """Sloped climbs get a vertical NAV_TAKEOFF to 2.5 m and a joining leg; landings likewise."""
+    """A route that climbs (descends) straight above its slot takes off to (lands from) the
+    top of that column; a sloped one gets a vertical NAV_TAKEOFF to 2.5 m and a joining leg
+    (a leg leaving the plan at 2.5 m and a vertical descent)."""
     from mission_export.sampling import fleet_missions
 
-    for m in fleet_missions(recorded_plan, SamplingParams()):
-        assert m.items[0].command == 22 and m.items[0].z == pytest.approx(2.5)
-        assert m.labels[2] == "climb" and m.extra["follows_plan_from_s"] is not None
-        assert m.items[-1].command == 21 and m.items[-2].z == pytest.approx(2.5)
-        assert any("descent" in lab for lab in m.labels)
-        assert m.extra["follows_plan_until_s"] is not None
+    sloped = {"up": 0, "down": 0}
+    for m, u in zip(
+        fleet_missions(recorded_plan, SamplingParams()), recorded_plan.uavs, strict=True
+    ):
+        up, down = _column(u), _column(u, reverse=True)
+        assert m.items[0].command == 22 and m.items[-1].command == 21
+        if up >= 2.5:
+            assert m.items[0].z == pytest.approx(up, abs=1e-3)
+            assert m.extra["follows_plan_from_s"] is None
+        else:
+            sloped["up"] += 1
+            assert m.items[0].z == pytest.approx(2.5)
+            assert m.labels[2] == "climb" and m.extra["follows_plan_from_s"] is not None
+        if down >= 2.5:
+            assert m.items[-2].z == pytest.approx(down, abs=1e-3)
+            assert m.extra["follows_plan_until_s"] is None
+        else:
+            sloped["down"] += 1
+            assert m.items[-2].z == pytest.approx(2.5)
+            assert any("descent" in lab for lab in m.labels)
+            assert m.extra["follows_plan_until_s"] is not None
+    assert sloped["up"] >= 1 and sloped["down"] >= 1  # the recorded plan has both kinds

@@ -1,0 +1,62 @@
+"""The points a UAV's mission items visit, as arrays: :class:`RoutePoints`, and small helpers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcsplan.errors import ExportError
+from gcsplan.planning.model import UavPlan
+
+__all__ = ["RoutePoints", "Tag", "fail", "is_stop"]
+
+Tag = tuple[str, str | None, str | None]
+"""What a route point is in the plan: (waypoint kind, id, zone)."""
+
+
+@dataclass
+class RoutePoints:
+    """The points a UAV's items visit, in order; index 0 is the slot on the ground.
+
+    ``p`` ENU metres (N, 3); ``arr`` and ``dep`` the planned arrival and departure (s);
+    ``tags`` what each point is in the plan (empty for pass-through points added on the
+    trajectory); ``rest`` whether the plan is at rest there (its waypoint's ``stop``);
+    ``poly`` whether the leg *into* the point follows the trajectory (False for the vertical
+    takeoff and landing and for straight legs that join a sloped plan).
+    """
+
+    p: np.ndarray
+    arr: np.ndarray
+    dep: np.ndarray
+    tags: list[list[Tag]]
+    rest: np.ndarray
+    poly: np.ndarray
+
+    def take(self, idx: np.ndarray | list[int]) -> RoutePoints:
+        """The points at ``idx`` (a copy)."""
+        i = np.asarray(idx, dtype=int)
+        return RoutePoints(
+            self.p[i].copy(),
+            self.arr[i].copy(),
+            self.dep[i].copy(),
+            [list(self.tags[k]) for k in i],
+            self.rest[i].copy(),
+            self.poly[i].copy(),
+        )
+
+    def copy(self) -> RoutePoints:
+        """A deep copy."""
+        return self.take(np.arange(len(self.arr)))
+
+
+def fail(uav: UavPlan, what: str) -> ExportError:
+    """The ExportError for ``what`` is wrong with a UAV's plan, naming the UAV."""
+    return ExportError(f"UAV {uav.id}: {what}")
+
+
+def is_stop(k: int, pts: RoutePoints, min_hold: float) -> bool:
+    """Whether the vehicle comes to rest at point ``k``: top of the climb, top of the descent,
+    the landing, a point where the plan is at rest, or a hold of at least ``min_hold`` s."""
+    n = len(pts.arr)
+    return k in (1, n - 2, n - 1) or bool(pts.rest[k]) or pts.dep[k] - pts.arr[k] >= min_hold

@@ -1,0 +1,154 @@
+"""How long a multicopter takes to fly a straight mission leg, and the speed that makes it on time.
+
+The model of :func:`leg_time`: at the start of a leg the vehicle changes from the speed it has to
+the newly commanded one at a constant acceleration (a DO_CHANGE_SPEED takes effect when the
+waypoint before it is reached), cruises, and near the end of the leg brakes at the same
+acceleration so as not to be faster than ``end_speed`` when the leg ends: 0 where it must stop
+(a hold, a NAV_DELAY, the end of a takeoff, before a landing), the speed a corner allows where it
+passes through a waypoint (:func:`corner_speed`), no limit on a straight continuation.
+:func:`speed_for_time` inverts the model: the commanded speed that makes a leg take exactly its
+planned time.
+
+Why the model and not simply ``speed = chord / time``: a vehicle that starts from rest, or must
+stop at a target, loses ``v / (2 a)`` seconds on each of those ends. At 5 m/s and 3 m/s^2 that is
+0.8 s per stop, and a route with a few targets before a challenging zone would arrive seconds late
+at the zone entry where son and fathers must meet. With the compensated speeds, a vehicle that
+accelerates as modelled reproduces every planned arrival time.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["corner_speed", "leg_time", "speed_for_time"]
+
+
+def corner_speed(theta: float, radius: float, accel: float) -> float:
+    """Speed (m/s) at which a turn by ``theta`` radians fits in the acceptance radius.
+
+    Turning by ``theta`` at speed ``v`` changes the velocity by ``2 v sin(theta / 2)``; at the
+    acceleration ``accel`` that takes a path of about ``2 v**2 sin(theta / 2) / accel``, which
+    must fit in the ``2 radius`` around the waypoint: ``v = sqrt(accel radius / sin(theta / 2))``.
+    ``inf`` for a straight continuation, 0 for a reversal or a zero radius.
+    """
+    half = math.sin(0.5 * min(max(theta, 0.0), math.pi))
+    if half < 1e-6:
+        return math.inf
+    if theta >= math.pi * 0.999 or radius <= 0.0:
+        return 0.0
+    return math.sqrt(accel * radius / half) if math.isfinite(accel) else math.inf
+
+
+def _end_cap(stop: bool, end_speed: float | None) -> float:
+    if end_speed is not None:
+        return max(0.0, float(end_speed))
+    return 0.0 if stop else math.inf
+
+
+def leg_time(
+    length: float,
+    entry_speed: float,
+    speed: float,
+    accel: float,
+    stop: bool = False,
+    end_speed: float | None = None,
+) -> tuple[float, float]:
+    """Time (s) to fly a straight leg under the speed model, and the speed (m/s) at its end.
+
+    Parameters
+    ----------
+    length : float
+        Leg length, metres (> 0).
+    entry_speed : float
+        Speed at the start of the leg, m/s (0 after a stop).
+    speed : float
+        Commanded speed for the leg, m/s (> 0).
+    accel : float
+        Acceleration and braking magnitude, m/s^2; ``inf`` for instant speed changes.
+    stop : bool
+        Whether the vehicle comes to rest at the end of the leg (``end_speed = 0``).
+    end_speed : float or None
+        Largest speed at the end of the leg, m/s (overrides ``stop``; None: 0 if ``stop``,
+        else no limit).
+    """
+    u, v, d, a = entry_speed, speed, length, accel
+    e = _end_cap(stop, end_speed)
+    if math.isinf(a):
+        return d / v, min(v, e)
+    d_change = abs(v * v - u * u) / (2.0 * a)
+    d_brake = (v * v - e * e) / (2.0 * a) if v > e else 0.0
+    if d_change + d_brake <= d:
+        t = abs(v - u) / a + (d - d_change - d_brake) / v + ((v - e) / a if v > e else 0.0)
+        return t, min(v, e)
+    if v > u:
+        reach = math.sqrt(u * u + 2.0 * a * d)  # accelerating all the way
+        if reach <= e:
+            return (reach - u) / a, reach
+        if 2.0 * a * d + e * e >= u * u:
+            # Triangular: speed up to a peak below the command, then brake to the end cap.
+            peak = math.sqrt(0.5 * (2.0 * a * d + u * u + e * e))
+            return (peak - u) / a + (peak - e) / a, e
+    # Braking all the way (from above the command, or from above the end cap).
+    floor = min(v, e) if u > min(v, e) else u
+    w = math.sqrt(max(u * u - 2.0 * a * d, floor * floor))
+    return (u - w) / a, w
+
+
+def speed_for_time(
+    length: float,
+    duration: float,
+    entry_speed: float,
+    accel: float,
+    stop: bool = False,
+    end_speed: float | None = None,
+) -> float:
+    """The commanded speed (m/s) that makes :func:`leg_time` equal ``duration``.
+
+    Solves the model in closed form (a quadratic or a linear equation in the speed on each side
+    of the entry speed and of the end cap; for a leg too short for the speed profile to
+    complete, the speed it reaches). When no commanded speed gives the planned time, returns
+    ``length / duration``, the mean speed.
+    """
+    d, tt, u, a = length, duration, entry_speed, accel
+    e = _end_cap(stop, end_speed)
+    mean = d / tt
+    if math.isinf(a) or a <= 0.0:
+        return mean
+    candidates: list[float] = []
+    # Quadratics v^2 + qb v + qc = 0, one per shape of the profile (every root is checked):
+    # no braking, v >= u: v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0;
+    # no braking, v < u:  v^2 + 2 (aT - u) v + (u^2 - 2 a d) = 0;
+    # braking to e, v >= u: v^2 - (u + e + aT) v + (a d + (u^2 + e^2) / 2) = 0.
+    quadratics = [
+        (-2.0 * (u + a * tt), u * u + 2.0 * a * d),
+        (2.0 * (a * tt - u), u * u - 2.0 * a * d),
+    ]
+    if math.isfinite(e):
+        quadratics.append((-(u + e + a * tt), a * d + 0.5 * (u * u + e * e)))
+        # Braking to e after slowing from u to v < u: linear, T = (u - e)/a + (d - (u^2 -
+        # e^2) / (2a)) / v.
+        den = tt - (u - e) / a
+        if den > 0.0:
+            candidates.append((d - (u * u - e * e) / (2.0 * a)) / den)
+    for qb, qc in quadratics:
+        disc = qb * qb - 4.0 * qc
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            candidates.extend((0.5 * (-qb - root), 0.5 * (-qb + root)))
+    # Legs too short for the profile to complete: the time no longer depends on the command
+    # beyond the speed actually reached, which is then the natural command.
+    candidates.append(math.sqrt(u * u + 2.0 * a * d))
+    candidates.append(math.sqrt(max(u * u - 2.0 * a * d, 0.0)))
+    if math.isfinite(e):
+        candidates.append(math.sqrt(max(0.5 * (2.0 * a * d + u * u + e * e), 0.0)))
+    best = mean
+    err = math.inf
+    for v in candidates:
+        if not (0.0 < v < math.inf):
+            continue
+        t, _ = leg_time(d, u, v, a, end_speed=e)
+        if abs(t - tt) < err:
+            best, err = v, abs(t - tt)
+    if err > 1e-6 * max(tt, 1.0):
+        return mean
+    return best

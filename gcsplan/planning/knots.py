@@ -22,7 +22,7 @@ from ..errors import PlanningError
 from .minsnap import solve_min_snap
 from .model import Trajectory, Waypoint
 
-__all__ = ["Knot", "check_times", "describe", "knot_arrays", "solve_knots"]
+__all__ = ["Knot", "assemble", "check_times", "describe", "knot_arrays", "solve_knots"]
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -117,7 +117,15 @@ def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray
             if k.acceleration is not None:
                 deriv[i, 1] = k.acceleration
     coef = solve_min_snap(tau, p, fixed, deriv)
-    # Interleave hold segments (constant position) before the leg that leaves each held knot.
+    return assemble(p, arr, hold, coef, tau), coef, tau
+
+
+def assemble(
+    points: FloatArray, arrival: FloatArray, hold: FloatArray, coef: FloatArray, tau: FloatArray
+) -> Trajectory:
+    """The trajectory of motion legs ``coef`` (3, K-1, 8) lasting ``tau`` (K-1,) s between
+    knots at ``points`` (K, 3) m, with a constant segment for every ``hold`` (K,) s > 0
+    (before the leg that leaves its knot); it starts at ``arrival[0]`` s."""
     has_hold = hold > 0
     n_seg = tau.size + int(np.count_nonzero(has_hold))
     holds_upto = np.cumsum(has_hold)  # holds at knots 0..i
@@ -128,7 +136,6 @@ def solve_knots(knots: Sequence[Knot], uav: int) -> tuple[Trajectory, FloatArray
     times[leg_pos] = tau
     held = np.flatnonzero(has_hold)
     hold_pos = held + holds_upto[held] - 1
-    all_coef[:, hold_pos, 0] = p[held].T
+    all_coef[:, hold_pos, 0] = points[held].T
     times[hold_pos] = hold[held]
-    traj = Trajectory(start_time=float(arr[0]), segment_times=times, coefficients=all_coef)
-    return traj, coef, tau
+    return Trajectory(start_time=float(arrival[0]), segment_times=times, coefficients=all_coef)

@@ -98,10 +98,9 @@ def _hermite() -> tuple[FloatArray, FloatArray]:
             fr = Fraction(factorial(r), factorial(r - 4))
             q0[p][r] = fp * fr / (p + r - 7)
     idx = range(_NC)
-    m = [
-        [sum(a_inv[k][i] * q0[k][el] * a_inv[el][j] for k in idx for el in idx) for j in idx]
-        for i in idx
-    ]
+    # M = A^-T Q0 A^-1, as two matrix products (exact, and quick)
+    q_a = [[sum(q0[k][el] * a_inv[el][j] for el in idx) for j in idx] for k in idx]
+    m = [[sum(a_inv[k][i] * q_a[k][j] for k in idx) for j in idx] for i in idx]
     return np.array(a_inv, dtype=float), np.array(m, dtype=float)
 
 

@@ -37,7 +37,7 @@ from .legs import RawWaypoint, expand_route
 from .model import FatherRole, FleetPlan, UavPlan, ZonePlan
 from .obstacles import ObstacleField
 from .routes import PointInfo, Routes
-from .settle import settle_fathers
+from .settle import settle_fathers, swap_crowding_fathers
 from .slots import assign_slots, slot_positions
 from .summary import summarise
 from .timing import Schedule, time_routes
@@ -187,8 +187,10 @@ def stage_settle(scenario: Scenario, field_: ObstacleField, routes: Routes,
         for zid, spec in zones.items()
     }
     margin = scenario.planning.safety_margin
-    return settle_fathers(routes, zgeo, field_, 2.0 * max(margin, 1.0),
-                          scenario.planning.slot_spacing, faces)
+    spacing = max(scenario.planning.slot_spacing, scenario.planning.separation)
+    clearance = 2.0 * max(margin, scenario.planning.separation, 1.0)
+    moved = settle_fathers(routes, zgeo, field_, clearance, spacing, faces)
+    return moved + swap_crowding_fathers(routes, clearance)
 
 
 # ---------------------------------------------------------------------- stage: slots + legs

@@ -63,7 +63,8 @@ class RepairParams:
 
 @dataclass(frozen=True)
 class FitResult:
-    """A clean trajectory, its knots, its largest speed (m/s) and acceleration (m/s^2)."""
+    """A clean trajectory, its knots, its largest speed (m/s) and acceleration (m/s^2);
+    ``solved`` holds the motion legs' polynomials and per-leg peaks."""
 
     knots: tuple[Knot, ...]
     trajectory: Trajectory
@@ -73,6 +74,7 @@ class FitResult:
     stops_added: int
     retimed_intervals: int
     passes: int
+    solved: Solved
 
 
 # ---------------------------------------------------------------------------- collisions
@@ -290,5 +292,6 @@ def fit_route(
             stops_added=stops + retimer.stops,
             retimed_intervals=len(retimer.tries),
             passes=passes,
+            solved=sol,
         )
     raise PlanningError(f"UAV {uav}: trajectory repair did not settle after {max_passes} passes")

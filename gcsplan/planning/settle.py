@@ -1,18 +1,23 @@
-"""Keep hovering fathers off their son's way in and out of the zone.
+"""Keep hovering fathers off the ways of their son and of each other.
 
 The paper puts a father point at the projection of the barycentre of the zone's
 targets onto a face: exactly where a son flying straight at its targets crosses
 that face. A father hovering there would have its son pass within a metre of it
-(or through it) at the very moment it arrives. Once the routes are final, each
-father point that lies closer than ``clearance`` (3D, default two safety
-margins) to its son's path from the waypoint before the zone to the one after it
-slides along its face (a top point across the zone) to the nearest
-position that keeps that clearance, stays in front of the face, is free of
-obstacles, keeps ``spacing`` from the zone's other fathers and does not make the
-father's path cross another route; if its own face has no such position, the
-father may move to another open face of the zone (a top point flies over). If no
-position keeps the clearance, the farthest admissible one is taken. The new point
-gets its paths on the edge table (:meth:`~gcsplan.planning.edges.EdgeTable.add_points`).
+(or through it) at the very moment it arrives; likewise a father whose way to
+its own point runs past the point where another father of the zone already
+hovers. Once the routes are final, each father point that lies closer than
+``clearance`` (3D, default two safety margins or two separations) to its son's
+path from the waypoint before the zone to the one after it, or to another
+father's way to and from its point, slides along its face (a top point across
+the zone) to the nearest position that keeps that clearance, stays in front of
+the face, is free of obstacles, keeps ``spacing`` from the zone's other fathers
+and does not make the father's path cross another route; if its own face has no
+such position, the father may move to another open face of the zone (a top
+point flies over). If no position keeps the clearance, the farthest admissible
+one is taken. The new point gets its paths on the edge table
+(:meth:`~gcsplan.planning.edges.EdgeTable.add_points`). Two fathers of one face
+whose ways pass each other's points may also swap their points
+(:func:`swap_crowding_fathers`).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from shapely.geometry import Polygon
 from .obstacles import ObstacleField
 from .routes import FatherSlot, PointInfo, Routes, _point_polyline_distances
 
-__all__ = ["settle_fathers"]
+__all__ = ["settle_fathers", "swap_crowding_fathers"]
 
 FloatArray = NDArray[np.float64]
 
@@ -114,14 +119,16 @@ def settle_fathers(
     """
     moved = 0
     for zone, slots in list(routes.fathers.items()):
-        path = _son_path(routes, zone)
-        if path is None or path.shape[0] < 2:
+        son_path = _son_path(routes, zone)
+        if son_path is None or son_path.shape[0] < 2:
             continue
         footprint = zones[zone][0]
         for k in range(len(slots)):
             h, slot = slots[k]
             p = routes.table.points[slot.point]
-            if float(_point_polyline_distances(p[None, :], [path]).min()) >= clearance:
+            # the son's way in and out, and the other fathers' ways to and from their points
+            ways = [son_path] + [_way(routes, g, s.point) for g, s in slots if g != h]
+            if float(_point_polyline_distances(p[None, :], ways).min()) >= clearance:
                 continue
             others = np.array(
                 [routes.table.points[s.point] for _, s in slots if s.point != slot.point]
@@ -138,7 +145,7 @@ def settle_fathers(
             if not options:
                 continue
             pts = np.array([o[0] for o in options])
-            dist = _point_polyline_distances(pts, [path]).min(axis=1)
+            dist = _point_polyline_distances(pts, ways).min(axis=1)
             r = routes.routes[h]
             pos = r.index(slot.point)
             a, b = routes.table.points[r[pos - 1]], routes.table.points[r[pos + 1]]
@@ -185,3 +192,69 @@ def _try_points(
                                     for g, s in routes.fathers[zone]]
             return new
     return None
+
+
+def _way(routes: Routes, h: int, point: int) -> FloatArray:
+    """UAV ``h``'s polyline from the point before its father point to the one after it."""
+    r = routes.routes[h]
+    pos = r.index(point)
+    return routes.path_of(r[pos - 1 : pos + 2])
+
+
+def _passes(routes: Routes, h: int, point: int, others: FloatArray) -> float:
+    """Closest distance (m) of UAV ``h``'s way to and from its father point to ``others``."""
+    if others.shape[0] == 0:
+        return np.inf
+    return float(_point_polyline_distances(others, [_way(routes, h, point)]).min())
+
+
+def swap_crowding_fathers(routes: Routes, clearance: float) -> int:
+    """Swap the points of two fathers of one face where one flies past the other's point.
+
+    Fathers sharing a face get evenly spaced points; a father that comes from (or
+    leaves toward) the far side of the face flies past the point where another
+    father hovers at that moment. Where a father's way to or from its point
+    passes another father's point closer than ``clearance`` (m), and swapping the
+    two points (same face and mode) keeps both ways farther from the other points
+    without crossing more paths, the two swap. Returns how many pairs swapped.
+    """
+    swapped = 0
+    for zone, slots in list(routes.fathers.items()):
+        for a, b in itertools.combinations(range(len(slots)), 2):
+            (ha, sa), (hb, sb) = slots[a], slots[b]
+            if sa.face != sb.face or sa.mode != sb.mode or ha == hb:
+                continue
+            pa, pb = routes.table.points[sa.point], routes.table.points[sb.point]
+            now = min(
+                _passes(routes, ha, sa.point, pb[None]), _passes(routes, hb, sb.point, pa[None])
+            )
+            if now >= clearance:
+                continue
+            ra, rb = routes.routes[ha], routes.routes[hb]
+            before = routes.crossings(_legs(ra, sa.point), ha) + routes.crossings(
+                _legs(rb, sb.point), hb
+            )
+            new_a = [sb.point if w == sa.point else w for w in ra]
+            new_b = [sa.point if w == sb.point else w for w in rb]
+            routes.set_route(ha, new_a)
+            routes.set_route(hb, new_b)
+            after = min(
+                _passes(routes, ha, sb.point, pa[None]), _passes(routes, hb, sa.point, pb[None])
+            )
+            crosses = routes.crossings(_legs(new_a, sb.point), ha) + routes.crossings(
+                _legs(new_b, sa.point), hb
+            )
+            if after > now and crosses <= before:
+                slots[a] = (ha, FatherSlot(sb.point, sb.face, sb.mode))
+                slots[b] = (hb, FatherSlot(sa.point, sa.face, sa.mode))
+                routes.fathers[zone] = slots
+                swapped += 1
+            else:
+                routes.set_route(ha, ra)
+                routes.set_route(hb, rb)
+    return swapped
+
+
+def _legs(route: Sequence[int], point: int) -> list[tuple[int, int]]:
+    pos = list(route).index(point)
+    return [(route[pos - 1], point), (point, route[pos + 1])]

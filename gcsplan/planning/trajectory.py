@@ -30,15 +30,19 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, PlanningError
+from .deconflict import SeparationParams, deconflict
 from .knots import Knot
+from .lift import Lifter
 from .model import FleetPlan, Trajectory, UavPlan, ZonePlan
 from .repair import RepairParams, fit_route
 from .separation import pair_separations
+from .shift import Flight, TimeBounds, time_bounds
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -103,6 +107,10 @@ class TrajectoryParams:
                 raise bad(name, "a fraction in (0, 1]")
         if not self.min_cruise > 0:
             raise bad("min_cruise", "a value > 0 m")
+
+    def separation(self) -> SeparationParams:
+        """The matching :class:`SeparationParams`."""
+        return SeparationParams(step=self.separation_step)
 
     def repair(self) -> RepairParams:
         """The matching :class:`RepairParams`."""
@@ -196,15 +204,16 @@ def build_trajectories(
     params: TrajectoryParams | None = None,
     field: ObstacleField | None = None,
 ) -> FleetPlan:
-    """A new plan with a repaired, limit-checked trajectory for every UAV.
+    """A new plan with a repaired, limit-checked, separated trajectory for every UAV.
 
     Per UAV: ``trajectory``, ``max_speed``, ``max_acceleration``, the waypoints
     with the repair vertices (kind ``vertex``) inserted and re-timed waypoints
-    where an interval was re-timed, and ``flight_time`` (landing time). Top level:
-    ``mission_time``, ``min_separation`` (m, all pairs, sampled at
-    ``separation_step``), ``timings["trajectory"]`` (s) and, in ``metrics``,
-    ``warnings`` (pairs closer than the safety margin), ``separation`` (closest
-    pair and time) and ``trajectory_repairs`` (per UAV).
+    where an interval was re-timed or shifted for separation, and ``flight_time``
+    (landing time). Top level: ``mission_time``, ``min_separation`` (m, all pairs,
+    sampled at ``separation_step`` and refined; at least the scenario's
+    ``min_separation``), ``timings["trajectory"]`` (s) and, in ``metrics``,
+    ``separation`` (required distance, closest pair, time and the moves made) and
+    ``trajectory_repairs`` (per UAV).
 
     A UAV whose route never leaves its slot (fewer than two waypoints) keeps
     ``trajectory=None`` and zero maxima; it still counts, parked, in the separation.
@@ -212,7 +221,7 @@ def build_trajectories(
     Parameters
     ----------
     scenario : Scenario
-        The scenario the plan was made for (limits, obstacles, safety margin).
+        The scenario the plan was made for (limits, obstacles, margins).
     plan : FleetPlan
         Routes and schedule from the planning core.
     params : TrajectoryParams, optional
@@ -226,7 +235,8 @@ def build_trajectories(
     PlanningError
         A UAV's trajectory cannot be made collision-free within its limits without
         moving a synchronisation time (the message names UAV, place or time, limit
-        and value).
+        and value), or two UAVs cannot be kept ``min_separation`` apart (the message
+        names both, the time and the place).
     """
     prm = params or TrajectoryParams()
     start = time.perf_counter()
@@ -237,26 +247,47 @@ def build_trajectories(
     sons = {z.id: z.son for z in plan.zones if z.son is not None}
     fleet = scenario.fleet
     repair_params = prm.repair()
-    uavs = []
+    service = {t.id: t.service_time for t in scenario.targets}
+    zone_times = {
+        z.id: (float(z.entry), float(z.exit))
+        for z in plan.zones
+        if z.entry is not None and z.exit is not None
+    }
+    flights: list[Flight | None] = []
+    lifters: list[Lifter | None] = []
     repairs: list[dict[str, Any]] = []
     for u in plan.uavs:
         if len(u.waypoints) < 2:
-            uavs.append(replace(u, trajectory=None, max_speed=0.0, max_acceleration=0.0))
+            flights.append(None)
+            lifters.append(None)
             continue
         knots = route_knots(u, plan.zones, fleet.cruise_speed, fleet.challenging_speed)
         blocker = _Blocker(field, u.id, sons)
         fit = fit_route(
             knots, u.id, fleet.max_acceleration, blocker.depth, blocker.name, repair_params
         )
-        tr = fit.trajectory
-        uavs.append(
-            replace(
-                u,
-                waypoints=tuple(k.waypoint for k in fit.knots),
-                trajectory=tr,
-                max_speed=fit.max_speed,
-                max_acceleration=fit.max_acceleration,
-                flight_time=tr.end_time,
+        hovers = frozenset(
+            z.id for z in plan.zones for f in z.fathers if f.uav == u.id and f.mode == "hover"
+        )
+
+        def bounds(ks: tuple[Knot, ...], hovers: frozenset[str] = hovers) -> TimeBounds:
+            return time_bounds(ks, service, zone_times, hovers)
+
+        sol = fit.solved
+        flights.append(
+            Flight(u.id, fit.knots, sol.coef, sol.tau, sol.speed, sol.accel, bounds(fit.knots))
+        )
+        lifters.append(
+            Lifter(
+                u.id,
+                partial(field.segments_clear, uav=u.id, sons=sons),
+                blocker.depth,
+                blocker.name,
+                fleet.max_acceleration,
+                repair_params,
+                bounds,
+                frozenset(z for z, son in sons.items() if son == u.id),
+                hovers,
             )
         )
         repairs.append(
@@ -269,25 +300,56 @@ def build_trajectories(
                 "passes": fit.passes,
             }
         )
-    margin = scenario.planning.safety_margin
+    required = scenario.planning.separation
+    ids = [u.id for u in plan.uavs]
+
+    def lift(k: int, f: Flight, t1: float, t2: float, dz: float) -> Flight | None:
+        lifter = lifters[k]
+        return None if lifter is None else lifter.lift(f, t1, t2, dz)
+
+    flights, shifts, lifts = deconflict(
+        ids, flights, [_where(u) for u in plan.uavs], required, fleet.max_acceleration,
+        prm.separation(), lift,
+    )
+    uavs = []
+    for u, f in zip(plan.uavs, flights, strict=True):
+        if f is None:
+            uavs.append(replace(u, trajectory=None, max_speed=0.0, max_acceleration=0.0))
+            continue
+        tr = f.trajectory
+        uavs.append(
+            replace(
+                u,
+                waypoints=tuple(k.waypoint for k in f.knots),
+                trajectory=tr,
+                max_speed=float(np.max(f.speed)),
+                max_acceleration=float(np.max(f.accel)),
+                flight_time=tr.end_time,
+            )
+        )
     end = max((u.trajectory.end_time for u in uavs if u.trajectory is not None), default=0.0)
     flown = [u.trajectory if u.trajectory is not None else _parked(_where(u), end) for u in uavs]
-    pairs = pair_separations([u.id for u in uavs], flown, prm.separation_step, margin)
+    pairs = pair_separations(ids, flown, prm.separation_step, required)
     metrics = dict(plan.metrics)
-    warnings = list(metrics.get("warnings", []))
-    for s in pairs:
-        if s.distance < margin:
-            warnings.append(
-                f"UAV {s.uav_a} and UAV {s.uav_b} come within {s.distance:.2f} m of each other "
-                f"at t = {s.time:.1f} s (safety margin {margin:g} m)"
-            )
-    metrics["warnings"] = warnings
+    metrics["warnings"] = list(metrics.get("warnings", []))
+    if pairs and pairs[0].distance < required:
+        s = pairs[0]
+        x, y, z = flown[ids.index(s.uav_a)].evaluate(s.time)
+        raise PlanningError(
+            f"UAV {s.uav_a} and UAV {s.uav_b} come within {s.distance:.2f} m of each other at "
+            f"t = {s.time:.1f} s near ({x:.1f}, {y:.1f}, {z:.1f}) m (min_separation "
+            f"{required:g} m) between the samples of the separation search"
+        )
     if pairs:
         closest = pairs[0]
         metrics["separation"] = {
+            "required": required,
             "uavs": [closest.uav_a, closest.uav_b],
             "distance": closest.distance,
             "time": closest.time,
+            "moves": shifts + lifts,
+            "shifts": shifts,
+            "lifts": lifts,
         }
     metrics["trajectory_repairs"] = repairs
     timings = dict(plan.timings)

@@ -136,6 +136,10 @@ class PlanningParams:
         Metres between neighbouring launch and landing slots around the depot.
     improve : bool
         Run the local-search improvement phase after insertion (off reproduces the paper).
+    min_separation : float or None
+        Metres: the smallest distance any two UAVs may come to each other over the
+        whole mission (parked ones included), > 0; None (the default) means the
+        safety margin. Planning resolves closer approaches or refuses the plan.
     """
 
     safety_margin: float = 3.0
@@ -143,6 +147,7 @@ class PlanningParams:
     alpha_max: float = 1.0
     slot_spacing: float = 5.0
     improve: bool = True
+    min_separation: float | None = None
 
     def __post_init__(self) -> None:
         if (
@@ -163,6 +168,13 @@ class PlanningParams:
         _positive("slot_spacing", self.slot_spacing)
         if not isinstance(self.improve, bool):
             raise ParameterError(f"improve: expected true or false, got {self.improve!r}")
+        if self.min_separation is not None:
+            _positive("min_separation", self.min_separation)
+
+    @property
+    def separation(self) -> float:
+        """The required minimum separation between UAVs, m (``min_separation`` or the margin)."""
+        return self.safety_margin if self.min_separation is None else float(self.min_separation)
 
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], where: str = "[planning]") -> PlanningParams:

@@ -15,6 +15,7 @@ from gcsplan.planning.pipeline import plan_routes
 from gcsplan.planning.plan_io import load_plan, plan_to_dict, save_plan
 from gcsplan.planning.summary import summarise
 from gcsplan.planning.trajectory import TrajectoryParams, build_trajectories
+from gcsplan.scenario.model import PlanningParams
 
 CITY_SEEDS = (0, 2, 5, 6, 9, 11)
 TOL = TrajectoryParams().collision_tolerance
@@ -94,29 +95,35 @@ def test_no_trajectory_enters_what_blocks_it(built) -> None:
                 assert -field.clearance(p[inside], u.id, sons).min() <= TOL + 1e-9
 
 
-def _sync_times(u, hover):
-    """(kind, zone, arrival, departure) of a UAV's entries, exits and hovering father points."""
+def _sync_times(u):
+    """(kind, zone, arrival, departure) of a UAV's zone entries and (arrival) exits."""
     return [
-        (w.kind, w.zone, w.arrival, w.departure)
+        (w.kind, w.zone, w.arrival, w.departure if w.kind == "entry" else None)
         for w in u.waypoints
-        if w.kind in ("entry", "exit") or (w.kind == "father" and (u.id, w.zone) in hover)
+        if w.kind in ("entry", "exit")
     ]
 
 
 def test_sync_times_never_move(built) -> None:
-    """Zone entry/exit times of son and fathers are those of the input plan, bit for bit."""
+    """Zone entry/exit times of son and fathers are those of the input plan, bit for bit; a
+    side father holds its point from the entry to the exit; waypoints keep their places."""
     for _, plan, out in _ok(built):
         assert [(z.id, z.entry, z.exit) for z in out.zones] == [
             (z.id, z.entry, z.exit) for z in plan.zones
         ]
         hover = {(f.uav, z.id) for z in plan.zones for f in z.fathers if f.mode == "hover"}
         for before, after in zip(plan.uavs, out.uavs, strict=True):
-            sync_in, sync_out = _sync_times(before, hover), _sync_times(after, hover)
-            assert sync_in == sync_out
+            assert _sync_times(before) == _sync_times(after)
+            for w in after.waypoints:
+                if w.kind == "father" and (after.id, w.zone) in hover:
+                    zp = out.zone(w.zone)
+                    assert w.arrival <= zp.entry and w.departure >= zp.exit
             kept = [w for w in after.waypoints if w.kind != "vertex"]
-            assert [(w.kind, w.id, w.enu) for w in kept] == [
-                (w.kind, w.id, w.enu) for w in before.waypoints
+            assert [(w.kind, w.id, w.enu[:2]) for w in kept] == [
+                (w.kind, w.id, w.enu[:2]) for w in before.waypoints
             ]
+            # only separation lifts change altitudes, and only upwards
+            assert all(a.enu[2] >= b.enu[2] for a, b in zip(kept, before.waypoints, strict=True))
 
 
 def test_son_in_its_zone_and_fathers_at_their_points_together(built) -> None:
@@ -159,7 +166,7 @@ def test_plan_json_round_trip_is_exact(built, tmp_path) -> None:
 
 
 def test_separation_matches_a_brute_force_check(built) -> None:
-    """min_separation is the closest approach of any two UAVs; a warning iff under the margin."""
+    """min_separation is the closest approach of any two UAVs, and at least the required one."""
     for sc, _, out in _ok(built):
         t = np.arange(0.0, out.mission_time, 0.01)
         pos = [u.trajectory.evaluate(t) for u in out.uavs]
@@ -170,8 +177,8 @@ def test_separation_matches_a_brute_force_check(built) -> None:
         )
         assert out.min_separation <= brute + 1e-9
         assert out.min_separation >= brute - 0.1
-        warned = any("come within" in w for w in out.metrics["warnings"])
-        assert warned == (out.min_separation < sc.planning.safety_margin)
+        assert brute >= sc.planning.separation - 1e-6
+        assert out.metrics["separation"]["required"] == sc.planning.separation
         assert out.timings["trajectory"] > 0
         assert out.mission_time == max(u.flight_time for u in out.uavs)
         assert all(u.flight_time == u.trajectory.end_time for u in out.uavs)
@@ -191,15 +198,38 @@ def _uav(uid, pts, speed=4.0, hold_first=0.0) -> UavPlan:
     return UavPlan(uid, tuple(wps), 0.0, t, tuple(map(float, pts[0])))
 
 
-def test_crossing_uavs_are_warned_about(scenario_factory) -> None:
-    """Two UAVs through one point at one time: separation ~0 and a warning naming both."""
+def test_crossing_uavs_are_kept_apart(scenario_factory) -> None:
+    """Two UAVs planned through one point at one time pass it at different times instead."""
     sc = scenario_factory([(50.0, 0.0, 20.0)], uavs=2)
     a = _uav(1, [(-40, 0, 0), (-40, 0, 20), (40, 0, 20), (40, 0, 0)])
     b = _uav(2, [(0, -40, 0), (0, -40, 20), (0, 40, 20), (0, 40, 0)])
+    plan = _hand_plan(sc, [a, b])
+    raw = [
+        build_trajectories(sc, _hand_plan(sc, [u])).uav(u.id).trajectory
+        for u in (a, b)
+    ]
+    t = np.arange(0.0, 40.0, 0.05)
+    assert np.linalg.norm(raw[0].evaluate(t) - raw[1].evaluate(t), axis=1).min() < 0.5
+    out = build_trajectories(sc, plan)
+    assert out.min_separation >= sc.planning.separation
+    assert out.metrics["separation"]["moves"] >= 1
+    assert out.metrics["separation"]["uavs"] in ([1, 2], [2, 1])
+    tt = np.arange(0.0, out.mission_time, 0.01)
+    gap = np.linalg.norm(
+        out.uav(1).trajectory.evaluate(tt) - out.uav(2).trajectory.evaluate(tt), axis=1
+    )
+    assert gap.min() >= sc.planning.separation - 1e-6
+
+
+def test_required_separation_is_a_parameter(scenario_factory) -> None:
+    """A larger min_separation keeps the same two UAVs farther apart."""
+    planning = PlanningParams(min_separation=8.0)
+    sc = scenario_factory([(50.0, 0.0, 20.0)], uavs=2, planning=planning)
+    a = _uav(1, [(-40, 0, 0), (-40, 0, 20), (40, 0, 20), (40, 0, 0)])
+    b = _uav(2, [(0, -40, 0), (0, -40, 20), (0, 40, 20), (0, 40, 0)])
     out = build_trajectories(sc, _hand_plan(sc, [a, b]))
-    assert out.min_separation < 0.5
-    assert any("UAV 1 and UAV 2 come within" in w for w in out.metrics["warnings"])
-    assert out.metrics["separation"]["uavs"] == [1, 2]
+    assert out.min_separation >= 8.0
+    assert out.metrics["separation"]["required"] == 8.0
 
 
 def test_idle_uav_keeps_no_trajectory_but_counts_for_separation(scenario_factory) -> None:
@@ -207,11 +237,22 @@ def test_idle_uav_keeps_no_trajectory_but_counts_for_separation(scenario_factory
     sc = scenario_factory([(50.0, 0.0, 20.0)], uavs=2)
     flying = _uav(1, [(0, 0, 0), (0, 0, 20), (60, 0, 20), (60, 0, 0)])
     idle = UavPlan(
-        2, (Waypoint("slot", (60.0, 1.0, 0.0), 0.0, 0.0, stop=True),), 0.0, 0.0, (60.0, 1.0, 0.0)
+        2, (Waypoint("slot", (60.0, 5.0, 0.0), 0.0, 0.0, stop=True),), 0.0, 0.0, (60.0, 5.0, 0.0)
     )
     out = build_trajectories(sc, _hand_plan(sc, [flying, idle]))
     assert out.uav(2).trajectory is None and out.uav(2).max_speed == 0.0
-    assert out.min_separation == pytest.approx(1.0, abs=1e-6)  # landing next to it
+    assert out.min_separation == pytest.approx(5.0, abs=1e-6)  # landing next to it
+
+
+def test_landing_next_to_a_parked_uav_is_refused(scenario_factory) -> None:
+    """A UAV that lands 1 m from a parked one: PlanningError naming both, nothing to re-time."""
+    sc = scenario_factory([(50.0, 0.0, 20.0)], uavs=2)
+    flying = _uav(1, [(0, 0, 0), (0, 0, 20), (60, 0, 20), (60, 0, 0)])
+    idle = UavPlan(
+        2, (Waypoint("slot", (60.0, 1.0, 0.0), 0.0, 0.0, stop=True),), 0.0, 0.0, (60.0, 1.0, 0.0)
+    )
+    with pytest.raises(PlanningError, match=r"UAV 1 and UAV 2 stand 1\.00 m apart after landing"):
+        build_trajectories(sc, _hand_plan(sc, [flying, idle]))
 
 
 @pytest.mark.parametrize(

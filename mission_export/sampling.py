@@ -60,8 +60,6 @@ __all__ = ["SamplingParams", "fleet_missions", "is_idle", "setpoints_for_uav", "
 
 #: Share of the challenging-zone speed a son's legs inside its zone are commanded at most.
 ZONE_SPEED_SHARE = 0.97
-#: Largest commanded speed, as a multiple of the cruise speed.
-_OVER_CRUISE = 1.25
 
 
 def _son_spans(plan: FleetPlan, uav: UavPlan, pts: RoutePoints) -> list[tuple[int, int]]:
@@ -142,9 +140,9 @@ def uav_mission(
     )
     _rest_holds(pts, params.rest_hold, params.min_hold, delayed)
     lead = switch_leads(uav, pts, radius)
-    # Never command more than a quarter above cruise (a leg the model cannot fly in its time
-    # then runs late, and says so below).
-    caps = np.full(len(pts.arr), _OVER_CRUISE * s.cruise_speed)
+    # Never command more than the cruise speed, the vehicle's limit (a leg the model cannot
+    # fly in its time then runs late, catches up later where it can, and says so below).
+    caps = np.full(len(pts.arr), s.cruise_speed)
     for i, j in spans:
         caps[i + 1 : j + 1] = ZONE_SPEED_SHARE * s.challenging_speed
     base = pts.copy()
@@ -174,7 +172,6 @@ def uav_mission(
             f"flown as modelled it cannot reach zone {zone!r}'s NAV_DELAY before its release "
             "(it would wait for the next day): use --sync speeds or a larger --sync-margin",
         )
-    n = len(pts.arr)
     for sy in syncs:
         drift = pred[sy.k] - pts.arr[sy.k]
         if abs(drift) > 0.5:
@@ -187,12 +184,6 @@ def uav_mission(
         warnings.append(
             f"UAV {uav.id}: flown as modelled it lands {pred[-1] - pts.arr[-1]:.1f} s after the "
             "plan (the last legs are too short to slow down as planned)"
-        )
-    fast = float(np.max(speed[2 : n - 1], initial=0.0))
-    if fast > s.cruise_speed * 1.001:
-        warnings.append(
-            f"UAV {uav.id}: commanded speed {fast:.2f} m/s exceeds the cruise speed "
-            f"{s.cruise_speed:g} m/s"
         )
     radius = np.where(stop, 0.0, radius)
     mission = assemble(

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from gcsplan.geodesy import LocalFrame
-from gcsplan.planning.plan_io import save_plan
 from mission_export.export import ExportParams, export_fleet
 from mission_export.sampling import SamplingParams
 from mission_export.sim.fleet_run import SimFleet, SimParams
@@ -39,8 +38,7 @@ def _export(tmp: Path, seed: int, firmware: str) -> Path:
     plan = _hand_plan(seed)
     out = tmp / f"hand-{seed}-{firmware}"
     export_fleet(plan, out, ExportParams(sampling=SamplingParams(firmware=firmware), rate=1.0))
-    save_plan(plan, out / "plan.json")
-    return out
+    return out  # the folder carries its plan.json: simulate needs no --plan
 
 
 @pytest.mark.parametrize(("seed", "firmware"), [(0, "px4"), (3, "ardupilot")])

@@ -1,10 +1,11 @@
 """Both shipped scenarios planned, exported and flown in mission mode on simulated vehicles.
 
 Each scenario is planned once (``plan_mission`` when the pipeline has it, else its stages),
-exported (paper-synthetic for PX4, helsinki-centre for ArduPilot) and flown once at 50x over
-UDP loopback; the tests then read that one flight: every target reached in order and every
-vehicle landed and disarmed, son and fathers in their zones within 5 s of the plan, no inflated
-obstacle entered, speeds within the limits. Everything is measured from the vehicles' telemetry.
+exported (paper-synthetic for PX4, helsinki-centre for ArduPilot; the export folder carries its
+plan.json) and flown once at 25x over UDP loopback; the tests then read that one flight: every
+target reached in order and every vehicle landed and disarmed, son and fathers in their zones
+within 5 s of the plan, no inflated obstacle entered, speeds within the limits. Everything is
+measured from the vehicles' telemetry.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from gcsplan.errors import PlanningError
-from gcsplan.planning.plan_io import save_plan
 from mission_export.export import ExportParams, export_fleet
 from mission_export.sampling import SamplingParams
 from mission_export.sim.fleet_run import SimParams
@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1] / "scenarios"
 # One flavour per scenario keeps the wall time down; both flavours fly the hand-made plan too.
 CASES = [("paper-synthetic", "px4"), ("helsinki-centre", "ardupilot")]
 ZONE_TOLERANCE = 5.0  # s, the issue's bound on measured zone entry and exit
+SPEEDUP = 25.0  # the issue asks for >= 20; about 25 s of wall time per flight
 
 
 def _plan(name: str):
@@ -58,8 +59,7 @@ def flights(tmp_path_factory):
         out = tmp_path_factory.mktemp("shipped") / f"{name}-{flavour}"
         sampling = SamplingParams(firmware=flavour)
         export_fleet(plan, out, ExportParams(sampling=sampling, rate=1.0))  # type: ignore[arg-type]
-        save_plan(plan, out / "plan.json")  # type: ignore[arg-type]
-        params = SimParams(speedup=50.0, status_interval=0.0)
+        params = SimParams(speedup=SPEEDUP, status_interval=0.0)
         done[(name, flavour)] = simulate(out, params=params, out=None)
         return done[(name, flavour)]
 
@@ -83,12 +83,6 @@ def test_targets_reached_and_all_landed(flights, name: str, flavour: str) -> Non
         assert reached == sorted(reached) and reached[-1] == len(u.mission) - 1
 
 
-@pytest.mark.xfail(
-    reason="exporter: a pass-through waypoint is accepted up to 2 m before it (param2) while "
-    "the timing assumes it is reached: 18 s early on a 4.8 m leg commanded at 0.11 m/s, about "
-    "1 s per sharp corner at 1.3 m/s",
-    strict=False,
-)
 @pytest.mark.parametrize(("name", "flavour"), CASES)
 def test_son_and_fathers_in_their_zones_on_time(flights, name: str, flavour: str) -> None:
     """Measured entry and exit of the son and every father within 5 s of the plan."""
@@ -102,12 +96,6 @@ def test_son_and_fathers_in_their_zones_on_time(flights, name: str, flavour: str
     assert all(r.tolerance == ZONE_TOLERANCE for r in rows)
 
 
-@pytest.mark.xfail(
-    reason="exporter: straight legs between mission waypoints enter inflated obstacles (chords "
-    "keep the tolerance to the polynomial, not the clearance: up to 1.5 m; the leg from where "
-    "the items leave a sloped descent at 2.5 m to the slot: 7 m into a building)",
-    strict=False,
-)
 @pytest.mark.parametrize(("name", "flavour"), CASES)
 def test_no_inflated_obstacle_entered(flights, name: str, flavour: str) -> None:
     """No telemetry sample inside an inflated obstacle or a zone the UAV may not enter."""
@@ -118,11 +106,6 @@ def test_no_inflated_obstacle_entered(flights, name: str, flavour: str) -> None:
     assert inside == []
 
 
-@pytest.mark.xfail(
-    reason="exporter: the zone exit waypoint's 2 m acceptance radius starts the next, faster "
-    "leg while the son is still inside its zone (above the challenging-zone speed)",
-    strict=False,
-)
 @pytest.mark.parametrize(("name", "flavour"), CASES)
 def test_speeds_within_limits(flights, name: str, flavour: str) -> None:
     """Largest speed within the cruise speed; a son inside its zone within the zone speed."""

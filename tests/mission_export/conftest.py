@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from datetime import datetime
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -508,3 +509,79 @@ class _ExportFlight:
 def export_flight() -> _ExportFlight:
     """Fly every UAV of an export folder from its files (``.waypoints`` and ``fleet.json``)."""
     return _ExportFlight()
+
+
+# ----------------------------------------------------------------------------------------------
+# The shipped scenarios and seeded random cities, planned once per session.
+
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _planner():
+    """``name -> FleetPlan`` for a shipped scenario: ``plan_mission`` when the pipeline has
+    it, else its stages (``plan_routes`` then ``build_trajectories``)."""
+    from gcsplan.planning import pipeline
+
+    if hasattr(pipeline, "plan_mission"):
+        return lambda scenario: pipeline.plan_mission(scenario)
+    from gcsplan.planning.trajectory import build_trajectories
+
+    return lambda scenario: build_trajectories(scenario, pipeline.plan_routes(scenario))
+
+
+class _Plans:
+    """Plans by name, made on first use; ``get`` skips the test where the planner refuses."""
+
+    def __init__(self, make):
+        self._make = make
+        self._done = {}
+
+    def get(self, key):
+        from gcsplan.errors import PlanningError
+
+        if key not in self._done:
+            try:
+                self._done[key] = self._make(key)
+            except PlanningError as exc:  # the planner's own tests report it
+                self._done[key] = exc
+        plan = self._done[key]
+        if isinstance(plan, PlanningError):
+            pytest.skip(f"{key}: the planner refuses it: {plan}")
+        return plan
+
+
+@pytest.fixture(scope="session")
+def shipped_plans():
+    """The shipped scenarios planned (``get("paper-synthetic")``; ``"paper-synthetic:5"``
+    with five UAVs)."""
+    import dataclasses
+
+    from gcsplan.scenario.load import load_scenario
+
+    plan = _planner()
+
+    def make(key):
+        name, _, uavs = key.partition(":")
+        scenario = load_scenario(_ROOT / "scenarios" / name)
+        if uavs:
+            fleet = dataclasses.replace(scenario.fleet, uavs=int(uavs))
+            scenario = dataclasses.replace(scenario, fleet=fleet)
+        return plan(scenario)
+
+    return _Plans(make)
+
+
+@pytest.fixture(scope="session")
+def city_plans():
+    """Seeded random cities of the planning tests (tests/planning/conftest.py), planned:
+    ``get(seed)``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "planning_conftest", _ROOT / "tests" / "planning" / "conftest.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    plan = _planner()
+    return _Plans(lambda seed: plan(module.random_city(seed, uavs=3 + seed % 2)))

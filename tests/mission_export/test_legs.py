@@ -129,3 +129,64 @@ def test_speed_model_beats_the_mean_speed():
     assert late > T + 0.4
     on_time, _ = leg_time(d, 0.0, speed_for_time(d, T, 0.0, a, True), a, True)
     assert on_time == pytest.approx(T, abs=1e-9)
+
+
+def _stepped_to(length, u, v, a, end, dt=5e-4):
+    """Time-stepping reference for a leg that must end no faster than ``end``: accelerate
+    toward v, never above the braking envelope sqrt(end^2 + 2 a (distance to go))."""
+    s, speed, t = 0.0, u, 0.0
+    while length - s > 1e-12:
+        rem = length - s
+        cap = np.sqrt(end * end + 2 * a * max(rem - speed * dt, 0.0))
+        want = min(v, cap)
+        new = min(speed + a * dt, want) if speed < want else max(speed - a * dt, want)
+        ds = 0.5 * (speed + new) * dt
+        if ds >= rem:
+            t += dt * rem / ds
+            speed = new
+            break
+        s, t, speed = s + ds, t + dt, new
+    return t, speed
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_leg_time_with_an_end_speed_matches_time_stepping(seed):
+    """Legs that must end at a corner speed: closed form against fine time stepping."""
+    rng = np.random.default_rng(seed)
+    for _ in range(8):
+        d, u, v = rng.uniform(1, 40), rng.uniform(0, 5), rng.uniform(0.5, 8)
+        a, e = rng.uniform(1, 4), rng.uniform(0, 4)
+        if u > np.sqrt(e * e + 2 * a * d):
+            continue  # too fast to brake to the end speed: not a leg the exporter asks for
+        t, w = leg_time(d, u, v, a, end_speed=e)
+        t_ref, w_ref = _stepped_to(d, u, v, a, e)
+        assert t == pytest.approx(t_ref, abs=0.02), (d, u, v, a, e)
+        assert w == pytest.approx(w_ref, abs=0.02), (d, u, v, a, e)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_speed_for_time_inverts_legs_with_an_end_speed(seed):
+    """With an end speed too, the commanded speed found gives back the planned time."""
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        a, d = rng.uniform(1, 4), rng.uniform(2, 120)
+        u = 0.0 if rng.random() < 0.4 else rng.uniform(0.5, 4)
+        e = rng.uniform(0, 5)
+        T, _ = leg_time(d, u, rng.uniform(0.8, 6), a, end_speed=e)
+        v = speed_for_time(d, T, u, a, end_speed=e)
+        assert leg_time(d, u, v, a, end_speed=e)[0] == pytest.approx(T, abs=1e-6)
+
+
+@pytest.mark.parametrize("deg", [5, 20, 45, 90, 150])
+@pytest.mark.parametrize("radius", [0.2, 1.0, 2.0])
+def test_corner_speed_is_the_autopilots(deg, radius):
+    """The exporter's corner speed equals the simulated autopilot's for its braking share."""
+    from mission_export.autopilot.dynamics import DynamicsParams
+    from mission_export.autopilot.dynamics import corner_speed as autopilot_corner
+    from mission_export.legs import corner_speed
+
+    p = DynamicsParams()
+    th = np.radians(deg)
+    ours = corner_speed(th, radius, p.max_accel * p.brake_fraction)
+    theirs = autopilot_corner((1.0, 0.0, 0.0), (np.cos(th), np.sin(th), 0.0), radius, p)
+    assert ours == pytest.approx(theirs, rel=1e-9)

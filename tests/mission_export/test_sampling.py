@@ -173,8 +173,72 @@ def test_sync_margin_that_cannot_be_met(hand_plan):
     ({"sync": "delays"}, "--start-utc"),
     ({"start_utc": datetime(2025, 6, 1)}, "time zone"),
     ({"acceleration": -1.0}, "acceleration"),
+    ({"accept_radius_min": 3.0}, "accept_radius_min"),
+    ({"track_margin": 1.0}, "track_margin"),
+    ({"stop_hold": 0.0}, "stop_hold"),
 ])  # fmt: skip
 def test_bad_parameters(kwargs, pattern):
     """SamplingParams validates itself with a message naming the option."""
     with pytest.raises(ParameterError, match=pattern):
         SamplingParams(**kwargs)
+
+
+def _son_stretch(m, zone):
+    """Item indices of the son's entry and exit waypoints of ``zone``."""
+    i = next(k for k, lab in enumerate(m.labels) if lab.startswith("entry") and zone in lab)
+    j = next(
+        k for k, lab in enumerate(m.labels) if k > i and lab.startswith("exit") and zone in lab
+    )
+    return i, j
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_son_stops_on_its_zone_boundary_and_is_slow_inside(make_hand_plan, seed):
+    """The son's entry and exit hold (param1 > 0: the vehicle stops on the boundary) even where
+    the plan flies through them, and every leg inside is commanded below v_chall."""
+    plan = make_hand_plan(seed)
+    son = next(w for w in plan.uav(1).waypoints if w.kind == "entry")
+    assert not son.stop  # the hand-made plan passes its zone entry
+    m = fleet_missions(plan, SamplingParams())[0]
+    i, j = _son_stretch(m, "Z1")
+    assert m.items[i].param1 > 0 and m.items[j].param1 > 0
+    inside = [it.param2 for it in m.items[i:j] if it.command == 178]
+    assert inside and max(inside) <= plan.scenario.challenging_speed
+
+
+@pytest.mark.parametrize(("firmware", "hold"), [("px4", 0.1), ("ardupilot", 1.0)])
+def test_rest_points_get_a_short_hold(make_hand_plan, firmware, hold):
+    """A point where the plan is at rest without holding gets the firmware's stop hold, taken
+    from the next leg: its arrival stays the plan's."""
+    plan = make_hand_plan(1)
+    m = fleet_missions(plan, SamplingParams(firmware=firmware))[0]
+    i, _ = _son_stretch(m, "Z1")
+    entry = next(w for w in plan.uav(1).waypoints if w.kind == "entry")
+    assert m.items[i].param1 == pytest.approx(hold)
+    assert m.arrival[i] == pytest.approx(entry.arrival)
+    assert m.departure[i] == pytest.approx(entry.arrival + hold)
+
+
+def _climb_through_corner(plan, uid=3):
+    """The plan with UAV ``uid``'s top-of-climb and top-of-descent slots made passing corners
+    (as a planner that flies through them writes them)."""
+    u = plan.uav(uid)
+    wps = list(u.waypoints)
+    for k in (1, len(wps) - 2):
+        wps[k] = dataclasses.replace(wps[k], kind="corner", stop=False)
+    uavs = tuple(
+        dataclasses.replace(x, waypoints=tuple(wps)) if x.id == uid else x for x in plan.uavs
+    )
+    return dataclasses.replace(plan, uavs=uavs)
+
+
+def test_takeoff_to_the_top_of_the_column_whatever_ends_it(hand_plan):
+    """A route straight up from the slot whose top is a corner the plan flies through takes
+    off to that corner (not a sloped fallback) and lands from the top of its descent."""
+    plan = _climb_through_corner(hand_plan)
+    m = fleet_missions(plan, SamplingParams())[2]
+    top = plan.uav(3).waypoints[1]
+    assert m.items[0].command == 22 and m.items[0].z == pytest.approx(top.enu[2])
+    assert m.items[-2].z == pytest.approx(plan.uav(3).waypoints[-2].enu[2])
+    assert m.extra["follows_plan_from_s"] is None and m.extra["follows_plan_until_s"] is None
+    assert not any("slope" in w for w in m.warnings)

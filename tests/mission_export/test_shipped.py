@@ -1,8 +1,8 @@
 """The shipped scenarios, planned by the pipeline, exported and flown from their files.
 
-Uses ``gcsplan.planning.pipeline.plan_mission`` when it exists, else the planning stages it is
-made of (``plan_routes`` then ``build_trajectories``); skipped if neither is available, and a
-scenario the planner refuses (PlanningError, the planner's own tests report it) is skipped.
+The plans come from the session fixture ``shipped_plans`` (conftest): ``plan_mission`` when the
+pipeline has it, else its stages; a scenario the planner refuses (PlanningError, the planner's
+own tests report it) is skipped.
 """
 
 from __future__ import annotations
@@ -14,63 +14,19 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from gcsplan.errors import PlanningError
 from mission_export.export import ExportParams, export_fleet
 from mission_export.manifest import read_manifest
 from mission_export.sampling import SamplingParams
 
 SCENARIOS = ("paper-synthetic", "helsinki-centre")
-ROOT = Path(__file__).resolve().parents[2] / "scenarios"
 START = datetime(2025, 6, 1, 10, 0, 0, 400000, tzinfo=UTC)
-
-
-def _planner():
-    try:
-        from gcsplan.planning import pipeline
-        from gcsplan.scenario.load import load_scenario
-    except ImportError:
-        return None
-    if hasattr(pipeline, "plan_mission"):
-        return lambda name: pipeline.plan_mission(load_scenario(ROOT / name))
-    try:
-        from gcsplan.planning.trajectory import build_trajectories
-    except ImportError:
-        return None
-
-    def plan(name):
-        scenario = load_scenario(ROOT / name)
-        return build_trajectories(scenario, pipeline.plan_routes(scenario))
-
-    return plan
-
-
-@pytest.fixture(scope="module")
-def shipped_plans():
-    """Both shipped scenarios, planned once (a scenario the planner refuses is None)."""
-    planner = _planner()
-    if planner is None:
-        pytest.skip("the planning pipeline is not available")
-    plans = {}
-    for name in SCENARIOS:
-        try:
-            plans[name] = planner(name)
-        except PlanningError as exc:  # the planner's tests report this; here nothing to export
-            plans[name] = exc
-    return plans
-
-
-def _plan(shipped_plans, name):
-    plan = shipped_plans[name]
-    if isinstance(plan, PlanningError):
-        pytest.skip(f"{name}: the planner refuses it: {plan}")
-    return plan
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
 @pytest.mark.parametrize("sync", ["speeds", "delays"])
 def test_zone_times_when_flown(tmp_path, shipped_plans, export_flight, name, sync):
     """Son and fathers enter and leave every zone within 2 s of the plan, flying the files."""
-    plan = _plan(shipped_plans, name)
+    plan = shipped_plans.get(name)
     sampling = SamplingParams(sync=sync, start_utc=START if sync == "delays" else None)
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
     _, flights = export_flight.fly(plan, tmp_path / "out")
@@ -87,7 +43,7 @@ def test_zone_times_when_flown(tmp_path, shipped_plans, export_flight, name, syn
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_flown_path_follows_the_polynomial(tmp_path, shipped_plans, export_flight, name):
     """Between the climb-out and the approach, the flown legs stay within 1 m of the plan."""
-    plan = _plan(shipped_plans, name)
+    plan = shipped_plans.get(name)
     export_fleet(plan, tmp_path / "out", ExportParams(rate=1.0))
     man = read_manifest(tmp_path / "out" / "fleet.json")
     _, flights = export_flight.fly(plan, tmp_path / "out")

@@ -143,12 +143,15 @@ def speed_for_time(
         candidates.append(math.sqrt(max(0.5 * (2.0 * a * d + u * u + e * e), 0.0)))
     best = mean
     err = math.inf
-    for v in candidates:
+    enough = 1e-9 * max(tt, 1.0)
+    for v in candidates:  # the likely shapes first: most legs stop at the first or second
         if not (0.0 < v < math.inf):
             continue
         t, _ = leg_time(d, u, v, a, end_speed=e)
         if abs(t - tt) < err:
             best, err = v, abs(t - tt)
+            if err <= enough:
+                break
     if err > 1e-6 * max(tt, 1.0):
         return mean
     return best

@@ -225,7 +225,8 @@ def slot_legs(
                     f"UAV {uav.id}: the plan's trajectory swings {off:.1f} m off its vertical "
                     f"{what} above its slot; the items keep to the vertical"
                 )
-    pts, follow = nodes, [None, None]
+    pts = nodes
+    follow: list[float | None] = [None, None]
     h = params.takeoff_alt
     if not vertical[0]:
         pts, follow[0] = _sloped_up(uav, pts, h, accel, clearance)

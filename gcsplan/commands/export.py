@@ -86,6 +86,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="with --sync delays: arrive this long before each release, as flown with the "
         "speed model (a UAV late for a time-of-day NAV_DELAY would wait a day); default 2 s",
     )
+    p.add_argument(
+        "--track-margin",
+        type=float,
+        default=0.15,
+        metavar="M",
+        help="clearance kept from the plan's inflated obstacles where the trajectory leaves "
+        "room, for the vehicles' tracking errors (0: none); default 0.15 m",
+    )
+    p.add_argument(
+        "--stop-hold",
+        type=float,
+        metavar="S",
+        help="hold at points where the plan rests without holding (a waypoint without a hold "
+        "is flown through); default 0.1 s for PX4, 1 s for ArduPilot",
+    )
     p.set_defaults(run=run)
 
 
@@ -160,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         acceleration=args.accel,
         sync_margin=args.sync_margin,
         takeoff_alt=args.takeoff_alt,
+        track_margin=args.track_margin,
+        stop_hold=args.stop_hold,
     )
     params = ExportParams(sampling=sampling, rate=args.rate)
     plan = _plan_from(args.source, args.uavs)

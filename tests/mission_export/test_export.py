@@ -184,6 +184,8 @@ def test_cli_exports_a_plan(tmp_path, hand_plan, capsys):
         (["--force", "--uavs", "5"], "--uavs 5: .* is a plan for 3 UAVs"),
         (["--force", "--tolerance", "5"], "below the plan's safety margin"),
         (["--force", "--rate", "0"], "--rate"),
+        (["--force", "--track-margin", "2"], "track_margin"),
+        (["--force", "--stop-hold", "-1"], "stop_hold"),
     ],
 )
 def test_cli_errors_are_one_line(tmp_path, hand_plan, capsys, extra, pattern):

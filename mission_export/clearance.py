@@ -4,9 +4,15 @@ The plan's trajectory keeps out of every inflated obstacle (and of every challen
 UAV may not enter), often touching the inflated boundary: the safety margin is already in the
 inflation. A straight chord between two points of the trajectory does not inherit that (it
 cuts the inside of every curve), nor does the path an autopilot flies past a waypoint it
-accepts early (it cuts the corner). :class:`FlightClearance` answers, for one UAV and many
-segments at once, whether they stay out of the plan's inflated obstacles, up to ``slack``
-metres (the segments are tested against the obstacles shrunk by ``slack``).
+accepts early (it cuts the corner), nor a vehicle's tracking error. :class:`FlightClearance`
+answers, for one UAV and many segments at once:
+
+- ``clear``: whether segments stay out of the plan's inflated obstacles, up to
+  :data:`CLEARANCE_SLACK` (they are tested against the obstacles shrunk by it); the exporter
+  guarantees this for every chord and corner cut where the plan itself is clear;
+- ``clear_soft``: whether they also keep half a tracking margin from them, and ``nudge``, which
+  moves points the route only passes away from the nearest obstacle until they have the
+  margin: where the trajectory leaves room, the items keep off the inflated boundary.
 
 It is built from the plan alone (:meth:`ObstacleField.from_summary` and the plan's zone to son
 mapping); the exporter never re-plans.

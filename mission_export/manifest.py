@@ -142,7 +142,10 @@ def manifest_document(
         "setpoint_rate_hz": setpoint_rate,
         "speed_model": {
             "acceleration_mps2": None if math.isinf(accel) else accel,
-            "stops": "at holds, NAV_DELAYs, the end of the takeoff and before the landing",
+            "stops": "at holds, NAV_DELAYs, the end of the takeoff, before the landing, and "
+            "where the plan rests (short holds; always at a son's zone entry and exit)",
+            "switch": "a pass-through waypoint ends its leg when the vehicle enters its "
+            "acceptance radius (param2); legs are timed from switch to switch",
         },
         "mission_time_s": max((m.flight_time for m in missions), default=0.0),
         "attribution": s.attribution,

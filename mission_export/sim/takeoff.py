@@ -1,4 +1,8 @@
-"""The takeoff climb rate of a simulated vehicle, apart from its climb limit.
+"""The takeoff climb rate of a simulated vehicle, apart from its climb limit (superseded).
+
+Superseded by the autopilot's own ``ExecutorParams.takeoff_speed`` (NAV_TAKEOFF only), which
+:func:`~.params.vehicle_params` sets from the export: :class:`~.fleet_run.SimFleet` no longer
+installs this hook. It stays only for code that still looks for it on a vehicle.
 
 Real autopilots climb a mission takeoff at their own rate (PX4's MPC_TKO_SPEED), not at the
 largest climb rate the airframe may use on a climbing leg (MPC_Z_VEL_MAX_UP). The export times

@@ -294,7 +294,7 @@ def deconflict(
     max_acceleration: float,
     params: SeparationParams | None = None,
     lift: LiftFn | None = None,
-) -> tuple[list[Flight | None], int, int]:
+) -> tuple[list[Flight | None], int, int, tuple[FloatArray, FloatArray]]:
     """Flights no two of which come closer than ``required`` metres on the sampled clock.
 
     Parameters
@@ -311,8 +311,9 @@ def deconflict(
 
     Returns
     -------
-    flights, shifts, lifts : the separated flights, and how many re-timings and vertical
-        offsets were made.
+    flights, shifts, lifts, sampled : the separated flights, how many re-timings and
+        vertical offsets were made, and the clock (T,) s with every UAV's positions on it
+        (U, T, 3) m.
 
     Raises
     ------
@@ -348,7 +349,7 @@ def deconflict(
             lifts += 1
         else:
             moves += 1
-    return fleet.flights, moves, lifts
+    return fleet.flights, moves, lifts, (fleet.t, fleet.pos)
 
 
 def _check_rest(ids: Sequence[int], fleet: _Fleet, required: float) -> None:

@@ -98,6 +98,7 @@ class EdgeTable:
         self._groups: list[_Group] = []
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
+        self._xy_cache: FloatArray | None = None
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
         self.add_points(points, zones)
@@ -397,15 +398,15 @@ class EdgeTable:
                 raise ValueError(f"broken predecessor chain between {a} and {b}")
             nodes.append(nxt)
         nodes.reverse()
-        xy = np.array([self._node_xy(k) for k in nodes])
+        xy = self._nodes_xy()[nodes]
         za, zb = p[src, 2], p[dst, 2]
         if method == _GRADIENT:
             s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
             frac = s / s[-1] if s[-1] > 0 else np.zeros_like(s)
-            poly = np.c_[xy, za + (zb - za) * frac]
+            poly = np.column_stack([xy, za + (zb - za) * frac])
         else:
             top = max(za, zb)
-            poly = np.c_[xy, np.full(xy.shape[0], top)]
+            poly = np.column_stack([xy, np.full(xy.shape[0], top)])
             poly = np.vstack([p[src], poly, p[dst]])
         poly[0], poly[-1] = p[src], p[dst]
         poly = _dedupe(poly)
@@ -414,6 +415,14 @@ class EdgeTable:
     def _node_xy(self, node: int) -> FloatArray:
         c = self.vis.n_corners
         return self.vis.corners[node] if node < c else self.points[node - c, :2]
+
+    def _nodes_xy(self) -> FloatArray:
+        """(corners + points, 2) plan positions of every graph node, cached per point count."""
+        cached = self._xy_cache
+        if cached is None or cached.shape[0] != self.vis.n_corners + len(self):
+            cached = np.vstack([self.vis.corners.reshape(-1, 2), self.points[:, :2]])
+            self._xy_cache = cached
+        return cached
 
 
 def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:

@@ -294,7 +294,8 @@ def _duration(prof: Profile) -> float:
 
 
 def _vec(v: FloatArray) -> Vec3:
-    return (float(v[0]), float(v[1]), float(v[2]))
+    x, y, z = v.tolist()  # one conversion, not three numpy scalar look-ups
+    return (x, y, z)
 
 
 def build_interval(

@@ -37,6 +37,7 @@ def pair_separations(
     trajectories: Sequence[Trajectory],
     step: float = 0.1,
     refine_below: float = 0.0,
+    sampled: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[PairSeparation]:
     """Closest approach of every pair of UAVs, sorted from closest to farthest.
 
@@ -53,6 +54,9 @@ def pair_separations(
         could hold the overall minimum, are refined around their closest sample
         (grids of ``step / 50``, then 50 times finer twice); the others keep their
         sampled value.
+    sampled : (times (T,), positions (U, T, 3)), optional
+        The trajectories already sampled on a clock of at most ``step`` from the
+        mission start to (at least) the last landing; used instead of sampling again.
     """
     if step <= 0:
         raise ValueError(f"step: expected > 0 s, got {step!r}")
@@ -61,10 +65,15 @@ def pair_separations(
         return []
     t0 = min(0.0, *(tr.start_time for tr in trajectories))
     t1 = max(tr.end_time for tr in trajectories)
-    n_t = max(2, int(np.ceil((t1 - t0) / step)) + 1)
-    t = np.linspace(t0, t1, n_t)
+    if sampled is not None:
+        t, pos = sampled
+        t0, t1 = float(t[0]), float(t[-1])
+        n_t = t.size
+    else:
+        n_t = max(2, int(np.ceil((t1 - t0) / step)) + 1)
+        t = np.linspace(t0, t1, n_t)
+        pos = np.stack([tr.evaluate(t) for tr in trajectories])  # (U, T, 3)
     dt = float(t[1] - t[0])
-    pos = np.stack([tr.evaluate(t) for tr in trajectories])  # (U, T, 3)
     moved = np.linalg.norm(np.diff(pos, axis=1), axis=2)
     slack = 2.0 * float(np.max(moved))  # two UAVs close in by at most this between samples
     ia, ib = np.triu_indices(n, k=1)

@@ -281,14 +281,21 @@ def place_knots(
     leg_t = np.maximum(prof.leg_times, min_leg_time)
     sigma = float(np.sum(leg_t)) / total
     start = np.concatenate([[0.0], np.cumsum(leg_t)])
-    tz = prof.t_zone
+    # plain floats: the loop below is sequential, and numpy scalars are slow one by one
+    tz = prof.t_zone.tolist()
+    length_l, cruise, speed, zone = (
+        length.tolist(), prof.cruise.tolist(), prof.speed.tolist(), prof.zone.tolist()
+    )
+    d_in, d_cruise, d_out = prof.d_in.tolist(), prof.d_cruise.tolist(), prof.d_out.tolist()
+    t_in, t_cruise, t_out = prof.t_in.tolist(), prof.t_cruise.tolist(), prof.t_out.tolist()
+    start_l = start.tolist()
     inserted: list[tuple[int, FloatArray, float, FloatArray, FloatArray]] = []
-    for i in np.flatnonzero((prof.cruise > 0) & (length > 0)):
-        li, up = float(length[i]), float(prof.cruise[i])
-        u0, u1 = float(prof.speed[i]), float(prof.speed[i + 1])
-        z0, t0 = float(prof.zone[i]), float(tz[i])
-        da, dc = float(prof.d_in[i]), float(prof.d_cruise[i])
-        ta, tc, td = float(prof.t_in[i]), float(prof.t_cruise[i]), float(prof.t_out[i])
+    for i in np.flatnonzero((prof.cruise > 0) & (length > 0)).tolist():
+        li, up = length_l[i], cruise[i]
+        u0, u1 = speed[i], speed[i + 1]
+        z0, t0 = zone[i], tz[i]
+        da, dc = d_in[i], d_cruise[i]
+        ta, tc, td = t_in[i], t_cruise[i], t_out[i]
         # Groups of knots that only make sense together (a ramp's two phase changes);
         # negligible speed changes get no ramp knots.
         small = 0.1 * max(up, u0, u1)
@@ -306,9 +313,9 @@ def place_knots(
             groups.append(
                 [(t_dec0 + t, s_dec0 + s, v, a) for t, s, v, a in _ramp_points(up, u1, td)]
             )
-        if prof.zone[i + 1] > 0:
-            groups.append([(t_dec0 + td, s_dec0 + float(prof.d_out[i]), u1, 0.0)])
-        t_end = t_dec0 + td + float(tz[i + 1])
+        if zone[i + 1] > 0:
+            groups.append([(t_dec0 + td, s_dec0 + d_out[i], u1, 0.0)])
+        t_end = t_dec0 + td + tz[i + 1]
         t_gap = min(_MIN_GAP, 0.02 * t_end)
         direction = legs[i] / li
         last = 0.0
@@ -319,10 +326,8 @@ def place_knots(
             if not (_spaced(group, li, t_end, t_gap) and times[0] > last + t_gap):
                 continue
             for t, s, v, a in group:
-                at = (float(start[i]) + t) / sigma
-                vel = direction * v * sigma
-                inserted.append(
-                    (int(i), points[i] + direction * s, at, vel, direction * a * sigma**2)
-                )
+                at = (start_l[i] + t) / sigma
+                vel = direction * (v * sigma)
+                inserted.append((i, points[i] + direction * s, at, vel, direction * (a * sigma**2)))
             last = times[-1]
     return KnotPlan(start / sigma, tuple(inserted), sigma)

@@ -307,7 +307,7 @@ def build_trajectories(
         lifter = lifters[k]
         return None if lifter is None else lifter.lift(f, t1, t2, dz)
 
-    flights, shifts, lifts = deconflict(
+    flights, shifts, lifts, sampled = deconflict(
         ids, flights, [_where(u) for u in plan.uavs], required, fleet.max_acceleration,
         prm.separation(), lift,
     )
@@ -329,7 +329,7 @@ def build_trajectories(
         )
     end = max((u.trajectory.end_time for u in uavs if u.trajectory is not None), default=0.0)
     flown = [u.trajectory if u.trajectory is not None else _parked(_where(u), end) for u in uavs]
-    pairs = pair_separations(ids, flown, prm.separation_step, required)
+    pairs = pair_separations(ids, flown, prm.separation_step, required, sampled)
     metrics = dict(plan.metrics)
     metrics["warnings"] = list(metrics.get("warnings", []))
     if pairs and pairs[0].distance < required:

@@ -180,7 +180,7 @@ def test_head_on_in_one_corridor_is_separated_by_flying_higher() -> None:
     """No re-timing can pass a head-on meeting between fixed times: one UAV climbs over."""
     fa, fb = _head_on()
     lifters = {0: _lifter(1), 1: _lifter(2)}
-    flights, _, lifts = deconflict(
+    flights, _, lifts, _ = deconflict(
         [1, 2], [fa, fb], [(0, 0, 0), (0, 0, 0)], 3.0, A_MAX,
         lift=lambda k, f, t1, t2, dz: lifters[k].lift(f, t1, t2, dz),
     )

@@ -326,25 +326,28 @@ def bench_ortools(instances: int, limits: list[float], workers: int) -> None:
 def bench_stages(repeats: int) -> None:
     from gcsplan.scenario.load import load_scenario
 
-    print(f"\n3. Compute time per stage, ms (best of {repeats} in-process runs)")
+    print(f"\n3. Compute time per stage, ms (median of {repeats} in-process runs)")
     cases = [("paper-synthetic, m = 3", load_scenario("paper-synthetic")),
              ("random city, n = 90, m = 20", random_city(90, 20, 7))]
+    stages = ("edges", "assignment", "improve", "fathers", "slots", "timing")
     rows = []
     for label, sc in cases:
         for imp in (False, True):
-            best: dict[str, float] = {}
+            runs: list[dict[str, float]] = []
             for _ in range(repeats):
+                t0 = time.perf_counter()
                 st = run_stages(sc, improve=imp)
-                for k, v in st.timings.items():
-                    best[k] = min(best.get(k, np.inf), v)
-            core = best["edges"] + best["assignment"] + best["timing"]
+                runs.append({**st.timings, "all": time.perf_counter() - t0})
+            med = {k: statistics.median(r.get(k, 0.0) for r in runs) for k in (*stages, "all")}
+            core = statistics.median(
+                r["edges"] + r["assignment"] + r["timing"] for r in runs
+            )
             rows.append([label, "on" if imp else "off"]
-                        + [f"{1e3 * best.get(k, 0.0):.1f}"
-                           for k in ("edges", "assignment", "improve", "slots", "timing")]
-                        + [f"{1e3 * core:.1f}", f"{1e3 * sum(best.values()):.1f}",
+                        + [f"{1e3 * med[k]:.1f}" for k in stages]
+                        + [f"{1e3 * core:.1f}", f"{1e3 * med['all']:.1f}",
                            f"{max(st.routes.lengths):.0f}"])
-    print(table(["scenario", "improve", "edges", "assignment", "improve", "slots", "timing",
-                 "edges+assign+timing", "all", "longest m"], rows))
+    print(table(["scenario", "improve", *stages, "edges+assign+timing", "all", "longest m"],
+                rows))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,8 +10,8 @@ and records the compute time of each in ``FleetPlan.timings`` (seconds):
 ``fathers``     father points slid off their son's way in and out;
 ``slots``       launch/landing slots and waypoint sequences;
 ``timing``      synchronised schedule (Section 5);
-``trajectory``  minimum-snap trajectories with collision and limit repair (Section 6;
-                :func:`plan_mission` only).
+``trajectory``  minimum-snap trajectories with collision and limit repair (Section 6),
+                and the separation of the UAVs (:func:`plan_mission` only).
 
 :func:`run_stages` exposes the intermediate objects for tools that want them.
 """
@@ -321,13 +321,16 @@ def plan_mission(scenario: Scenario, *, improve: bool | None = None) -> FleetPla
 
     :func:`plan_routes`, then :func:`~gcsplan.planning.trajectory.build_trajectories`
     on the same inflated obstacles. The result respects every speed and acceleration
-    limit and enters no obstacle; it is what the exporter takes.
+    limit, enters no obstacle and keeps every two UAVs at least the scenario's
+    ``min_separation`` apart (``FleetPlan.min_separation`` is the closest approach);
+    it is what the exporter takes.
 
     Raises
     ------
     PlanningError
         As :func:`plan_routes`, or when no trajectory repair meets the limits or
-        clears the obstacles (the message names UAV, time or place, limit and value).
+        clears the obstacles (the message names UAV, time or place, limit and value),
+        or when two UAVs cannot be kept apart (it names both, the time and the place).
     """
     from .trajectory import build_trajectories
 

@@ -1,4 +1,4 @@
-"""Flyable synchronised trajectories for a FleetPlan (paper Section 6).
+"""Flyable, synchronised, separated trajectories for a FleetPlan (paper Section 6).
 
 :func:`build_trajectories` takes the routes and schedule of the planning core
 (timed waypoints, ``trajectory=None``) and gives every UAV a minimum-snap
@@ -8,21 +8,26 @@ piecewise polynomial (degree 7, segment times fixed by the schedule) that
   end, every launch slot, every ``stop`` waypoint and every hold, and flies
   through the others with continuity up to the sixth derivative;
 - respects |v| <= v_cruise, |v| <= v_chall for the son inside its zone and
-  |a| <= max_acceleration everywhere: an interval between synchronisation
-  points (zone entries and exits and every father waypoint, whose times never
-  move) that breaks a limit is re-timed by an S-curve speed profile within its
-  own total time, with knots of prescribed velocity and acceleration (kind
-  ``vertex``) at the profile's phase changes; a flown-through corner that still
-  breaks a limit becomes a stop;
+  |a| <= max_acceleration everywhere: every interval between synchronisation
+  points (zone entries and exits and the points of side fathers, whose times
+  never move; all of them stops) is timed by an S-curve speed profile within
+  its own total time, with knots of prescribed velocity and acceleration (kind
+  ``vertex``) at the profile's phase changes; an interval that still breaks a
+  limit is re-timed more carefully, and a flown-through corner that keeps
+  breaking one becomes a stop. The timing stage gives every interval at least
+  1.15 times its fastest feasible flight, so there is always room for this;
 - never enters an inflated obstacle or a zone it may not enter (more than
   ``collision_tolerance``): vertices on the straight path with eq. 10 times
   (Figure 9), then pinned tangents, then stops where legs hug an inflated wall;
+- keeps every other UAV, parked ones included, at least the scenario's
+  ``min_separation`` away at all times (:mod:`.deconflict`: a stretch of one
+  UAV's path passed earlier or later between two of its stops, or flown higher).
 
-and reports the smallest distance between any two UAVs. A plan that cannot
-meet this raises :class:`~gcsplan.errors.PlanningError`; nothing else reaches the
-exporter. The maths is in :mod:`.minsnap`, the knots in :mod:`.knots`, the
-repairs in :mod:`.repair`, :mod:`.retime` and :mod:`.speed_profile`, the
-separation in :mod:`.separation`.
+A plan that cannot meet this raises :class:`~gcsplan.errors.PlanningError`;
+nothing else reaches the exporter. The maths is in :mod:`.minsnap`, the knots in
+:mod:`.knots`, the repairs in :mod:`.repair`, :mod:`.limits`, :mod:`.retime` and
+:mod:`.speed_profile`, the separation in :mod:`.deconflict`, :mod:`.shift`,
+:mod:`.lift` and :mod:`.separation`.
 """
 
 from __future__ import annotations

@@ -30,9 +30,9 @@ import numpy as np
 
 from gcsplan.planning.model import UavPlan
 
+from .clear_legs import split_blocked
 from .clearance import FlightClearance
-from .route_model import RoutePoints, is_stop
-from .route_points import insert_points, split_blocked
+from .route_model import RoutePoints, insert_points, is_stop
 from .sampling_params import SamplingParams
 
 __all__ = ["CUT_MARGIN", "acceptance_radii", "switch_leads", "turn_geometry"]

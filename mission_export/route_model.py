@@ -9,7 +9,7 @@ import numpy as np
 from gcsplan.errors import ExportError
 from gcsplan.planning.model import UavPlan
 
-__all__ = ["RoutePoints", "Tag", "fail", "is_stop"]
+__all__ = ["RoutePoints", "Tag", "fail", "insert_points", "is_stop"]
 
 Tag = tuple[str, str | None, str | None]
 """What a route point is in the plan: (waypoint kind, id, zone)."""
@@ -60,3 +60,29 @@ def is_stop(k: int, pts: RoutePoints, min_hold: float) -> bool:
     the landing, a point where the plan is at rest, or a hold of at least ``min_hold`` s."""
     n = len(pts.arr)
     return k in (1, n - 2, n - 1) or bool(pts.rest[k]) or pts.dep[k] - pts.arr[k] >= min_hold
+
+
+def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) -> RoutePoints:
+    """``pts`` with pass-through points on the trajectory inside legs: ``times[k]`` are the
+    (increasing, interior) times added to the leg into point ``k`` (which must follow the
+    trajectory)."""
+    tr = uav.trajectory
+    assert tr is not None
+    if not times:
+        return pts
+    order: list[tuple[int, float]] = []  # (source point, or -1 for a new one; its time)
+    for k in range(len(pts.arr)):
+        order.extend((-1, float(t)) for t in times.get(k, ()))
+        order.append((k, float(pts.arr[k])))
+    src = np.array([k for k, _ in order])
+    t = np.array([t for _, t in order])
+    new = src < 0
+    base = np.where(new, 0, src)
+    p = pts.p[base].copy()
+    p[new] = tr.evaluate(t[new]).reshape(-1, 3)
+    arr = np.where(new, t, pts.arr[base])
+    dep = np.where(new, t, pts.dep[base])
+    tags = [[] if s < 0 else list(pts.tags[s]) for s in src]
+    rest = np.where(new, False, pts.rest[base])
+    poly = np.where(new, True, pts.poly[base])
+    return RoutePoints(p, arr, dep, tags, rest, poly)

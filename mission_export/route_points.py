@@ -17,9 +17,10 @@ import numpy as np
 
 from gcsplan.planning.model import UavPlan
 
+from .clear_legs import keep_margin, split_blocked
 from .clearance import FlightClearance
 from .legs import split_legs
-from .route_model import RoutePoints, Tag, fail, is_stop
+from .route_model import RoutePoints, Tag, fail, insert_points, is_stop
 from .sampling_params import SamplingParams
 from .slot_legs import slot_legs, vertical_ends
 
@@ -30,7 +31,6 @@ __all__ = [
     "insert_points",
     "is_stop",
     "keep_margin",
-    "movable",
     "route_points",
     "split_blocked",
 ]
@@ -39,10 +39,8 @@ __all__ = [
 KEPT_KINDS = frozenset({"slot", "depot", "target", "father", "entry", "exit"})
 _MERGE_M = 1e-3
 _CONSISTENT_M = 0.1
-#: Rounds of halving a blocked chord (a chord 1/2^16 as long).
-_SPLIT_ROUNDS = 16
-#: Chords shorter than this (m) are not split for the tracking margin.
-_MARGIN_SPLIT_M = 1.0
+#: Speed (m/s) below which the trajectory counts as at rest at a kept waypoint.
+_STILL_MPS = 0.02
 
 
 def _kept(uav: UavPlan, min_hold: float, ends: tuple[int | None, int | None]) -> list[int]:
@@ -87,9 +85,13 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
             f"waypoint {keep[bad]} ({w.kind} {w.id or ''}) is {err[bad]:.2f} m from the "
             f"trajectory at {w.arrival:.2f}-{w.departure:.2f} s: waypoints and trajectory disagree",
         )
+    # At rest where the plan says so, or where its trajectory is still (some plans leave
+    # ``stop`` unset at a point they pass at 0 m/s).
+    still = np.linalg.norm(tr.evaluate(arr, 1), axis=1) < _STILL_MPS
+    at_rest = [bool(wps[i].stop) or bool(s) for i, s in zip(keep, still, strict=True)]
     rows: list[int] = [0]
     tags: list[list[Tag]] = [[_tag(wps[keep[0]])]]
-    rest = [bool(wps[keep[0]].stop)]
+    rest = [at_rest[0]]
     dep_out = [float(dep[0])]
     for j in range(1, len(keep)):
         w = wps[keep[j]]
@@ -97,11 +99,11 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
         if same and _stationary(tr, dep_out[-1], arr[j], enu[j], tol):
             dep_out[-1] = float(dep[j])
             tags[-1].append(_tag(w))
-            rest[-1] = rest[-1] or bool(w.stop)
+            rest[-1] = rest[-1] or at_rest[j]
             continue
         rows.append(j)
         tags.append([_tag(w)])
-        rest.append(bool(w.stop))
+        rest.append(at_rest[j])
         dep_out.append(float(dep[j]))
     n = len(rows)
     poly = np.ones(n, dtype=bool)
@@ -132,101 +134,6 @@ def _stationary(tr: object, t0: float, t1: float, p: np.ndarray, tol: float) -> 
     return bool(np.all(np.linalg.norm(tr.evaluate(t) - p, axis=1) <= tol))  # type: ignore[attr-defined]
 
 
-def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) -> RoutePoints:
-    """``pts`` with pass-through points on the trajectory inside legs: ``times[k]`` are the
-    (increasing, interior) times added to the leg into point ``k`` (which must follow the
-    trajectory)."""
-    tr = uav.trajectory
-    assert tr is not None
-    if not times:
-        return pts
-    order: list[tuple[int, float]] = []  # (source point, or -1 for a new one; its time)
-    for k in range(len(pts.arr)):
-        order.extend((-1, float(t)) for t in times.get(k, ()))
-        order.append((k, float(pts.arr[k])))
-    src = np.array([k for k, _ in order])
-    t = np.array([t for _, t in order])
-    new = src < 0
-    base = np.where(new, 0, src)
-    p = pts.p[base].copy()
-    p[new] = tr.evaluate(t[new]).reshape(-1, 3)
-    arr = np.where(new, t, pts.arr[base])
-    dep = np.where(new, t, pts.dep[base])
-    tags = [[] if s < 0 else list(pts.tags[s]) for s in src]
-    rest = np.where(new, False, pts.rest[base])
-    poly = np.where(new, True, pts.poly[base])
-    return RoutePoints(p, arr, dep, tags, rest, poly)
-
-
-def _trajectory_blocked(
-    uav: UavPlan, pts: RoutePoints, legs: np.ndarray, clearance: FlightClearance
-) -> np.ndarray:
-    """For each leg (by the index of the point it ends at), whether the trajectory itself
-    enters an obstacle there (sampled every 0.05 s)."""
-    tr = uav.trajectory
-    assert tr is not None
-    counts = np.maximum(2, np.ceil((pts.arr[legs] - pts.dep[legs - 1]) / 0.05).astype(int) + 1)
-    owner = np.repeat(np.arange(len(legs)), counts)
-    frac = np.concatenate([np.linspace(0.0, 1.0, c) for c in counts])
-    t = pts.dep[legs - 1][owner] + frac * (pts.arr[legs] - pts.dep[legs - 1])[owner]
-    q = tr.evaluate(t).reshape(-1, 3)
-    inside = clearance.fields.hard.inside(q, clearance.uav, clearance.sons)
-    out = np.zeros(len(legs), dtype=bool)
-    out[owner[inside]] = True
-    return out
-
-
-def split_blocked(
-    uav: UavPlan,
-    pts: RoutePoints,
-    clearance: FlightClearance,
-    warnings: list[str] | None = None,
-    rounds: int = _SPLIT_ROUNDS,
-) -> RoutePoints:
-    """Halve (in time, on the trajectory) every chord that enters an obstacle, until none does.
-
-    Only legs that follow the trajectory are split. A blocked straight leg that does not (a
-    straight leg to a sloped plan) is refused with an ExportError naming the obstacle; where
-    the trajectory itself enters an obstacle the items follow it and a warning (appended to
-    ``warnings``) says where: the plan is not clear there.
-    """
-    given_up: set[float] = set()
-    for _ in range(rounds + 1):
-        ok = clearance.clear(pts.p[:-1], pts.p[1:])
-        bad = np.flatnonzero(~ok) + 1  # points whose incoming leg is blocked
-        bad = np.array([k for k in bad if float(pts.arr[k]) not in given_up], dtype=int)
-        if len(bad) == 0:
-            return pts
-        fixed = [k for k in bad if not pts.poly[k] and 1 < k < len(pts.arr) - 1]
-        if fixed:
-            k = fixed[0]
-            what = clearance.blocking(pts.p[k - 1 : k], pts.p[k : k + 1])[0]
-            raise fail(
-                uav,
-                f"its straight leg from {pts.dep[k - 1]:.1f} s to {pts.arr[k]:.1f} s enters "
-                f"{what} (the plan's takeoff or landing is not clear)",
-            )
-        own = np.zeros(len(bad), dtype=bool)
-        split = pts.poly[bad]
-        if split.any():
-            own[split] = _trajectory_blocked(uav, pts, bad[split], clearance)
-        for k in bad[own | ~split]:
-            given_up.add(float(pts.arr[k]))
-            clearance.unclear.append((float(pts.dep[k - 1]), float(pts.arr[k])))
-            if warnings is not None:
-                what = clearance.blocking(pts.p[k - 1 : k], pts.p[k : k + 1])[0]
-                warnings.append(
-                    f"UAV {uav.id}: the plan's trajectory itself enters {what} between "
-                    f"{pts.dep[k - 1]:.1f} s and {pts.arr[k]:.1f} s; the items follow it there"
-                )
-        todo = bad[split & ~own]
-        if len(todo) == 0:
-            return pts
-        mids = {int(k): np.array([0.5 * (pts.dep[k - 1] + pts.arr[k])]) for k in todo}
-        pts = insert_points(uav, pts, mids)
-    return pts
-
-
 def route_points(
     uav: UavPlan,
     params: SamplingParams,
@@ -254,47 +161,6 @@ def route_points(
     pts = split_blocked(uav, _merge_close(pts), clearance, warnings)
     pts = split_blocked(uav, keep_margin(uav, pts, clearance), clearance)
     return pts, follow, warnings
-
-
-def movable(pts: RoutePoints) -> np.ndarray:
-    """Which points may be moved off the trajectory (by up to the tracking margin): those the
-    route only passes (added points, avoidance corners, repair vertices), not the takeoff and
-    landing, targets, father points or zone boundaries."""
-    n = len(pts.arr)
-    out = np.array([all(t[0] in ("corner", "vertex") for t in tg) for tg in pts.tags])
-    out[[0, 1, n - 2, n - 1]] = False
-    return out
-
-
-def _free(pts: RoutePoints, clearance: FlightClearance) -> np.ndarray:
-    """Movable points away from where the plan itself is not clear."""
-    return movable(pts) & ~clearance.near_unclear(pts.arr)
-
-
-def keep_margin(
-    uav: UavPlan, pts: RoutePoints, clearance: FlightClearance, rounds: int = 4
-) -> RoutePoints:
-    """Move passing points away from obstacles (:meth:`FlightClearance.nudge`) and split the
-    chords that still pass closer than half the tracking margin, a few rounds; best effort
-    (a chord next to a target on a wall keeps what the plan gives it)."""
-    if clearance.margin <= 0:
-        return pts
-    for _ in range(rounds):
-        move = _free(pts, clearance)
-        pts.p[move] = clearance.nudge(pts.p[move])
-        ok = clearance.clear_soft(pts.p[:-1], pts.p[1:])
-        length = np.linalg.norm(np.diff(pts.p, axis=0), axis=1)
-        bad = [
-            k for k in np.flatnonzero(~ok) + 1 if pts.poly[k] and length[k - 1] >= _MARGIN_SPLIT_M
-        ]
-        if not bad:
-            break
-        pts = insert_points(
-            uav, pts, {int(k): np.array([0.5 * (pts.dep[k - 1] + pts.arr[k])]) for k in bad}
-        )
-    move = _free(pts, clearance)
-    pts.p[move] = clearance.nudge(pts.p[move])
-    return pts
 
 
 def _merge_close(pts: RoutePoints) -> RoutePoints:

@@ -30,8 +30,10 @@ from mission_export.sim.telemetry import Track
 LOG = logging.getLogger("test.flown_by_autopilot")
 
 
-def fly_folder(folder, trace_dt=0.1):
-    """Fly every UAV of an export folder; returns the inputs and the tracks (plan frame)."""
+def fly_folder(folder, trace_dt=0.1, reached=None):
+    """Fly every UAV of an export folder; returns the inputs and the tracks (plan frame).
+
+    ``reached``, a dict, receives per UAV ``{seq: time}`` of MISSION_ITEM_REACHED."""
     inputs = load_inputs(folder)
     frame = inputs.plan.scenario.frame
     tracks = {}
@@ -41,9 +43,18 @@ def fly_folder(folder, trace_dt=0.1):
         clock = VirtualClock(epoch=1_750_000_000.0)
         first = 1 if vp.flavour == "ardupilot" else 0
         home = LocalFrame(*vp.home)
+        got: dict[int, float] = {}
         ex = MissionExecutor(
-            lambda u=u: u.mission, home, clock, vp.executor, LOG, first_index=first
+            lambda u=u: u.mission,
+            home,
+            clock,
+            vp.executor,
+            LOG,
+            on_reached=lambda seq, got=got, clock=clock: got.setdefault(seq, clock.monotonic()),
+            first_index=first,
         )
+        if reached is not None:
+            reached[u.id] = got
         ex.start(pm)
         dt = vp.dynamics.dt
         every = max(1, round(trace_dt / dt))
@@ -96,3 +107,45 @@ def test_hand_plan_zones_and_speeds(tmp_path, make_hand_plan, seed):
         assert abs(r.flown_out - r.planned_out) <= 2.0, r
     assert all(s.ok for s in check.speeds)
     assert all(o.ok for o in check.obstacles if o.uav != 1)
+
+
+def test_recorded_plan_with_crawls_and_sloped_climbs(tmp_path):
+    """An older planner's plan (tests/data/plans): sloped climbs and descents, a flyover
+    father crawling over its zone at 0.1 m/s. Flown by the autopilot: zones within 5 s, no
+    obstacle entered, speeds within the limits."""
+    import gzip
+    from pathlib import Path
+
+    from gcsplan.planning.plan_io import load_plan
+
+    src = Path(__file__).resolve().parents[1] / "data" / "plans"
+    path = tmp_path / "plan.json"
+    path.write_bytes(gzip.decompress((src / "paper-synthetic-recorded.plan.json.gz").read_bytes()))
+    check = _fly(load_plan(path), tmp_path / "out", "px4")
+    assert check.failures() == []
+
+
+def test_slow_legs_get_small_acceptance_radii(tmp_path):
+    """Where the plan crawls (0.1 m/s), a pass-through waypoint's acceptance radius spans at
+    most about a second of flight at its leg's commanded speed (a 2 m radius at 0.11 m/s was
+    reached 18 s early), and the crawling UAV still meets its zone (recorded plan)."""
+    import gzip
+    from pathlib import Path
+
+    from gcsplan.planning.plan_io import load_plan
+
+    src = Path(__file__).resolve().parents[1] / "data" / "plans"
+    path = tmp_path / "plan.json"
+    path.write_bytes(gzip.decompress((src / "paper-synthetic-recorded.plan.json.gz").read_bytes()))
+    plan, out = load_plan(path), tmp_path / "out"
+    export_fleet(plan, out, ExportParams(rate=1.0))
+    slow = 0
+    for u in load_inputs(out).uavs:
+        speed = 0.0
+        for item in u.mission:
+            if item.command == 178:
+                speed = item.param2
+            elif item.command == 16 and item.param1 == 0 and speed < 0.5:
+                slow += 1
+                assert item.param2 <= max(0.1, 1.25 * speed) + 1e-6, (u.id, item.seq, speed)
+    assert slow > 5  # the recorded plan has such legs

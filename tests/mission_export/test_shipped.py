@@ -90,7 +90,11 @@ def recorded_plan(tmp_path_factory):
 @pytest.mark.parametrize("sync", ["speeds", "delays"])
 @pytest.mark.parametrize("firmware", ["px4", "ardupilot"])
 def test_recorded_plan_zone_times(tmp_path, recorded_plan, export_flight, sync, firmware):
-    """The recorded plan flown from its files meets every zone within 2 s; no day-long wait."""
+    """The recorded plan flown from its files meets every zone within 3 s; no day-long wait.
+
+    3 s, not the shipped scenarios' 2 s: this older plan crawls over its zones at 0.1 m/s,
+    where a vehicle that switches legs a few centimetres early gains seconds on the plan.
+    """
     plan = recorded_plan
     sampling = SamplingParams(
         sync=sync, firmware=firmware, start_utc=START if sync == "delays" else None
@@ -105,10 +109,10 @@ def test_recorded_plan_zone_times(tmp_path, recorded_plan, export_flight, sync, 
                 assert dep[sp.delay_seq] == pytest.approx(sp.release)
     for uid, role, entry, t_in, exit_, t_out in export_flight.zone_times(plan, flights):
         if role == "hover":
-            assert t_in <= entry + 2.0, (uid, t_in, entry)
+            assert t_in <= entry + 3.0, (uid, t_in, entry)
         else:
-            assert abs(t_in - entry) <= 2.0, (uid, role, t_in, entry)
-        assert abs(t_out - exit_) <= 2.0, (uid, role, t_out, exit_)
+            assert abs(t_in - entry) <= 3.0, (uid, role, t_in, entry)
+        assert abs(t_out - exit_) <= 3.0, (uid, role, t_out, exit_)
 
 
 def _column(u, reverse=False):

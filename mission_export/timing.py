@@ -1,0 +1,127 @@
+"""The speed model applied to a UAV's route: commanded speeds, predicted times, NAV_DELAYs.
+
+:func:`leg_speeds` flies the route points as an autopilot flies a mission (see
+:mod:`mission_export.sampling`, "Timing"): legs from switch to switch at each pass-through
+waypoint's acceptance radius, corner speeds, stops, each leg aimed at the planned time of its
+switch from where the model is. :func:`time_route` re-times the route for ``--sync delays``
+first (:mod:`mission_export.sync_delays`) and plans the approaches to NAV_DELAYs earlier where
+the model loses time before them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcsplan.planning.model import FleetPlan, UavPlan
+
+from .radii import turn_geometry
+from .route_model import RoutePoints, fail, is_stop
+from .sampling_params import SamplingParams
+from .speed_model import corner_speed, leg_time, speed_for_time
+from .sync_delays import Sync, apply_delays, sync_points
+
+__all__ = ["leg_speeds", "time_route"]
+
+
+def time_route(
+    plan: FleetPlan,
+    uav: UavPlan,
+    base: RoutePoints,
+    radius: np.ndarray,
+    lead: np.ndarray,
+    caps: np.ndarray,
+    accel: float,
+    params: SamplingParams,
+) -> tuple[RoutePoints, list[Sync], dict[int, Sync], list[bool], np.ndarray, np.ndarray]:
+    """The route points re-timed for NAV_DELAYs (``--sync delays``), the sync points, the
+    delays by point, and :func:`_speeds` of them."""
+    extra: dict[str, float] = {}
+    for _ in range(6):
+        pts = base.copy()
+        syncs = sync_points(plan, uav, pts, params)
+        if params.sync == "delays":
+            apply_delays(uav, pts, syncs, params, extra)
+        delay_at = {sy.k: sy for sy in syncs} if params.sync == "delays" else {}
+        stop, speed, pred = leg_speeds(uav, pts, radius, lead, caps, delay_at, accel, params)
+        # A UAV reaching its NAV_DELAY after the release second would wait for the next day:
+        # where the speed model loses time before a sync point, plan the approach earlier.
+        late = {
+            sy.zone: pred[sy.k] - (sy.release - params.sync_margin)
+            for sy in syncs
+            if sy.release is not None and pred[sy.k] > sy.release - params.sync_margin + 1e-6
+        }
+        if not late:
+            return pts, syncs, delay_at, stop, speed, pred
+        for zone, dt in late.items():
+            extra[zone] = extra.get(zone, 0.0) + dt + 0.05
+    zone = next(iter(late))
+    raise fail(
+        uav,
+        f"flown as modelled it cannot reach zone {zone!r}'s NAV_DELAY before its release "
+        "(it would wait for the next day): use --sync speeds or a larger --sync-margin",
+    )
+
+
+def leg_speeds(
+    uav: UavPlan,
+    pts: RoutePoints,
+    radius: np.ndarray,
+    lead: np.ndarray,
+    caps: np.ndarray,
+    delay_at: dict[int, Sync],
+    accel: float,
+    params: SamplingParams,
+) -> tuple[list[bool], np.ndarray, np.ndarray]:
+    """Per point: at rest or not, the commanded speed of the leg into it (m/s), and the time
+    the speed model predicts the vehicle there (s; NAV_DELAYs re-align it).
+
+    Legs run from switch to switch (module docstring): the leg into point ``k`` is
+    ``L_k + R_{k-1} cos(theta_{k-1}) - R_k`` long along its line and is aimed at the switch
+    at ``k``, ``lead`` seconds before its point's planned time, from where the model is.
+    """
+    n = len(pts.arr)
+    stop = [is_stop(k, pts, params.min_hold) or k in delay_at for k in range(n)]
+    r = np.where(stop, 0.0, radius)
+    ld = np.where(stop, 0.0, lead)
+    length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
+    _, _, theta = turn_geometry(pts.p)
+    cos = np.cos(theta)
+    start = pts.dep - ld
+    duration = np.r_[0.0, (pts.arr[1:] - ld[1:]) - start[:-1]]
+    dist = np.r_[0.0, length[1:] + r[:-1] * cos[:-1] - r[1:]]
+    dist = np.maximum(dist, 0.25 * length)
+    bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
+    if len(bad):
+        raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
+    speed = np.zeros(n)
+    pred = np.zeros(n)
+    clock = pts.dep[0]
+    w = 0.0
+    for k in range(1, n):
+        if stop[k]:
+            cap_end = 0.0
+        else:
+            c = corner_speed(theta[k], r[k], accel)
+            cap_end = math.sqrt(c * c + 2.0 * accel * r[k]) if math.isfinite(c) else math.inf
+        u = 0.0 if stop[k - 1] else w * max(cos[k - 1], 0.0)
+        # Aim at the planned switch time from where the model is: a vehicle running late
+        # (a leg it could not fly in its time) catches up on the next legs, at most twice as
+        # fast as planned on each.
+        aim = max(pts.arr[k] - ld[k] - clock, 0.5 * duration[k])
+        if length[k] <= 0.0:
+            speed[k], t, w = (speed[k - 1] or 1.0), 0.0, u
+        else:
+            v = speed_for_time(dist[k], aim, u, accel, end_speed=cap_end)
+            speed[k] = min(v, caps[k])
+            t, w = leg_time(dist[k], u, speed[k], accel, end_speed=cap_end)
+        pred[k] = clock + t + ld[k]
+        sy = delay_at.get(k)
+        if sy is not None and sy.release is not None:
+            clock = max(pred[k], sy.release) + sy.residual
+        elif stop[k]:
+            clock = pred[k] + pts.dep[k] - pts.arr[k]
+        else:
+            clock = pred[k] - ld[k]
+    return stop, speed, pred

@@ -4,7 +4,8 @@ Per challenging zone, for the son and every father, the measured entry and exit 
 plan's (paper Table 1 times; a hover father's are those of its father waypoint):
 
 - son: crossings of the zone prism's boundary (footprint, floor, ceiling);
-- hover father: arrival within ``father_radius`` of its father point, and departure from it;
+- hover father: arrival within ``father_radius`` of its father point, and departure from it
+  (beside when the plan's own trajectory enters and leaves that sphere);
 - flyover father: crossings of the zone footprint's vertical projection (at any height).
 
 The visits that overlap the planned interval (widened by the tolerance) are measured; a member
@@ -100,6 +101,23 @@ def _sphere(centre: np.ndarray, radius: float) -> Signed:
     return lambda q: np.linalg.norm(q - centre, axis=1) - radius
 
 
+def _planned_visit(
+    u: UavPlan, region: Signed, arrival: float, departure: float, slack: float
+) -> tuple[float, float]:
+    """When the plan's own trajectory enters and leaves ``region`` around its hold from
+    ``arrival`` to ``departure`` (those times where it has no trajectory or never does): a
+    hover father is measured against when the plan is inside its sphere, not against when its
+    hold starts and ends (a slow start leaves the sphere seconds after the hold)."""
+    tr = u.trajectory
+    if tr is None:
+        return arrival, departure
+    t = np.arange(max(tr.start_time, arrival - 60.0), min(tr.end_time, departure + 60.0), 0.05)
+    if len(t) < 2:
+        return arrival, departure
+    span = matching(inside_intervals(t, tr.evaluate(t), region), arrival, departure, slack)
+    return (arrival, departure) if span is None else span
+
+
 def _zone_rows(
     plan: FleetPlan, z: ZonePlan, tracks: Mapping[int, Track], p: CheckParams
 ) -> list[ZoneRow]:
@@ -116,13 +134,13 @@ def _zone_rows(
             region = _prism(foot, summary.floor, summary.ceiling)
         elif role == "hover father":
             father = next(fr for fr in z.fathers if fr.uav == uav)
+            region = _sphere(np.asarray(father.point, dtype=float), p.father_radius)
             wp = next(
                 (w for w in plan.uav(uav).waypoints if w.kind == "father" and w.zone == z.id),
                 None,
             )
             if wp is not None:
-                lo, hi = wp.arrival, wp.departure
-            region = _sphere(np.asarray(father.point, dtype=float), p.father_radius)
+                lo, hi = _planned_visit(plan.uav(uav), region, wp.arrival, wp.departure, tol)
         else:
             region = _column(foot)
         tr = tracks[uav]

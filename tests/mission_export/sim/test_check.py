@@ -64,6 +64,12 @@ def test_flying_the_plan_itself_meets_the_plan(make_hand_plan, seed: int) -> Non
     assert rows[father.uav].role == "hover father"
     assert rows[father.uav].flown_in == pytest.approx(lo, abs=0.03)
     assert rows[father.uav].flown_out == pytest.approx(hi, abs=0.03)
+    # ... and it is judged against the plan's own visit of that sphere, not against the
+    # start and end of its hold (the trajectory leaves the sphere after the hold ends).
+    assert rows[father.uav].planned_in == pytest.approx(lo, abs=0.03)
+    assert rows[father.uav].planned_out == pytest.approx(hi, abs=0.03)
+    assert all(abs(r.flown_in - r.planned_in) < 0.05 for r in check.zones)
+    assert all(abs(r.flown_out - r.planned_out) < 0.05 for r in check.zones)
     assert all(r.ok for r in check.zones)
     assert [(t.uav, t.target) for t in check.targets] == [(1, "T1"), (2, "T2")]
     assert all(t.ok and t.miss < 1e-6 for t in check.targets)

@@ -359,7 +359,7 @@ def _check_rest(ids: Sequence[int], fleet: _Fleet, required: float) -> None:
         d = np.linalg.norm(p[:, None] - p[None], axis=2)
         d[np.diag_indices_from(d)] = np.inf
         a, b = np.unravel_index(int(np.argmin(d)), d.shape)
-        if d[a, b] < required:
+        if d[a, b] < required - 1e-6:
             a, b = sorted((int(a), int(b)))
             x, y, z = p[a]
             raise PlanningError(

@@ -72,6 +72,12 @@ class Stages:
     metrics: dict[str, Any] = field(default_factory=dict)
 
 
+def _spacing(scenario: Scenario) -> float:
+    """Metres between neighbouring slots and between fathers sharing a face: the slot
+    spacing, or more where the required separation (and half a metre) needs it."""
+    return max(scenario.planning.slot_spacing, scenario.planning.separation + 0.5)
+
+
 # ---------------------------------------------------------------------- stage: edges
 def _zone_members(scenario: Scenario) -> dict[str, list[str]]:
     members: dict[str, list[str]] = {}
@@ -128,7 +134,7 @@ def stage_edges(scenario: Scenario) -> tuple[ObstacleField, EdgeTable, list[Poin
             geo.append(ZoneGeometry(z.id, z.footprint, z.floor, z.ceiling,
                                     (float(bary[0]), float(bary[1]), float(bary[2])),
                                     int(z.fathers)))
-    faces = all_face_candidates(geo, field_, spacing=scenario.planning.slot_spacing)
+    faces = all_face_candidates(geo, field_, spacing=_spacing(scenario))
     face_points: dict[str, list[list[list[int]]]] = {}
     for zid, fl in faces.items():
         face_points[zid] = []
@@ -187,9 +193,8 @@ def stage_settle(scenario: Scenario, field_: ObstacleField, routes: Routes,
         for zid, spec in zones.items()
     }
     margin = scenario.planning.safety_margin
-    spacing = max(scenario.planning.slot_spacing, scenario.planning.separation)
     clearance = 2.0 * max(margin, scenario.planning.separation, 1.0)
-    moved = settle_fathers(routes, zgeo, field_, clearance, spacing, faces)
+    moved = settle_fathers(routes, zgeo, field_, clearance, _spacing(scenario), faces)
     return moved + swap_crowding_fathers(routes, clearance)
 
 
@@ -200,7 +205,7 @@ def stage_slots(scenario: Scenario, field_: ObstacleField, routes: Routes
     m = routes.m
     depot = np.asarray(scenario.depot.position, dtype=float)
     extra = max(3, min(8, 64 // m))  # spare slots give the assignment room to avoid crossings
-    slots = slot_positions(depot, m, scenario.planning.slot_spacing, field_, extra=extra)
+    slots = slot_positions(depot, m, _spacing(scenario), field_, extra=extra)
     which = assign_slots(slots, [routes.polyline(h) for h in range(m)], depot, routes.vertical)
     zgeo: dict[str, tuple[Polygon, float, float]] = {
         z.id: (z.footprint, z.floor, z.ceiling) for z in scenario.zones

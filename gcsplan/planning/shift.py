@@ -10,7 +10,8 @@ of every leg scales by ``λ**-p``, speeds by ``1/λ`` and accelerations by
 a later one, scales the legs between, and checks the limits and the times each
 knot may take (:class:`TimeBounds`): synchronisation times never move, a
 target's hold never falls below its service time, a side father is at its
-point from the zone entry to the exit, take-off stays at the mission start.
+point from the zone entry (or earlier) to the exit, take-off stays at the mission
+start.
 Nothing is solved again, so the result is exact and cheap.
 """
 
@@ -64,9 +65,10 @@ def time_bounds(
     ``service`` maps target ids to service times (s), ``zones`` zone ids to their
     (entry, exit) times (s), ``hovers`` names the zones this UAV serves as a side
     father. Fixed: the first knot (take-off at its planned time), entries (arrival
-    and departure), exits (arrival). A side father's point is reached by the
-    entry and left at the exit or later; a target is held at least its service
-    time; any other stop is free; a knot flown through moves with its legs.
+    and departure), exits (arrival), a side father's departure (the exit); a side
+    father's point is reached by the entry (it may wait there longer); a target is
+    held at least its service time; any other stop is free; a knot flown through
+    moves with its legs.
     """
     _, arr, dep = knot_arrays(knots)
     n = len(knots)
@@ -88,7 +90,7 @@ def time_bounds(
         elif w.kind == "father" and w.zone in hovers and w.zone in zones:
             entry, leave = zones[w.zone]
             arr_hi[i] = entry
-            dep_lo[i] = leave
+            dep_lo[i] = dep_hi[i] = leave  # leaves with the son, at the exit
         elif w.kind == "target" and w.id is not None:
             hold_min[i] = float(service.get(w.id, 0.0))
     return TimeBounds(arr_lo, arr_hi, dep_lo, dep_hi, hold_min)

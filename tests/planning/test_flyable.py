@@ -91,7 +91,7 @@ def check_flyable(sc, plan, tmp_path) -> None:
             u = plan.uav(f.uav)
             if f.mode == "hover":
                 fw = next(w for w in u.waypoints if w.kind == "father" and w.zone == z.id)
-                assert fw.arrival <= z.entry + 1e-9 and fw.departure >= z.exit - 1e-9
+                assert fw.arrival <= z.entry + 1e-9 and abs(fw.departure - z.exit) <= 1e-9
                 assert np.abs(u.trajectory.evaluate(t) - np.asarray(f.point)).max() <= 1e-6
             else:
                 e = next(w for w in u.waypoints if w.kind == "entry" and w.zone == z.id)

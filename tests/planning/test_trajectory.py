@@ -117,7 +117,7 @@ def test_sync_times_never_move(built) -> None:
             for w in after.waypoints:
                 if w.kind == "father" and (after.id, w.zone) in hover:
                     zp = out.zone(w.zone)
-                    assert w.arrival <= zp.entry and w.departure >= zp.exit
+                    assert w.arrival <= zp.entry and w.departure == zp.exit
             kept = [w for w in after.waypoints if w.kind != "vertex"]
             assert [(w.kind, w.id, w.enu[:2]) for w in kept] == [
                 (w.kind, w.id, w.enu[:2]) for w in before.waypoints

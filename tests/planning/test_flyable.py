@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -118,6 +119,15 @@ def test_shipped_scenarios_fly_at_every_fleet_size(name, uavs, tmp_path) -> None
     """Both shipped scenarios plan and fly for fleets of 3 to 20 (a few by default)."""
     sc = load_scenario(name).with_uavs(uavs)
     check_flyable(sc, plan_mission(sc), tmp_path)
+
+
+def test_a_larger_required_separation_is_kept(tmp_path) -> None:
+    """min_separation = 8 m on helsinki-centre with 5 UAVs: slots spaced for it, kept apart."""
+    sc = load_scenario("helsinki-centre").with_uavs(5)
+    sc = replace(sc, planning=replace(sc.planning, min_separation=8.0))
+    plan = plan_mission(sc)
+    assert plan.min_separation >= 8.0
+    check_flyable(sc, plan, tmp_path)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

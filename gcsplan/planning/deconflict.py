@@ -358,9 +358,9 @@ def _check_rest(ids: Sequence[int], fleet: _Fleet, required: float) -> None:
         p = fleet.pos[:, k]
         d = np.linalg.norm(p[:, None] - p[None], axis=2)
         d[np.diag_indices_from(d)] = np.inf
-        a, b = np.unravel_index(int(np.argmin(d)), d.shape)
-        if d[a, b] < required - 1e-6:
-            a, b = sorted((int(a), int(b)))
+        ia, ib = np.unravel_index(int(np.argmin(d)), d.shape)
+        if d[ia, ib] < required - 1e-6:
+            a, b = sorted((int(ia), int(ib)))
             x, y, z = p[a]
             raise PlanningError(
                 f"UAV {ids[a]} and UAV {ids[b]} stand {d[a, b]:.2f} m apart {when} near "

@@ -31,6 +31,9 @@ __all__ = ["Flight", "TimeBounds", "retime", "retime_trajectory", "time_bounds"]
 
 FloatArray = NDArray[np.float64]
 
+_SQUEEZE = 0.999
+"""A re-timing that flies faster keeps its peaks within this fraction of the limits."""
+
 
 @dataclass(frozen=True)
 class TimeBounds:
@@ -152,9 +155,11 @@ def _times(
     if motion <= 0 or new_motion <= 0:
         return None
     lam = new_motion / motion
-    if np.any(flight.speed[i:j] > lam * flight.limits[i:j] * (1 + 1e-12)):
+    # a squeeze keeps a thousandth below the limits (the peaks are sampled and refined)
+    squeeze = 1.0 if lam >= 1.0 else _SQUEEZE
+    if np.any(flight.speed[i:j] > lam * flight.limits[i:j] * squeeze):
         return None
-    if np.any(flight.accel[i:j] > lam * lam * max_acceleration * (1 + 1e-12)):
+    if np.any(flight.accel[i:j] > lam * lam * max_acceleration * squeeze):
         return None
     # arrival at k = depart + lam * (legs i..k-1) + holds of knots i+1..k-1
     steps = lam * flight.tau[i:j] + np.concatenate([[0.0], hold[i + 1 : j]])

@@ -106,7 +106,7 @@ def test_retime_refuses_what_breaks_a_limit(seed: int) -> None:
         t = np.linspace(dep[i], arr[j], 4001)
         v = np.linalg.norm(f.trajectory.evaluate(t, 1), axis=1).max() / lam
         a = np.linalg.norm(f.trajectory.evaluate(t, 2), axis=1).max() / lam**2
-        fits = v <= V * (1 - 1e-6) and a <= A_MAX * (1 - 1e-6)
+        fits = v <= 0.998 * V and a <= 0.998 * A_MAX  # squeezes keep 0.1 % off the limits
         breaks = v > V * (1 + 1e-3) or a > A_MAX * (1 + 1e-3)
         if fits:
             assert g is not None

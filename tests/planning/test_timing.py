@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from shapely.geometry import Point
 
 from gcsplan.planning.assignment import alpha_schedule, eq2_cost
 from gcsplan.planning.pipeline import plan_routes
@@ -208,3 +209,45 @@ def test_eq2_cost_by_hand():
     low = [eq2_cost(lengths, g, inc, 0.05) for g, inc in ((0, 10.0), (1, 60.0))]
     high = [eq2_cost(lengths, g, inc, 20.0) for g, inc in ((0, 10.0), (1, 60.0))]
     assert int(np.argmin(low)) == 1 and int(np.argmin(high)) == 0
+
+
+def test_early_uavs_wait_outside_their_zone_just_before_the_entry(cases):
+    """A wait stop lies on the last leg before the entry, wait_offset back (or at the corner
+    that starts a last leg shorter than twice that), outside the zone's footprint or above
+    its ceiling."""
+    offset = TimingParams().wait_offset
+    seen = 0
+    for sc, plan in cases:
+        for u in plan.uavs:
+            w = u.waypoints
+            for k in _waits(w):
+                nxt = w[k + 1]
+                assert nxt.kind == "entry"
+                gap = float(np.linalg.norm(np.subtract(nxt.enu, w[k].enu)))
+                assert 0 < gap <= 2 * offset + 1e-9
+                zone = sc.zone(nxt.zone)
+                x, y, z = w[k].enu
+                inside = zone.footprint.buffer(-1e-6).contains(Point(x, y))
+                assert not inside or z >= zone.ceiling - 1e-9
+                assert w[k].departure < nxt.arrival == plan.zone(nxt.zone).entry
+                seen += 1
+    assert seen > 0
+
+
+def test_flyover_fathers_do_not_crawl_over_the_zone(cases):
+    """A flyover father crosses at v_chall / 4 or faster, or hovers at its father point."""
+    floor = TimingParams().crossing_speed
+    for sc, plan in cases:
+        for zp in plan.zones:
+            for f in zp.fathers:
+                if f.mode != "flyover":
+                    continue
+                w = plan.uav(f.uav).waypoints
+                a = next(k for k, x in enumerate(w) if x.kind == "entry" and x.zone == zp.id)
+                b = next(k for k, x in enumerate(w) if x.kind == "exit" and x.zone == zp.id)
+                hold = sum(x.hold for x in w[a + 1 : b])
+                speed = _path(w[a : b + 1]) / (zp.exit - zp.entry - hold)
+                point = next(x for x in w[a:b] if x.kind == "father")
+                assert speed >= floor * sc.fleet.challenging_speed * (1 - 1e-9) or (
+                    point.stop and point.hold > 0
+                )

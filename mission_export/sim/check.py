@@ -4,8 +4,9 @@ Per challenging zone, for the son and every father, the measured entry and exit 
 plan's (paper Table 1 times; a hover father's are those of its father waypoint):
 
 - son: crossings of the zone prism's boundary (footprint, floor, ceiling);
-- hover father: arrival within ``father_radius`` of its father point, and departure from it
-  (beside when the plan's own trajectory enters and leaves that sphere);
+- hover father: arrival within ``father_radius`` of its father point, and departure from it,
+  beside the nearer of its hold (what a mission autopilot flies) and the plan's own trajectory
+  entering and leaving that sphere (what a setpoint follower flies);
 - flyover father: crossings of the zone footprint's vertical projection (at any height).
 
 The visits that overlap the planned interval (widened by the tolerance) are measured; a member
@@ -130,21 +131,41 @@ def _zone_rows(
     members += [(f.uav, f"{f.mode} father") for f in z.fathers]
     for uav, role in members:
         lo, hi = z.entry, z.exit
+        wp = None
         if role == "son":
             region = _prism(foot, summary.floor, summary.ceiling)
         elif role == "hover father":
             father = next(fr for fr in z.fathers if fr.uav == uav)
             region = _sphere(np.asarray(father.point, dtype=float), p.father_radius)
+            visit = (lo, hi)
             wp = next(
                 (w for w in plan.uav(uav).waypoints if w.kind == "father" and w.zone == z.id),
                 None,
             )
             if wp is not None:
-                lo, hi = _planned_visit(plan.uav(uav), region, wp.arrival, wp.departure, tol)
+                lo, hi = wp.arrival, wp.departure
+                visit = _planned_visit(plan.uav(uav), region, lo, hi, tol)
         else:
             region = _column(foot)
         tr = tracks[uav]
-        span = matching(inside_intervals(tr.t, tr.position, region), lo, hi, tol)
+        if role == "hover father" and wp is not None:
+            # Two readings of the same plan: a mission autopilot leaves at the end of the
+            # hold, a setpoint follower when the trajectory leaves the sphere. The flown
+            # visit is matched over both and compared with the nearer one.
+            span = matching(
+                inside_intervals(tr.t, tr.position, region),
+                min(lo, visit[0]),
+                max(hi, visit[1]),
+                tol,
+            )
+            if span is not None:
+                got_in, got_out = span
+                lo = min((lo, visit[0]), key=lambda t: abs(t - got_in))
+                hi = min((hi, visit[1]), key=lambda t: abs(t - got_out))
+            else:
+                lo, hi = visit
+        else:
+            span = matching(inside_intervals(tr.t, tr.position, region), lo, hi, tol)
         flown_in, flown_out = (None, None) if span is None else span
         rows.append(ZoneRow(z.id, uav, role, lo, hi, flown_in, flown_out, tol))
     return rows

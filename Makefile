@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= demo-out
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench paper clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,12 +26,21 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q tests sitl_tests
 
 lint: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	$(BIN)/ruff check gcsplan mission_export tests sitl_tests bench
 	$(BIN)/mypy gcsplan mission_export
 
+# Speed and memory benchmarks: each prints its tables (none of them pass or fail).
+BENCHES := load routing trajectory export link stream autopilot gnss
+
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
-	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
+	for b in $(BENCHES); do echo "== bench/$$b.py"; $(BIN)/python bench/$$b.py || exit 1; done
+
+# The paper's experiments (Section 7) on our implementation: bench/results/*.md and PNGs.
+paper: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python bench/paper.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) build *.egg-info

@@ -51,11 +51,11 @@ def flights(tmp_path_factory):
         if name not in plans:
             try:
                 plans[name] = _plan(name)
-            except PlanningError as exc:  # the planner's own tests report it
+            except PlanningError as exc:  # a shipped scenario must plan
                 plans[name] = exc
         plan = plans[name]
         if isinstance(plan, PlanningError):
-            pytest.skip(f"{name}: the planner refuses it: {plan}")
+            pytest.fail(f"{name}: the planner refuses it: {plan}")
         out = tmp_path_factory.mktemp("shipped") / f"{name}-{flavour}"
         sampling = SamplingParams(firmware=flavour)
         export_fleet(plan, out, ExportParams(sampling=sampling, rate=1.0))  # type: ignore[arg-type]

@@ -3,8 +3,7 @@
 The fleet follows the planned trajectories within 1 m; son and fathers enter and leave each
 zone within 2 s of the plan; no inflated obstacle is entered; speeds stay within the limits;
 every target is reached and every vehicle lands. All of it measured from the vehicles'
-telemetry received over UDP. A scenario the planner refuses is skipped with the planner's
-reason (the planner's own tests report it).
+telemetry received over UDP. A shipped scenario the planner refuses fails.
 """
 
 from __future__ import annotations
@@ -51,7 +50,7 @@ def flights(tmp_path_factory: Any) -> Any:
                 done[(name, flavour)] = fly_offboard(plan, out, flavour)
         got = done[(name, flavour)]
         if isinstance(got, PlanningError):
-            pytest.skip(f"{name}: the planner refuses it: {got}")
+            pytest.fail(f"{name}: the planner refuses it: {got}")
         return got
 
     return fly
@@ -66,9 +65,9 @@ def test_tracking_within_a_metre(flights: Any, name: str, flavour: str) -> None:
 
 @pytest.mark.parametrize(("name", "flavour"), CASES)
 def test_zone_times_within_two_seconds(flights: Any, name: str, flavour: str) -> None:
-    """Son and every father enter and leave each zone within 2 s of the plan. A row that the
-    plan's own trajectory already misses is the planner's (xfail, with its numbers); every
-    other row must pass."""
+    """Son and every father enter and leave each zone within 2 s of the plan. The plan's own
+    trajectory, checked the same way, must pass too (else the planner is at fault, and the
+    failure says so with its numbers)."""
     result = flights(name, flavour)
     plan = result.inputs.plan
     assert result.check.zones, "the plan has no zone to check"
@@ -80,15 +79,9 @@ def test_zone_times_within_two_seconds(flights: Any, name: str, flavour: str) ->
         if not got.ok:
             (ours if want.ok else planners).append(f"zone {got.zone} uav{got.uav} {got.role}")
     assert ours == [], ours
-    if planners:
-        pytest.xfail(
-            "the plan's own trajectory misses 2 s at: "
-            + "; ".join(
-                f"zone {r.zone} uav{r.uav} {r.role}: {r.describe()}"
-                for r in ideal.zones
-                if not r.ok
-            )
-        )
+    assert planners == [], "the plan's own trajectory misses 2 s at: " + "; ".join(
+        f"zone {r.zone} uav{r.uav} {r.role}: {r.describe()}" for r in ideal.zones if not r.ok
+    )
 
 
 @pytest.mark.parametrize(("name", "flavour"), CASES)

@@ -542,11 +542,11 @@ class _Plans:
         if key not in self._done:
             try:
                 self._done[key] = self._make(key)
-            except PlanningError as exc:  # the planner's own tests report it
+            except PlanningError as exc:  # every shipped and seeded scenario must plan
                 self._done[key] = exc
         plan = self._done[key]
         if isinstance(plan, PlanningError):
-            pytest.skip(f"{key}: the planner refuses it: {plan}")
+            pytest.fail(f"{key}: the planner refuses it: {plan}")
         return plan
 
 

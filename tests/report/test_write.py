@@ -126,8 +126,8 @@ def test_report_of_a_real_mission_agrees_with_the_trajectory_stage(tmp_path):
 
     try:
         plan = plan_mission(load_scenario("paper-synthetic"))
-    except PlanningError as exc:  # the planner's refusals are tested with the planner
-        pytest.skip(f"planner refused the shipped scenario: {exc}")
+    except PlanningError as exc:  # a shipped scenario must plan
+        pytest.fail(f"planner refused the shipped scenario: {exc}")
     for lim, u in zip(check_limits(plan), plan.uavs, strict=True):
         assert lim.max_speed == pytest.approx(u.max_speed, abs=0.02)
         assert lim.max_acceleration == pytest.approx(u.max_acceleration, abs=0.05)

@@ -34,6 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 
+from .segment_polygon import PolygonEdges
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
     from .model import ScenarioSummary
@@ -42,6 +44,10 @@ __all__ = ["TOL", "InflatedPrism", "ObstacleField", "SegmentIndex", "inflate_foo
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+_DENSE_PAIRS = 1_000_000
+"""Segment-polygon batches up to this many pairs find box candidates densely (numpy);
+larger ones go through the STRtree."""
 
 TOL = 1e-6
 """Metres: points closer than this to an inflated boundary count as outside (touching)."""
@@ -138,6 +144,7 @@ class SegmentIndex:
         for g in self.polygons:
             if g is not None:
                 shapely.prepare(g)
+        self.edges = PolygonEdges(list(self.polygons))
 
     def points_inside(self, xy: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """(point, polygon) pairs with the point inside the (closed) polygon."""
@@ -165,8 +172,7 @@ class SegmentIndex:
             return empty, empty
         short = np.abs(p1 - p0).sum(axis=1) < 1e-12
         q1 = np.where(short[:, None], p1 + np.array([1e-9, 0.0]), p1)
-        lines = shapely.linestrings(np.stack([p0, q1], axis=1))
-        si, ki = self.poly_tree.query(lines)
+        si, ki = self._box_candidates(p0, q1)
         if si.size == 0:
             return empty, empty
         keep = _meets_box(p0[si], q1[si], self.bounds[ki])
@@ -177,8 +183,28 @@ class SegmentIndex:
             hit[pt] = shapely.intersects_xy(self.polygons[ki[pt]], p0[si[pt], 0], p0[si[pt], 1])
         ln = ~pt
         if ln.any():
-            hit[ln] = shapely.intersects(self.polygons[ki[ln]], lines[si[ln]])
+            hit[ln] = self.edges.meets(p0[si[ln]], q1[si[ln]], ki[ln])
         return si[hit].astype(np.intp), ki[hit].astype(np.intp)
+
+    def _box_candidates(
+        self, p0: FloatArray, p1: FloatArray
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(segment, polygon) pairs whose bounding boxes meet, sorted by segment then polygon.
+
+        A dense numpy comparison for small batches; the STRtree for large ones.
+        """
+        lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
+        n, k = p0.shape[0], self.polygons.shape[0]
+        if n * k > _DENSE_PAIRS:
+            lines = shapely.linestrings(np.stack([p0, p1], axis=1))
+            si, ki = self.poly_tree.query(lines)
+            order = np.lexsort((ki, si))
+            return si[order].astype(np.intp), ki[order].astype(np.intp)
+        bx = self.bounds
+        ov = (lo[:, None, 0] <= bx[None, :, 2]) & (hi[:, None, 0] >= bx[None, :, 0])
+        ov &= (lo[:, None, 1] <= bx[None, :, 3]) & (hi[:, None, 1] >= bx[None, :, 1])
+        si, ki = np.nonzero(ov)
+        return si.astype(np.intp), ki.astype(np.intp)
 
 
 class ObstacleField:
@@ -342,8 +368,7 @@ class ObstacleField:
                 )
             longer = ~short
             if np.any(longer):
-                lines = shapely.linestrings(np.stack([p0[longer], p1[longer]], axis=1))
-                sub[longer] = shapely.intersects(self.shrunk[k_[longer]], lines)
+                sub[longer] = self.index.edges.meets(p0[longer], p1[longer], k_[longer])
             hit[part] = sub
         return si[hit], ki[hit]
 

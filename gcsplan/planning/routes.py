@@ -164,6 +164,21 @@ def _interleave(a: tuple[float, float], b: tuple[float, float] | None) -> bool:
     return i1 != i2
 
 
+def _interleave_rows(a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray
+                     ) -> NDArray[np.bool_]:
+    """(K, M) matrix of :func:`_interleave_many`: row k for the bearings ``(a0[k], a1[k])``."""
+    two_pi = 2 * np.pi
+    tol = 1e-9
+    span = ((a1 - a0) % two_pi)[:, None]
+    t0 = (b0[None, :] - a0[:, None]) % two_pi
+    t1 = (b1[None, :] - a0[:, None]) % two_pi
+
+    def on_ray(t: FloatArray) -> NDArray[np.bool_]:
+        return np.asarray((t < tol) | (np.abs(t - span) < tol) | (t > two_pi - tol))
+
+    return np.asarray((span >= tol) & ~on_ray(t0) & ~on_ray(t1) & ((t0 < span) != (t1 < span)))
+
+
 def _interleave_many(a: tuple[float, float], b0: FloatArray, b1: FloatArray) -> NDArray[np.bool_]:
     """:func:`_interleave` of one pair of bearings against many."""
     two_pi = 2 * np.pi
@@ -293,46 +308,46 @@ class Routes:
             return out
         # every distinct leg is tested once, against every route at once
         leg_id: dict[tuple[int, int], int] = {}
-        starts, ends, seg_leg = [], [], []
-        for _, legs in cands:
+        polys: list[FloatArray] = []
+        ent_c: list[int] = []  # one entry per (candidate, leg)
+        ent_l: list[int] = []
+        for c, (_, legs) in enumerate(cands):
             for a, b in legs:
                 key = (a, b) if a <= b else (b, a)
-                if key in leg_id:
-                    continue
-                leg_id[key] = len(leg_id)
-                p = self.table.path(*key)
-                if p.shape[0] >= 2:
-                    starts.append(p[:-1])
-                    ends.append(p[1:])
-                    seg_leg.append(np.full(p.shape[0] - 1, leg_id[key], dtype=np.intp))
-        if starts:
-            a0, a1, lown = np.vstack(starts), np.vstack(ends), np.concatenate(seg_leg)
+                k = leg_id.get(key)
+                if k is None:
+                    k = leg_id[key] = len(polys)
+                    polys.append(self.table.path(*key))
+                ent_c.append(c)
+                ent_l.append(k)
+        if polys:
+            sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
+            pts = np.concatenate(polys)
+            last = np.cumsum(sizes) - 1
+            start = np.ones(pts.shape[0], dtype=bool)
+            start[last] = False
+            a0, a1 = pts[start], pts[1:][start[:-1]]
+            lown = np.repeat(np.arange(len(polys)), sizes - 1)
             b0, b1, rown = self._all_segments()
             ki, mi = crossing_pairs(a0, a1, b0, b1, self.vertical)
-            hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
-            hits[ki, rown[mi]] = True
             if ki.size:
-                # a leg segment counts when it crosses some route other than the candidate's
+                hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
+                hits[ki, rown[mi]] = True
+                # a leg segment counts when it crosses some route other than the candidate's:
+                # per leg and UAV h, how many of its segments cross a route other than h
                 n_own = hits.sum(axis=1)
-                order = np.argsort(lown, kind="stable")
-                first = np.searchsorted(lown[order], np.arange(len(leg_id)))
-                size = np.bincount(lown, minlength=len(leg_id))
-                cid, sid = [], []
-                for c, (_, legs) in enumerate(cands):
-                    for a, b in legs:
-                        k = leg_id[(a, b) if a <= b else (b, a)]
-                        if size[k]:
-                            sid.append(order[first[k] : first[k] + size[k]])
-                            cid.append(np.full(size[k], c, dtype=np.intp))
-                if sid:
-                    cc, ss = np.concatenate(cid), np.concatenate(sid)
-                    uav_of = np.array([h for h, _ in cands], dtype=np.intp)
-                    val = (n_own[ss] - hits[ss, uav_of[cc]]) > 0
-                    out += np.bincount(cc, weights=val, minlength=len(cands)).astype(np.intp)
+                other = (n_own[:, None] - hits) > 0
+                per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
+                np.add.at(per_leg, lown, other)
+                cc = np.asarray(ent_c, dtype=np.intp)
+                uav_of = np.array([h for h, _ in cands], dtype=np.intp)
+                out += np.bincount(cc, weights=per_leg[np.asarray(ent_l), uav_of[cc]],
+                                   minlength=len(cands)).astype(np.intp)
         touch = [c for c, (_, legs) in enumerate(cands)
                  if legs and (legs[0][0] == 0 or legs[-1][1] == 0)]
         if touch:
             out_b, in_b, live = self._route_bearings()
+            rows, mine_o, mine_i = [], [], []
             for c in touch:
                 h, legs = cands[c]
                 r = self.routes[h]
@@ -341,9 +356,15 @@ class Routes:
                 mine = self.depot_angles([0, out_pt, in_pt, 0])
                 if mine is None:
                     continue
-                hit = _interleave_many(mine, out_b, in_b) & live
-                hit[h] = False
-                out[c] += int(hit.sum())
+                rows.append(c)
+                mine_o.append(mine[0])
+                mine_i.append(mine[1])
+            if rows:
+                hit = _interleave_rows(np.array(mine_o), np.array(mine_i), out_b, in_b) & live
+                rc = np.asarray(rows, dtype=np.intp)
+                uav = np.array([cands[c][0] for c in rows], dtype=np.intp)
+                hit[np.arange(rc.size), uav] = False
+                out[rc] += hit.sum(axis=1)
         return out
 
     def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:

@@ -62,7 +62,6 @@ class Blockers:
         kind = [BLOCK_ZONE if z else BLOCK_SOLID for z in field.is_zone]
         zindex = {z: i for i, z in enumerate(zone_ids)}
         zone = [zindex.get(z, -1) if z is not None else -1 for z in field.zone_ids]
-        n_field = len(polys)
         inner: list[Polygon] = []
         for p, zid in zip(field.prisms, field.zone_ids, strict=True):
             if zid is None or not p.has_targets:
@@ -86,7 +85,7 @@ class Blockers:
             kind=np.array(kind, dtype=np.int8),
             zone=np.array(zone, dtype=np.intp),
             zone_ids=zone_ids,
-            index=SegmentIndex(list(arr[:n_field])),
+            index=field.index,  # the same shrunk footprints: share the field's index
         )
 
     def __len__(self) -> int:

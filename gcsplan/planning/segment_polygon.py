@@ -1,0 +1,133 @@
+"""Exact, vectorised tests of closed 2D segments against closed polygons.
+
+The obstacle and visibility queries ask, for thousands of (segment, polygon)
+pairs at once, whether the closed segment meets the closed polygon. GEOS answers
+that exactly (robust orientation predicates), but one call per batch still costs
+a linestring per segment and a prepared-geometry walk per pair. Here the same
+question is answered with numpy over every ring edge of the pair's polygon:
+
+- the segment meets the polygon if it meets one of its ring edges (two closed
+  segments meet when each one's ends lie on opposite sides of the other's line),
+  or if it lies wholly inside, which a crossing-number test of its first end
+  decides (holes count as rings, so even-odd parity handles them);
+- every orientation is a 2x2 determinant in floating point, whose rounding error
+  is far below ``1e-12 * s**2`` (``s`` the largest coordinate magnitude, metres,
+  plus one). Only signs beyond that bound are trusted; a pair with any decisive
+  determinant inside the bound (a touching, collinear or grazing configuration)
+  is *undecided* and goes back to GEOS.
+
+The answers are therefore exactly those of ``shapely.intersects``, only faster
+where the configuration is not degenerate, which is nearly always.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+__all__ = ["PolygonEdges"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+
+_REL = 1e-12
+"""Determinants within ``_REL * s**2`` of zero are undecided (see the module docstring)."""
+
+
+class PolygonEdges:
+    """Every ring edge of a list of polygons, packed for vectorised segment tests.
+
+    Parameters
+    ----------
+    polygons : sequence of shapely geometries
+        Polygons or multipolygons (ENU m); ``None`` or empty ones have no edges and
+        are never met.
+    """
+
+    def __init__(self, polygons: Sequence[object]) -> None:
+        self.polygons = np.array(list(polygons), dtype=object)
+        starts: list[FloatArray] = []
+        ends: list[FloatArray] = []
+        count = np.zeros(len(self.polygons), dtype=np.intp)
+        for k, g in enumerate(self.polygons):
+            if g is None or shapely.is_empty(g):
+                continue
+            for part in shapely.get_parts(g):
+                for ring in shapely.get_rings(part):
+                    c = shapely.get_coordinates(ring)
+                    if c.shape[0] < 2:
+                        continue
+                    starts.append(c[:-1])
+                    ends.append(c[1:])
+                    count[k] += c.shape[0] - 1
+        self.e0 = np.vstack(starts) if starts else np.zeros((0, 2))
+        self.e1 = np.vstack(ends) if ends else np.zeros((0, 2))
+        self.count = count
+        self.first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.intp)
+
+    def meets(self, a: FloatArray, b: FloatArray, k: IntArray) -> BoolArray:
+        """Whether the closed segment ``a[i] -> b[i]`` meets the closed polygon ``k[i]``.
+
+        Exactly ``shapely.intersects(polygons[k], LineString([a, b]))``: decided with
+        numpy where the configuration is clear, by GEOS where it is not.
+        """
+        n = int(k.shape[0])
+        out = np.zeros(n, dtype=bool)
+        if n == 0:
+            return out
+        hit, unsure = self._decide(a, b, k)
+        out[hit] = True
+        if unsure.any():
+            u = np.flatnonzero(unsure)
+            lines = shapely.linestrings(np.stack([a[u], b[u]], axis=1))
+            out[u] = shapely.intersects(self.polygons[k[u]], lines)
+        return out
+
+    def _decide(self, a: FloatArray, b: FloatArray, k: IntArray) -> tuple[BoolArray, BoolArray]:
+        """(certainly meets, undecided) per pair."""
+        n = int(k.shape[0])
+        cnt = self.count[k]
+        rows = int(cnt.sum())
+        if rows == 0:
+            return np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        pair = np.repeat(np.arange(n), cnt)
+        start = np.cumsum(cnt) - cnt
+        edge = np.arange(rows) + np.repeat(self.first[k] - start, cnt)
+        ax, ay = a[pair, 0], a[pair, 1]
+        bx, by = b[pair, 0], b[pair, 1]
+        cx, cy = self.e0[edge, 0], self.e0[edge, 1]
+        dx, dy = self.e1[edge, 0], self.e1[edge, 1]
+        s = np.maximum.reduce([np.abs(ax), np.abs(ay), np.abs(bx), np.abs(by),
+                               np.abs(cx), np.abs(cy), np.abs(dx), np.abs(dy)]) + 1.0
+        tol = _REL * s * s
+        ux, uy = bx - ax, by - ay
+        vx, vy = dx - cx, dy - cy
+        o1 = ux * (cy - ay) - uy * (cx - ax)
+        o2 = ux * (dy - ay) - uy * (dx - ax)
+        o3 = vx * (ay - cy) - vy * (ax - cx)
+        o4 = vx * (by - cy) - vy * (bx - cx)
+        # exact comparisons: strictly disjoint boxes cannot meet
+        boxes = (
+            (np.maximum(ax, bx) >= np.minimum(cx, dx))
+            & (np.maximum(cx, dx) >= np.minimum(ax, bx))
+            & (np.maximum(ay, by) >= np.minimum(cy, dy))
+            & (np.maximum(cy, dy) >= np.minimum(ay, by))
+        )
+        small = (np.abs(o1) <= tol) | (np.abs(o2) <= tol) | (np.abs(o3) <= tol) | (
+            np.abs(o4) <= tol
+        )
+        near = boxes & small
+        cross = boxes & ~small & ((o1 > 0) != (o2 > 0)) & ((o3 > 0) != (o4 > 0))
+        # crossing number of the first end (ray towards +x, half-open in y)
+        straddle = (cy > ay) != (dy > ay)
+        unsure_pip = straddle & (np.abs(o3) <= tol)
+        flip = straddle & ((o3 > 0) == (dy > cy))
+        hit = np.bincount(pair, weights=cross, minlength=n) > 0
+        unsure = np.bincount(pair, weights=near | unsure_pip, minlength=n) > 0
+        odd = (np.bincount(pair, weights=flip, minlength=n).astype(np.intp) % 2) == 1
+        certain_hit = hit | (~unsure & odd)
+        return certain_hit, ~hit & unsure

@@ -159,3 +159,28 @@ def test_fleet_upload_to_simulated_vehicles():
             assert equal_on_wire(list(v.store.items(0)), list(plan.mission))
             assert equal_on_wire(list(v.store.items(1)), list(plan.fence))
         assert "uav6  fence verify 4/4" in stream.getvalue()
+
+
+@pytest.mark.parametrize(("flavour", "verified"), [("ardupilot", True), ("px4", False)])
+def test_arducopter_storage_verifies_only_on_an_ardupilot_vehicle(flavour, verified):
+    """A vehicle that keeps holds as whole seconds and drops acceptance radii (ArduCopter's
+    storage) verifies when its HEARTBEAT says ArduPilot, and is a mismatch for any other."""
+    from dataclasses import replace
+
+    from mission_export.autopilot.flavours import get_flavour
+    from mission_export.stored import ardupilot_stored
+
+    store = replace(get_flavour(flavour).store, param_storage="ardupilot")
+    items = mission(15, seed=4)
+    assert any(ardupilot_stored(it) != it for it in items)
+    with Fleet.launch(1, VehicleParams(flavour=flavour, store=store), speedup=SPEEDUP) as fleet:
+        vehicle = fleet.vehicles[0]
+        conn, client = client_for(fleet, vehicle, params=TransferParams(attempts=1))
+        with conn:
+            if verified:
+                client.upload_verified(items)
+            else:
+                with pytest.raises(UploadFailed, match="differ|param"):
+                    client.upload_verified(items)
+        kept = list(vehicle.store.items(0))
+        assert equal_on_wire(kept, [ardupilot_stored(it) for it in items])

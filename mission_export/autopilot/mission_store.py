@@ -30,6 +30,7 @@ from gcsplan.errors import ParameterError, check_option
 
 from ..items import MissionItem, MissionType
 from ..link.mav import mavlink
+from ..stored import ardupilot_stored
 from .items_check import check_item, item_from_message, item_to_message, plan_id
 
 __all__ = ["STORAGE_BEHAVIOURS", "MissionStore", "StoreParams"]
@@ -75,6 +76,9 @@ class StoreParams:
         or ``"float"`` (MISSION_ITEM, as PX4 and ArduPilot do).
     clear_while_active : bool
         Whether MISSION_CLEAR_ALL is accepted while the mission runs (ArduPilot: no).
+    param_storage : str
+        ``"exact"`` (every field kept as received, like PX4) or ``"ardupilot"`` (mission items
+        kept as ArduCopter's storage keeps them: :func:`mission_export.stored.ardupilot_stored`).
     """
 
     storage: str = "atomic"
@@ -87,9 +91,11 @@ class StoreParams:
     legacy_requests: bool = False
     legacy_reply: str = "int"
     clear_while_active: bool = True
+    param_storage: str = "exact"
 
     def __post_init__(self) -> None:
         check_option("storage", self.storage, STORAGE_BEHAVIOURS)
+        check_option("param_storage", self.param_storage, ("exact", "ardupilot"))
         check_option("out_of_sequence", self.out_of_sequence, ("ignore", "nack"))
         check_option("legacy_reply", self.legacy_reply, ("int", "float"))
         if not isinstance(self.max_items, int) or not 0 < self.max_items <= 65535:
@@ -342,6 +348,8 @@ class MissionStore:
             return
         up.last_rx = now
         up.expected += 1
+        if self.params.param_storage == "ardupilot" and mtype == MissionType.MISSION:
+            item = ardupilot_stored(item)
         if self.params.storage == "in-place":
             lst = list(self._lists[mtype])
             if seq < len(lst):

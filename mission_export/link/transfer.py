@@ -38,7 +38,7 @@ from .results import (
     mission_type_name,
 )
 from .upload import UploadMachine
-from .verify import ALT_TOLERANCE_M, compare_items
+from .verify import ALT_TOLERANCE_M, ardupilot_stored, compare_items
 
 __all__ = [
     "Link",
@@ -523,6 +523,14 @@ class MissionClient:
 
     # -- verified upload ----------------------------------------------------------------------
 
+    def _storage(self) -> Callable[[MissionItem], MissionItem] | None:
+        """The storage model of an ArduPilot vehicle (by its HEARTBEAT), else None."""
+        vehicles = getattr(getattr(self.link, "connection", None), "vehicles", None) or {}
+        info = vehicles.get(self.link.target_system)
+        if info is not None and info.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            return ardupilot_stored
+        return None
+
     def upload_verified(
         self,
         items: Sequence[MissionItem],
@@ -552,7 +560,9 @@ class MissionClient:
                             f"{name} ACK not heard (attempt {attempt}); verified by read-back"
                         )
                     got = self._verify_download(mission_type, progress, f"{name} verify", notes)
-                    diff = compare_items(items, got, p.alt_tolerance, skip_first=skip)
+                    diff = compare_items(
+                        items, got, p.alt_tolerance, skip_first=skip, stored=self._storage()
+                    )
                     if diff is not None:
                         raise MissionMismatch(self.link.name, mission_type, diff)
                     return VerifiedUpload(

@@ -4,18 +4,23 @@ What must match, per item in order: command, frame, autocontinue, param1..param4
 they travel as; NaN equals NaN, since NaN means "no change" for many commands), x and y exactly
 (degE7 integers), and z within ``alt_tolerance`` (1 cm by default). ``current`` is not compared:
 on download it marks the vehicle's current item, not what was uploaded.
+
+A vehicle may store less than it was sent (:mod:`mission_export.stored`):
+``compare_items(..., stored=ardupilot_stored)`` accepts an item read back either exactly as sent
+or exactly as ArduPilot stores it, and nothing else.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..items import MissionItem
+from ..stored import ardupilot_stored
 
-__all__ = ["ALT_TOLERANCE_M", "compare_items"]
+__all__ = ["ALT_TOLERANCE_M", "ardupilot_stored", "compare_items"]
 
 #: Largest altitude difference accepted between sent and read-back items, metres.
 ALT_TOLERANCE_M = 0.01
@@ -41,6 +46,7 @@ def compare_items(
     got: Sequence[MissionItem],
     alt_tolerance: float = ALT_TOLERANCE_M,
     skip_first: bool = False,
+    stored: Callable[[MissionItem], MissionItem] | None = None,
 ) -> str | None:
     """Describe the first difference between two item lists, or return None if they match.
 
@@ -52,6 +58,9 @@ def compare_items(
         Largest accepted ``|z_sent - z_got|``, metres.
     skip_first : bool
         Do not compare item 0 (ArduPilot keeps its home position there and returns that).
+    stored : callable, optional
+        The vehicle's storage model (e.g. :func:`ardupilot_stored`): an item read back equal to
+        ``stored(sent_item)`` matches too.
 
     Returns
     -------
@@ -72,6 +81,11 @@ def compare_items(
     za, zb = fa[:, 4].astype(np.float64), fb[:, 4].astype(np.float64)
     z_bad = ~(np.abs(za - zb) <= alt_tolerance)
     bad = int_bad.any(axis=1) | param_bad.any(axis=1) | z_bad
+    if stored is not None and bad.any():
+        ps = _floats([stored(it) for it in a])[:, :4]
+        as_stored = ((ps == pb) | (np.isnan(ps) & np.isnan(pb))).all(axis=1)
+        param_bad &= ~as_stored[:, None]
+        bad = int_bad.any(axis=1) | param_bad.any(axis=1) | z_bad
     if not bad.any():
         return None
     k = int(np.flatnonzero(bad)[0])

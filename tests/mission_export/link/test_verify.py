@@ -96,3 +96,40 @@ def test_skip_first_ignores_only_item_zero():
     assert compare_items(sent, got, skip_first=True) is None
     got[2] = replace(got[2], y=got[2].y + 5)
     assert compare_items(sent, got, skip_first=True).startswith("item 2 y:")
+
+
+def _waypoint(seq: int, hold: float, radius: float) -> MissionItem:
+    return MissionItem(
+        seq=seq, frame=3, command=16, param1=hold, param2=radius, x=601700000, y=249398000, z=20.0
+    )
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_ardupilot_storage_model_accepts_what_arducopter_keeps_and_nothing_else(seed):
+    """Holds truncated to whole seconds and radii dropped match under the ArduPilot model only;
+    any other change (a second less, a moved point, a changed speed) is still a mismatch."""
+    from mission_export.items import MavCmd
+    from mission_export.stored import ardupilot_stored
+
+    rng = np.random.default_rng(seed)
+    sent = [_waypoint(i, float(rng.uniform(0, 60)), float(rng.uniform(0.1, 2))) for i in range(8)]
+    sent.append(
+        MissionItem(seq=8, frame=2, command=int(MavCmd.DO_CHANGE_SPEED), param1=1, param2=4.25,
+                    param3=-1)
+    )
+    kept = [
+        replace(it, param1=float(int(it.param1)), param2=0.0) if it.command == 16 else it
+        for it in sent
+    ]
+    assert compare_items(sent, kept) is not None  # the exact comparison sees the difference
+    assert compare_items(sent, kept, stored=ardupilot_stored) is None
+    k = int(rng.integers(0, 8))
+    short = list(kept)
+    short[k] = replace(kept[k], param1=kept[k].param1 - 1)
+    assert f"item {k} param1" in compare_items(sent, short, stored=ardupilot_stored)
+    moved = list(kept)
+    moved[k] = replace(kept[k], x=kept[k].x + 1)
+    assert f"item {k} x" in compare_items(sent, moved, stored=ardupilot_stored)
+    slow = list(kept)
+    slow[8] = replace(kept[8], param2=4.0)
+    assert "item 8 param2" in compare_items(sent, slow, stored=ardupilot_stored)

@@ -127,9 +127,13 @@ def run(args: argparse.Namespace) -> int:
     vehicle = Vehicle(params, ScaledClock(args.speedup), args.listen)
     runner = VehicleRunner([vehicle])
     previous = signal.signal(signal.SIGTERM, _interrupt)
+    if vehicle.kind == "udpout":  # sending to a ground station from an OS-chosen port
+        where = f"udpout to {args.listen.split(':', 1)[1]} (from port {vehicle.port})"
+    else:
+        where = f"udpin:{vehicle.host}:{vehicle.port}"
     print(
-        f"gcsplan autopilot: {params.flavour} vehicle sysid {params.sysid} on "
-        f"{vehicle.kind}:{vehicle.host}:{vehicle.port}, speedup {args.speedup:g}"
+        f"gcsplan autopilot: {params.flavour} vehicle sysid {params.sysid} on {where}, "
+        f"speedup {args.speedup:g}"
         f"{', signed' if key is not None else ''}; Ctrl-C stops",
         flush=True,
     )

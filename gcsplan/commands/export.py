@@ -16,8 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "export",
         help="write QGroundControl, Mission Planner, setpoint and manifest files for a fleet",
         description="Export a plan into one folder: per UAV a QGroundControl .plan, a Mission "
-        "Planner .waypoints and a setpoints CSV; fleet.json (manifest with planned times) and "
-        "routes.geojson. The folder is written under a temporary name and renamed at the end.",
+        "Planner .waypoints and a setpoints CSV; fleet.json (manifest with planned times), "
+        "routes.geojson and plan.json (the plan exported, which gcsplan simulate checks the "
+        "flight against). The folder is written under a temporary name and renamed at the end.",
     )
     p.add_argument(
         "source",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -16,9 +17,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="plan routes, son/father roles and the synchronised schedule",
         description="Plan a scenario: obstacle-free edge costs, target assignment with sons "
         "and fathers for the GNSS-challenging zones, and the timing that makes son and "
-        "fathers enter and leave each zone together (Causa & Fasano 2018, Sections 3-5). "
-        "Prints a table per UAV, the zone table (the paper's Table 1), the mission time and "
-        "the compute time of each stage.",
+        "fathers enter and leave each zone together, then a minimum-snap trajectory per UAV "
+        "within the speed and acceleration limits, clear of obstacles and of the other UAVs "
+        "(Causa & Fasano 2018, Sections 3-6). Prints a table per UAV, the zone table (the "
+        "paper's Table 1), the mission time, the trajectories' largest speed and acceleration, "
+        "the minimum separation and the compute time of each stage.",
     )
     p.add_argument(
         "dir",
@@ -99,16 +102,19 @@ def _derive_zones(scenario: Any, when: str | None, coop: str) -> Any:
     from ..gnss.geojson import derived_ids, features_path
     from ..gnss.regions import ZoneParams
     from ..gnss.timeutil import parse_utc
-    from ..gnss.zones import derive_zones
+    from ..gnss.zones import analyse
 
     if not when:
         raise GnssError("--derive-zones needs --time (e.g. 2026-06-01T10:00:00Z)")
-    return derive_zones(
+    analysis = analyse(
         scenario,
         parse_utc(when),
         zones=ZoneParams(coop=coop),
         replace_ids=derived_ids(features_path(scenario)),
     )
+    for line in analysis.warnings:
+        print(f"gcsplan: warning: {line}", file=sys.stderr)
+    return analysis.scenario
 
 
 def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[bool]) -> str:
@@ -128,6 +134,8 @@ def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequenc
 
 def format_plan(plan: Any) -> str:
     """The text report of a FleetPlan: UAV table, zone table, mission time, stage timings."""
+    from gcsplan.planning.summary import required_separation
+
     s = plan.scenario
     roles: dict[int, list[str]] = {u.id: [] for u in plan.uavs}
     for z in plan.zones:
@@ -170,10 +178,10 @@ def format_plan(plan: Any) -> str:
             for u in flown
         ]
         lines.append(_table(("UAV", "Max speed m/s", "Limit", "Max accel m/s2", "Limit",
-                             "Repair vertices"), frows, (True,) * 6))
+                             "Added vertices"), frows, (True,) * 6))
         if plan.min_separation is not None:
             lines.append(f"Minimum separation between UAVs: {plan.min_separation:.2f} m "
-                         f"(safety margin {s.safety_margin:g} m)")
+                         f"(required {required_separation(plan):g} m)")
         for w in plan.metrics.get("warnings", []):
             lines.append(f"warning: {w}")
     lines.append("")

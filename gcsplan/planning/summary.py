@@ -6,12 +6,12 @@ from typing import TYPE_CHECKING
 
 from shapely.geometry import Polygon
 
-from .model import ObstacleSummary, ScenarioSummary, ZoneSummary
+from .model import FleetPlan, ObstacleSummary, ScenarioSummary, ZoneSummary
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
 
-__all__ = ["summarise"]
+__all__ = ["required_separation", "summarise"]
 
 Ring = tuple[tuple[float, float], ...]
 
@@ -76,3 +76,11 @@ def summarise(scenario: Scenario) -> ScenarioSummary:
         safety_margin=float(scenario.planning.safety_margin),
         attribution=scenario.attribution,
     )
+
+
+def required_separation(plan: FleetPlan) -> float:
+    """The separation (m) the plan was made to keep: its ``min_separation`` parameter, or the
+    safety margin for a plan made before that parameter existed."""
+    sep = plan.metrics.get("separation") if isinstance(plan.metrics, dict) else None
+    value = sep.get("required") if isinstance(sep, dict) else None
+    return float(value) if value is not None else float(plan.scenario.safety_margin)

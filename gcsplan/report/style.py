@@ -132,12 +132,16 @@ def new_figure(width: float, height: float) -> Any:
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 130) -> Path:
-    """Write ``fig`` as a PNG at ``path`` atomically (temporary name, then rename)."""
+    """Write ``fig`` as a PNG at ``path`` atomically (temporary name, then rename), readable
+    like any file the user creates (the temporary file's private mode is not kept)."""
     target = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

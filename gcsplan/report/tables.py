@@ -160,8 +160,8 @@ def limits_table(limits: Sequence[UavLimits]) -> str:
     return markdown_table(headers, rows, "rrrrrl")
 
 
-def separation_text(sep: Separation | None, margin: float) -> str:
-    """One sentence on the closest approach of two UAVs against the safety margin."""
+def separation_text(sep: Separation | None, required: float) -> str:
+    """One sentence on the closest approach of two UAVs against the required separation."""
     if sep is None:
         return "Only one UAV: no separation to report."
     parts = []
@@ -171,8 +171,8 @@ def separation_text(sep: Separation | None, margin: float) -> str:
         parts.append(f"t = {sep.time:.1f} s")
     detail = f" ({', '.join(parts)})" if parts else ""
     how = "planner's check" if sep.source == "plan" else "sampled every 0.1 s on the waypoint legs"
-    verdict = "at least" if sep.distance >= margin else "**below**"
+    verdict = "at least" if sep.distance >= required - 1e-9 else "**below**"
     return (
         f"Minimum separation between any two UAVs: **{sep.distance:.2f} m**{detail}, "
-        f"{verdict} the safety margin of {margin:g} m ({how})."
+        f"{verdict} the required {required:g} m ({how})."
     )

@@ -20,6 +20,7 @@ from typing import Any
 from .. import __version__
 from ..errors import ExportError
 from ..planning.model import FleetPlan
+from ..planning.summary import required_separation
 from .analysis import check_limits, min_separation
 from .figures import top_view
 from .speedplot import speed_plot
@@ -98,7 +99,8 @@ def render_markdown(plan: FleetPlan, figures: tuple[tuple[str, str], ...] = ()) 
     bad = [lim.uav for lim in limits if not lim.ok]
     if bad:
         out += [f"**Limits exceeded by UAV {', '.join(map(str, bad))}.**", ""]
-    out += ["## Separation", "", separation_text(min_separation(plan), s.safety_margin), ""]
+    sep = separation_text(min_separation(plan), required_separation(plan))
+    out += ["## Separation", "", sep, ""]
     warnings = plan.metrics.get("warnings") if isinstance(plan.metrics, dict) else None
     if warnings:
         out += ["Planner warnings:", "", *[f"- {w}" for w in warnings], ""]

@@ -71,7 +71,10 @@ def format_check(check: FlightCheck, attribution: str | None = None) -> str:
             rows,
         )
         lines.append("")
-    lines.append("Per UAV: targets in order, closest approach to an obstacle, speed, landing")
+    lines.append(
+        "Per UAV: targets reached in order (miss m: the worst closest approach to one), "
+        "clearance to the inflated obstacles, speed, landing"
+    )
     rows = []
     for o, s, land in zip(check.obstacles, check.speeds, check.landings, strict=True):
         mine = [t for t in check.targets if t.uav == o.uav]
@@ -103,7 +106,7 @@ def format_check(check: FlightCheck, attribution: str | None = None) -> str:
         [
             "uav",
             "targets",
-            "closest m",
+            "miss m",
             "clearance m",
             "speed m/s",
             "in zone m/s",

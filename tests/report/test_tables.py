@@ -92,7 +92,8 @@ def test_limits_table_marks_an_exceeded_limit(plan_factory):
     ],
 )
 def test_separation_sentence(sep, margin, expect):
-    """The sentence gives the distance, the pair when known, and the verdict against the margin."""
+    """The sentence gives the distance, the pair when known, and the verdict against the
+    required separation."""
     text = separation_text(sep, margin)
     for part in expect:
         assert part in text

@@ -39,6 +39,19 @@ def test_report_folder_holds_markdown_and_every_figure(plan_factory, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
+def test_report_files_are_readable_as_the_umask_allows(plan_factory, tmp_path):
+    """Under umask 022 every figure and report.md is readable by others (not left 0600)."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        write_report(plan_factory(2, 0), tmp_path / "rep", dpi=60)
+    finally:
+        os.umask(old)
+    for f in (tmp_path / "rep").iterdir():
+        assert f.stat().st_mode & 0o777 == 0o644, f.name
+
+
 def test_non_report_folder_is_refused_and_left_alone(plan_factory, tmp_path):
     """A folder with other files is not replaced (unless forced) and keeps its contents."""
     out = tmp_path / "busy"

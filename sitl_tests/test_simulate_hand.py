@@ -109,3 +109,24 @@ def test_telemetry_matches_the_vehicles_truth(tmp_path: Path) -> None:
         # At most one physics step of motion (the boot estimate's lag) plus degE7 rounding.
         assert np.all(gap <= 0.05 * speed + 0.03), float(gap.max())
         assert len(track) > 0.5 * inputs.plan.uav(uav).flight_time  # >= 0.5 samples per s
+
+
+def test_time_of_day_delays_release_the_zone_team_at_its_utc_second(tmp_path: Path) -> None:
+    """An ArduPilot export with --sync delays flies on simulated vehicles whose UTC runs up to
+    the export's mission_start_utc: the zone team waits at its NAV_DELAYs, is released at the
+    planned UTC second (entries within the rounding and the sync margin) and lands."""
+    from datetime import UTC, datetime
+
+    plan = _hand_plan(3)
+    out = tmp_path / "delays"
+    start = datetime(2026, 6, 1, 10, 0, 0, tzinfo=UTC)
+    sampling = SamplingParams(firmware="ardupilot", sync="delays", start_utc=start)
+    export_fleet(plan, out, ExportParams(sampling=sampling, rate=1.0))
+    result = simulate(out, params=SimParams(speedup=50.0, status_interval=0.0), out=None)
+    assert result.not_done == ()
+    assert abs(result.start_utc - start.timestamp()) < 0.5
+    for row in result.check.zones:
+        assert row.ok, row.describe()
+        # released at the entry's whole UTC second, arrived by the sync margin before it
+        assert -3.5 <= row.flown_in - row.planned_in <= 1.0, row.describe()
+    assert all(landing.ok for landing in result.check.landings)

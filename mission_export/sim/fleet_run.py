@@ -24,6 +24,7 @@ import sys
 import time as _time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
+from datetime import datetime
 from typing import TextIO
 
 from gcsplan.errors import LinkError, ParameterError
@@ -42,6 +43,18 @@ from .telemetry import TelemetryRecorder, Track
 __all__ = ["SimFleet", "SimParams", "vehicle_params"]
 
 _POLL_S = 0.002  # real seconds between polls of several exchanges
+
+
+#: Simulated seconds between the fleet clock's start and an export's mission_start_utc.
+SETUP_LEAD = 120.0
+
+
+def mission_start_posix(inputs: SimInputs) -> float | None:
+    """The export's ``mission_start_utc`` as POSIX seconds, or None."""
+    text = inputs.manifest.document.get("mission_start_utc")
+    if not text:
+        return None
+    return datetime.fromisoformat(str(text).replace("Z", "+00:00")).timestamp()
 
 
 class SimFleet:
@@ -70,7 +83,11 @@ class SimFleet:
             )
         self.flavour = flavour
         self.out = out
-        self.clock = WarpClock(1.0)
+        # An export with time-of-day NAV_DELAYs starts at its mission_start_utc: the fleet's
+        # UTC is set to run up to it, with SETUP_LEAD simulated seconds for the uploads.
+        self.start_at = mission_start_posix(inputs)
+        epoch = None if self.start_at is None else self.start_at - SETUP_LEAD
+        self.clock = WarpClock(1.0, epoch)
         self.start_utc: float | None = None
         self.connections: dict[int, MavConnection] = {}
         self._compids: dict[int, int] = {}
@@ -196,7 +213,19 @@ class SimFleet:
         self.clock.speedup = self.params.speedup
 
     def mark_start(self) -> float:
-        """Make now the mission time 0 (POSIX seconds on the fleet clock); returns it."""
+        """Make now the mission time 0 (POSIX seconds on the fleet clock); returns it.
+
+        For an export with a ``mission_start_utc``, first wait (on the fleet clock) until that
+        instant; a set-up that took longer than ``SETUP_LEAD`` is an error, since the vehicles
+        would wait a day at their time-of-day NAV_DELAYs."""
+        if self.start_at is not None:
+            late = self.clock.time() - self.start_at
+            if late > 0:
+                raise LinkError(
+                    f"the vehicles were ready {late:.1f} s after the export's mission_start_utc "
+                    f"(set-up longer than {SETUP_LEAD:g} simulated s)"
+                )
+            self.clock.sleep(-late)
         self.start_utc = self.clock.time()
         self.progress.start(self.start_utc)
         return self.start_utc

@@ -98,6 +98,7 @@ class EdgeTable:
         self._groups: list[_Group] = []
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
+        self._searches: tuple[tuple[int, int], dict[bytes, dict[int, Any]]] | None = None
         self._xy_cache: FloatArray | None = None
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
@@ -293,22 +294,87 @@ class EdgeTable:
             blocked_all = red & has[None, :]
         else:
             blocked_all = np.zeros((keys.shape[0], n_e), dtype=bool)
+        # searches are cached per graph (blocked-edge mask) and source until points are
+        # added: two active sets often block the same edges, and climb-first and gradient
+        # paths share sources (each source's search is independent of the others')
+        skey = (n_nodes, len(self._point_edges))
+        if self._searches is None or self._searches[0] != skey:
+            self._searches = (skey, {})
+        done = self._searches[1]
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(keys.shape[0] + 1))
+        plan = []  # per group: members, source ends, other ends, sources, graph key
+        need: dict[bytes, tuple[int, list[int]]] = {}  # graph key -> (group, new sources)
         for g in range(keys.shape[0]):
-            members = np.flatnonzero(inverse == g)
-            data = np.where(blocked_all[g], np.inf, w)[edge_of]
-            graph = csr_matrix((data, indices, indptr), shape=(n_nodes, n_nodes))
+            members = order[bounds[g] : bounds[g + 1]]
             a_, b_ = i[members], j[members]
             ua, ub = np.unique(a_), np.unique(b_)
             if ub.size < ua.size:
                 a_, b_, ua = b_, a_, ub
-            dist, pred = dijkstra(graph, directed=True, indices=ua + c, return_predecessors=True)
-            rowmap = {int(s_): r for r, s_ in enumerate(ua)}
+            gkey = blocked_all[g].tobytes()
+            rows = done.setdefault(gkey, {})
+            src_list = ua.tolist()
+            todo = need.setdefault(gkey, (g, []))[1]
+            for s_ in src_list:
+                if s_ not in rows and s_ not in todo:
+                    todo.append(s_)
+            plan.append((members, a_, b_, ua, src_list, gkey))
+        self._search(need, blocked_all, w, edge_of, indptr, indices, n_nodes, c, done)
+        for members, a_, b_, ua, src_list, gkey in plan:
+            rows = done[gkey]
+            dist = np.stack([rows[s_][0] for s_ in src_list])
+            pred = np.stack([rows[s_][1] for s_ in src_list])
+            rowmap = {s_: r for r, s_ in enumerate(src_list)}
             self._groups.append(_Group(rowmap, pred))
             r = np.searchsorted(ua, a_)
             out[members] = dist[r, b_ + c]
             gid[members] = len(self._groups) - 1
             srcs[members] = a_
         return out, gid, srcs
+
+    @staticmethod
+    def _search(
+        need: dict[bytes, tuple[int, list[int]]],
+        blocked_all: BoolArray,
+        w: FloatArray,
+        edge_of: IntArray,
+        indptr: NDArray[np.int32],
+        indices: NDArray[np.int32],
+        n_nodes: int,
+        c: int,
+        done: dict[bytes, dict[int, Any]],
+    ) -> None:
+        """Run every pending search in one Dijkstra call and store its rows in ``done``.
+
+        The graphs of all pending groups are stacked as disjoint copies (copy ``q`` numbers
+        its nodes from ``q * n_nodes``), so each source's search runs exactly as it would
+        on its own graph (blocked edges keep an infinite weight, as in a single search),
+        but the per-call overhead is paid once.
+        """
+        jobs = [(gkey, g, todo) for gkey, (g, todo) in need.items() if todo]
+        if not jobs:
+            return
+        q = len(jobs)
+        nnz = indices.shape[0]
+        data = np.where(blocked_all[[g for _, g, _ in jobs]], np.inf, w[None, :])[:, edge_of]
+        offs = (np.arange(q) * n_nodes)[:, None]
+        big_indices = (indices[None, :] + offs).astype(np.int32).ravel()
+        big_ptr = np.concatenate([
+            (indptr[None, :-1] + (np.arange(q) * nnz)[:, None]).ravel(), [q * nnz]
+        ]).astype(np.int32)
+        graph = csr_matrix((data.ravel(), big_indices, big_ptr),
+                           shape=(q * n_nodes, q * n_nodes))
+        srcs = np.concatenate([np.asarray(todo) + c + k * n_nodes
+                               for k, (_, _, todo) in enumerate(jobs)])
+        dist, pred = dijkstra(graph, directed=True, indices=srcs, return_predecessors=True)
+        r = 0
+        for k, (gkey, _, todo) in enumerate(jobs):
+            lo, hi = k * n_nodes, (k + 1) * n_nodes
+            rows = done[gkey]
+            for s_ in todo:
+                pr = pred[r, lo:hi]
+                rows[s_] = (dist[r, lo:hi], np.where(pr >= 0, pr - lo, pr).astype(pr.dtype))
+                r += 1
 
     def _point_inside(self) -> BoolArray:
         """(points, blockers): which blockers contain each mission point in 2D (cached)."""
@@ -383,7 +449,7 @@ class EdgeTable:
         if not np.isfinite(self.lengths[a, b]):
             raise ValueError(f"no path between points {a} and {b}")
         if method == _DIRECT:
-            return np.array([p[a], p[b]])
+            return p[[a, b]]
         if method == _VIA:
             first, second = self.path(a, g), self.path(g, b)
             return _dedupe(np.vstack([first, second[1:]]))
@@ -400,14 +466,19 @@ class EdgeTable:
         nodes.reverse()
         xy = self._nodes_xy()[nodes]
         za, zb = p[src, 2], p[dst, 2]
+        k = xy.shape[0]
         if method == _GRADIENT:
-            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+            step = xy[1:] - xy[:-1]
+            s = np.zeros(k)
+            np.cumsum(np.hypot(step[:, 0], step[:, 1]), out=s[1:])
             frac = s / s[-1] if s[-1] > 0 else np.zeros_like(s)
-            poly = np.column_stack([xy, za + (zb - za) * frac])
+            poly = np.empty((k, 3))
+            poly[:, :2] = xy
+            poly[:, 2] = za + (zb - za) * frac
         else:
-            top = max(za, zb)
-            poly = np.column_stack([xy, np.full(xy.shape[0], top)])
-            poly = np.vstack([p[src], poly, p[dst]])
+            poly = np.empty((k + 2, 3))
+            poly[1:-1, :2] = xy
+            poly[1:-1, 2] = max(za, zb)
         poly[0], poly[-1] = p[src], p[dst]
         poly = _dedupe(poly)
         return poly if src == a else poly[::-1]
@@ -429,8 +500,12 @@ def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
     """Drop consecutive duplicate points (zero-length legs)."""
     if poly.shape[0] < 2:
         return poly
+    step = poly[1:] - poly[:-1]
+    moved = np.sqrt(np.add.reduce(step * step, axis=1)) > tol  # as np.linalg.norm
+    if moved.all():
+        return poly
     keep = np.ones(poly.shape[0], dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(poly, axis=0), axis=1) > tol
+    keep[1:] = moved
     out = poly[keep]
     if not keep[-1]:
         out[-1] = poly[-1]

@@ -61,6 +61,9 @@ class SeparationParams:
         Most moves accepted before giving up, >= 1.
     pad : float
         Seconds around a conflict that a move must clear, >= 0.
+    reach : int
+        Stops either side of a conflict that a re-timed span may reach back and forward
+        to where the nearest ones give no move, >= 1.
     """
 
     step: float = 0.1
@@ -68,6 +71,7 @@ class SeparationParams:
     shifts: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 13.0, 21.0, 34.0)
     max_moves: int = 200
     pad: float = 0.5
+    reach: int = 3
 
     def __post_init__(self) -> None:
         if not 0 < self.step <= 0.1:
@@ -80,6 +84,8 @@ class SeparationParams:
             raise ParameterError(f"max_moves: expected an integer >= 1, got {self.max_moves!r}")
         if not self.pad >= 0:
             raise ParameterError(f"pad: expected a value >= 0 s, got {self.pad!r}")
+        if not (isinstance(self.reach, int) and self.reach >= 1):
+            raise ParameterError(f"reach: expected an integer >= 1, got {self.reach!r}")
 
 
 @dataclass(frozen=True)
@@ -167,16 +173,20 @@ class _Fleet:
 
 
 def _candidates(
-    f: Flight, t1: float, t2: float, shifts: Sequence[float]
+    f: Flight, t1: float, t2: float, shifts: Sequence[float], reach: int = 1
 ) -> list[tuple[float, int, int, float, float]]:
-    """Moves ``(|shift|, i, j, depart, arrive)`` that pass the window [t1, t2] earlier or later."""
+    """Moves ``(|shift|, i, j, depart, arrive)`` that pass the window [t1, t2] earlier or later.
+
+    ``i`` is one of the last ``reach`` stops left before the window, ``j`` one of the first
+    ``reach`` stops reached after it (a wider span re-times more legs, each by less).
+    """
     arr, dep = f.times
     rest = np.flatnonzero(f.rest)
     before = rest[dep[rest] <= t1]
     after = rest[arr[rest] >= t2]
     holding = rest[(arr[rest] < t2) & (dep[rest] > t1)]
-    firsts = {int(before[-1])} if before.size else set()
-    lasts = {int(after[0])} if after.size else set()
+    firsts = {int(i) for i in before[-reach:]}
+    lasts = {int(j) for j in after[:reach]}
     pairs = set()
     for i in firsts:
         for j in lasts:
@@ -184,10 +194,10 @@ def _candidates(
     for h in holding.tolist():  # hovering through the conflict: arrive later, or leave earlier
         prev = rest[rest < h]
         nxt = rest[rest > h]
-        if prev.size:
-            pairs.add((int(prev[-1]), h))
-        if nxt.size:
-            pairs.add((h, int(nxt[0])))
+        for p in prev[-reach:].tolist():
+            pairs.add((int(p), h))
+        for q in nxt[:reach].tolist():
+            pairs.add((h, int(q)))
     out = []
     for i, j in sorted(pairs):
         for s in shifts:
@@ -225,7 +235,12 @@ def _trial(fleet: _Fleet, u: int, tr: Trajectory, lo: float, hi: float) -> tuple
 def _best_shift(
     fleet: _Fleet, u: int, c: Conflict, params: SeparationParams, amax: float
 ) -> _Move | None:
-    """The re-timing of UAV ``u`` that lowers its shortfall most (the smaller shift on a tie)."""
+    """The re-timing of UAV ``u`` that lowers its shortfall most (the smaller shift on a tie).
+
+    Spans from the stop just before the conflict to the stop just after it come first;
+    only where none of them helps are spans of up to ``params.reach`` stops either side
+    tried (their limits leave more room for a large shift).
+    """
     f = fleet.flights[u]
     if f is None:
         return None
@@ -236,19 +251,27 @@ def _best_shift(
     last = len(f.knots) - 1
     window = slice(c.first, c.last + 1)
     before = fleet.shortfall(u, fleet.pos[u, window], window)
-    for _, i, j, depart, arrive in _candidates(f, t1, t2, params.shifts):
-        got = retime_trajectory(f, i, j, depart, arrive, amax)
-        if got is None:
-            continue
-        tr, (_, new_arr, _) = got
-        if fleet.shortfall(u, tr.evaluate(fleet.t[window]), window) >= before:
-            continue  # does not help with this conflict
-        hi = max(arr[j], arrive) if new_arr[-1] == arr[-1] and j < last else fleet.t[-1]
-        change, new = _trial(fleet, u, tr, min(dep[i], depart), hi)
-        if change < -1e-9 * (1.0 + abs(change)) and (best is None or change < best[0] - 1e-9):
-            best = (change, new, (i, j, depart, arrive))
-            if new <= 0.0:
-                break  # the smallest shift that clears it all
+    tried: set[tuple[int, int, float, float]] = set()
+    for reach in dict.fromkeys((1, params.reach)):
+        for _, i, j, depart, arrive in _candidates(f, t1, t2, params.shifts, reach):
+            key = (i, j, depart, arrive)
+            if key in tried:
+                continue
+            tried.add(key)
+            got = retime_trajectory(f, i, j, depart, arrive, amax)
+            if got is None:
+                continue
+            tr, (_, new_arr, _) = got
+            if fleet.shortfall(u, tr.evaluate(fleet.t[window]), window) >= before:
+                continue  # does not help with this conflict
+            hi = max(arr[j], arrive) if new_arr[-1] == arr[-1] and j < last else fleet.t[-1]
+            change, new = _trial(fleet, u, tr, min(dep[i], depart), hi)
+            if change < -1e-9 * (1.0 + abs(change)) and (best is None or change < best[0] - 1e-9):
+                best = (change, new, key)
+                if new <= 0.0:
+                    break  # the smallest shift that clears it all
+        if best is not None:
+            break
     if best is None:
         return None
     flight = retime(f, *best[2], amax)

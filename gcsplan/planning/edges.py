@@ -16,7 +16,9 @@ Model of a path between points ``i`` and ``j`` (ENU m), the shortest of:
    ``z* = max(z_i, z_j)``, then a 2D path at ``z*`` around the prisms that reach it;
    length ``L + dz`` (how rooftop targets are reached);
 4. a concatenation of such paths through other mission points outside zones
-   (metric closure), so lengths obey the triangle inequality there.
+   (metric closure), so lengths obey the triangle inequality there. Points added
+   with ``via=False`` (father points: a father hovers there while others pass)
+   are never passed through on the way between two other points.
 
 Paths to and from the depot (index 0) climb or descend vertically there (take-off
 and landing), so for them only the climb-first path counts when the altitudes differ.
@@ -70,6 +72,9 @@ class EdgeTable:
         Mission points, ENU m (the depot first, then targets, by convention).
     zones : sequence of str or None
         The challenging zone each point lies in (targets of a zone), else None.
+    via : sequence of bool, optional
+        Per point, whether paths between two other points may pass through it
+        (default: every point outside a zone may).
 
     Attributes
     ----------
@@ -79,7 +84,11 @@ class EdgeTable:
     """
 
     def __init__(
-        self, field: ObstacleField, points: FloatArray, zones: Sequence[str | None]
+        self,
+        field: ObstacleField,
+        points: FloatArray,
+        zones: Sequence[str | None],
+        via: Sequence[bool] | None = None,
     ) -> None:
         self.field = field
         self.zone_ids: tuple[str, ...] = tuple(
@@ -93,6 +102,7 @@ class EdgeTable:
         self._is_comp = b.kind == BLOCK_COMPLEMENT
         self.points = np.zeros((0, 3))
         self.zone_of = np.zeros(0, dtype=np.intp)
+        self.via = np.zeros(0, dtype=bool)
         self.lengths = np.zeros((0, 0))
         self._recipe: dict[tuple[int, int], tuple[int, int, int]] = {}
         self._groups: list[_Group] = []
@@ -102,7 +112,7 @@ class EdgeTable:
         self._xy_cache: FloatArray | None = None
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
-        self.add_points(points, zones)
+        self.add_points(points, zones, via=via)
 
     # ------------------------------------------------------------------ public
     def __len__(self) -> int:
@@ -124,12 +134,14 @@ class EdgeTable:
         points: FloatArray,
         zones: Sequence[str | None] | None = None,
         partners: Sequence[int] | None = None,
+        via: Sequence[bool] | None = None,
     ) -> IntArray:
         """Append mission points and compute their paths; returns their indices.
 
         Paths go to every point, or only to ``partners`` (earlier point indices) when
         given, plus what the metric closure finds through them: the other lengths of
-        the new points then stay ``inf``.
+        the new points then stay ``inf``. ``via`` says per new point whether paths
+        between other points may pass through it (default True).
         """
         new = np.asarray(points, dtype=float).reshape(-1, 3)
         n_old, n_new = len(self), new.shape[0]
@@ -146,6 +158,10 @@ class EdgeTable:
         )
         self.points = np.vstack([self.points, new])
         self.zone_of = np.concatenate([self.zone_of, zcode])
+        vmask = np.ones(n_new, dtype=bool) if via is None else np.asarray(via, dtype=bool)
+        if vmask.shape != (n_new,):
+            raise ValueError(f"via: expected {n_new} flags, got {vmask.shape}")
+        self.via = np.concatenate([self.via, vmask])
         grown = np.full((n_old + n_new, n_old + n_new), np.inf)
         grown[:n_old, :n_old] = self.lengths
         np.fill_diagonal(grown, 0.0)
@@ -424,7 +440,8 @@ class EdgeTable:
         return u, v, w, ptr, blk
 
     def _close(self, new: IntArray) -> None:
-        """Metric closure through points outside zones, for pairs involving a new point."""
+        """Metric closure through points outside zones that may be passed through (``via``),
+        for pairs involving a new point."""
         n = len(self)
         d = self.lengths
         allowed = np.zeros((n, n), dtype=bool)
@@ -432,7 +449,7 @@ class EdgeTable:
         allowed[:, new] = True
         same = (self.zone_of[:, None] == self.zone_of[None, :]) & (self.zone_of[:, None] >= 0)
         allowed &= ~same
-        for k in np.flatnonzero(self.zone_of < 0):
+        for k in np.flatnonzero((self.zone_of < 0) & self.via):
             cand = d[:, k, None] + d[None, k, :]
             better = allowed & (cand < d - 1e-9)
             if not better.any():

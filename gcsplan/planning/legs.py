@@ -347,7 +347,9 @@ def _slot_path(routes: Routes, air: tuple[float, float, float], p: int, climb: f
             corners.append(np.asarray(top, dtype=float))
         else:
             start = air
-    k = int(table.add_points(np.asarray([start], dtype=float), partners=sorted({0, p}))[0])
+    k = int(  # nobody else's path passes over a slot
+        table.add_points(np.asarray([start], dtype=float), partners=sorted({0, p}), via=[False])[0]
+    )
     routes.info.append(PointInfo("slot"))
     if not np.isfinite(table.lengths[k, p]):
         raise PlanningError(f"launch slot at {tuple(round(c, 1) for c in air)} m: no path to "

@@ -223,6 +223,9 @@ class Retimer:
             # No room to slow down: keep the design; the next failure adds a stop instead.
             design = previous
             plan = self._plan(route, a, b, open_end, design)
+            if plan.sigma > 1.0:  # not even that: plan at the limits; the solve will tell
+                design = Design(1.0, 1.0, previous.corner)
+                plan = self._plan(route, a, b, open_end, design)
         if plan.sigma > 1.0:
             assert sol is not None
             raise limit_error(
@@ -295,31 +298,49 @@ class Retimer:
         sol: Solved,
         bad: NDArray[np.bool_],
         interval: tuple[int, int, bool],
+        q: int,
     ) -> None:
         """After a failed re-timing, stop at a flown-through waypoint of the worst leg.
 
         A flown-through waypoint couples its two legs; a stop makes each leg an exact
         ramp profile of its own. Plan corners go first, then synchronisation points
-        (whose times do not move either way).
+        (whose times do not move either way). A leg between two ramp knots of a
+        profile belongs to the nearest flown-through waypoint on either side (corners
+        close together swing as one). A stop costs time: one after which the interval
+        no longer fits its time, even planned at the limits, is not made; the next
+        worst leg is tried instead.
         """
-        a, b, _ = interval
+        a, b, open_end = interval
         lim = np.array([k.leg_limit for k in route[a:b]])
         ratio = np.maximum(sol.speed[a:b] / lim, sol.accel[a:b] / self.amax)
+        previous = self.designs.get(q, Design(self.params.speed_design, self.params.accel_design))
+        designs = (previous, Design(1.0, 1.0, previous.corner))
+
+        def free(i: int) -> bool:
+            k = route[i]
+            return k.origin == "plan" and not k.rest and k.velocity is None
+
+        tried: set[int] = set()
         for j in (a + np.argsort(-ratio))[: max(1, int(np.count_nonzero(bad[a:b])))]:
-            ends = [i for i in (int(j), int(j) + 1) if a <= i <= b]
-            free = [
-                i
-                for i in ends
-                if route[i].origin == "plan" and not route[i].rest and route[i].velocity is None
-            ]
-            free.sort(key=lambda i: route[i].sync)
-            if free:
-                i = free[0]
-                route[i] = replace(
-                    route[i], rest=True, waypoint=replace(route[i].waypoint, stop=True)
-                )
-                self.stops += 1
-                return
+            j = int(j)
+            ends = [i for i in (j, j + 1) if a <= i <= b and free(i)]
+            if not ends:
+                lo = next((i for i in range(j, a - 1, -1) if route[i].rest or free(i)), None)
+                hi = next((i for i in range(j + 1, b + 1) if route[i].rest or free(i)), None)
+                ends = [i for i in (lo, hi) if i is not None and free(i)]
+                t = 0.5 * (route[j].waypoint.departure + route[j + 1].waypoint.arrival)
+                ends.sort(key=lambda i: abs(route[i].waypoint.arrival - t))
+            ends.sort(key=lambda i: route[i].sync)  # stable: the nearer first among equals
+            for i in ends:
+                if i in tried:
+                    continue
+                tried.add(i)
+                old = route[i]
+                route[i] = replace(old, rest=True, waypoint=replace(old.waypoint, stop=True))
+                if any(self._plan(route, a, b, open_end, d).sigma <= 1.0 for d in designs):
+                    self.stops += 1
+                    return
+                route[i] = old  # no time for that stop
 
     def run(self, route: list[Knot], sol: Solved | None, bad: NDArray[np.bool_]) -> list[Knot]:
         """Re-time every violating interval and its neighbours across flown-through sync points.
@@ -333,7 +354,7 @@ class Retimer:
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
         for q in violating:
             if self.tries.get(q, 0) >= 1 and sol is not None:
-                self._stop_worst(route, sol, bad, intervals[q])
+                self._stop_worst(route, sol, bad, intervals[q], q)
         # Intervals joined by a flown-through synchronisation point share its speed: re-time
         # the whole chain they form with a violating one.
         todo = set(violating)

@@ -149,7 +149,9 @@ def stage_edges(scenario: Scenario) -> tuple[ObstacleField, EdgeTable, list[Poin
                     zone_of.append(None)
                 groups.append(idx)
             face_points[zid].append(groups)
-    table = EdgeTable(field_, np.asarray(pts, dtype=float), zone_of)
+    # nobody's path passes through a father point: a father may hover there meanwhile
+    via = [p.kind != "father" for p in info]
+    table = EdgeTable(field_, np.asarray(pts, dtype=float), zone_of, via)
     n_t = len(scenario.targets)
     reach = table.lengths[0, 1 : n_t + 1]
     for t, d in zip(scenario.targets, reach, strict=True):

@@ -179,7 +179,8 @@ def _try_points(
     before = routes.crossings([(prev, slot.point), (slot.point, nxt)], h)
     for start in range(0, len(picks), 2):  # small batches: the first pick usually does
         batch = picks[start : start + 2]
-        idx = table.add_points(np.array([c for c, _, _ in batch]), partners=[0, prev, nxt])
+        idx = table.add_points(np.array([c for c, _, _ in batch]), partners=[0, prev, nxt],
+                               via=[False] * len(batch))
         routes.info.extend(PointInfo("father", zone, routes.info[slot.point].label) for _ in idx)
         for q, (_, face, mode) in zip(idx.tolist(), batch, strict=True):
             if not (np.isfinite(table.lengths[prev, q]) and np.isfinite(table.lengths[q, nxt])):

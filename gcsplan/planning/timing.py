@@ -19,7 +19,7 @@ the zone visits). For zone c with son S and fathers F:
   the fastest flight of the stretch (stops, climbs and corners included) within
   v_cruise and max_acceleration in the smoothing stage's own speed-profile
   model; every interval between synchronisation points gets at least
-  ``margin`` (default 1.15) times it, so that the trajectory stage always has
+  ``margin`` (default 1.2) times it, so that the trajectory stage always has
   room to meet the limits with a smooth polynomial. Where a UAV cannot make the
   common entry in time, the entry moves later, for everyone;
 - *waiting*: a UAV whose eq. 7 speed would be a crawl (below ``wait_speed`` of
@@ -68,8 +68,9 @@ class TimingParams:
     ----------
     margin : float
         Every interval between synchronisation points lasts at least this many times
-        the fastest feasible flight of its path (>= 1; 1.15 leaves the smoothing stage
-        room to meet the limits).
+        the fastest feasible flight of its path (>= 1; 1.2 leaves the smoothing stage
+        room to meet the limits with its design fractions, slower corners and added
+        stops; 1.15 was too tight for about one random district mission in thirty).
     wait_speed : float
         Fraction of v_cruise/2 below which an approach to a zone is not crawled: the
         UAV flies at this fraction and waits hovering at its synchronisation point
@@ -84,7 +85,7 @@ class TimingParams:
         the corner that starts a last leg shorter than twice this), > 0.
     """
 
-    margin: float = 1.15
+    margin: float = 1.2
     wait_speed: float = 0.5
     crossing_speed: float = 0.25
     wait_offset: float = 10.0

@@ -15,7 +15,7 @@ piecewise polynomial (degree 7, segment times fixed by the schedule) that
   ``vertex``) at the profile's phase changes; an interval that still breaks a
   limit is re-timed more carefully, and a flown-through corner that keeps
   breaking one becomes a stop. The timing stage gives every interval at least
-  1.15 times its fastest feasible flight, so there is always room for this;
+  1.2 times its fastest feasible flight, so there is always room for this;
 - never enters an inflated obstacle or a zone it may not enter (more than
   ``collision_tolerance``): vertices on the straight path with eq. 10 times
   (Figure 9), then pinned tangents, then stops where legs hug an inflated wall;

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from shapely import contains_xy
 from shapely.geometry import Polygon, box
+from shapely.ops import unary_union
 
 from gcsplan.geodesy import LocalFrame
 from gcsplan.scenario.model import (
@@ -137,6 +140,37 @@ def random_city(
     )
 
 
+def district(base: Scenario, n_targets: int, uavs: int, seed: int) -> Scenario:
+    """``base`` with its zone targets kept and random targets added up to ``n_targets``:
+    uniform over the buildings' extent, 10-50 m up, outside every inflated obstacle, 5 m
+    clear of every zone's footprint, 15 m from the depot and 4 m from each other (the
+    random-target experiment of the paper's Table 4)."""
+    from gcsplan.planning.obstacles import ObstacleField
+
+    rng = np.random.default_rng(seed)
+    field = ObstacleField.from_scenario(base)
+    lo = np.min([b.footprint.bounds[:2] for b in base.obstacles], axis=0)
+    hi = np.max([b.footprint.bounds[2:] for b in base.obstacles], axis=0)
+    keep = [t for t in base.targets if t.zone]
+    taken = [np.asarray(t.position, dtype=float) for t in keep]
+    zones = unary_union([z.footprint for z in base.zones]).buffer(base.planning.safety_margin + 2)
+    depot = np.asarray(base.depot.position, dtype=float)
+    new: list[Target] = []
+    while len(keep) + len(new) < n_targets:
+        cand = np.column_stack([rng.uniform(lo[0], hi[0], 32), rng.uniform(lo[1], hi[1], 32),
+                                rng.uniform(10.0, 50.0, 32)])
+        ok = ~field.inside(cand) & ~contains_xy(zones, cand[:, 0], cand[:, 1])
+        ok &= np.hypot(*(cand[:, :2] - depot[:2]).T) >= 15.0
+        for p in cand[ok]:
+            if len(keep) + len(new) == n_targets:
+                break
+            if all(np.linalg.norm(p - q) >= 4.0 for q in taken):
+                taken.append(p)
+                new.append(Target(f"x{len(new) + 1}", (float(p[0]), float(p[1]), float(p[2]))))
+    return replace(base, name=f"{base.name}-x{n_targets}-{seed}",
+                   targets=tuple(keep + new)).with_uavs(uavs)
+
+
 @pytest.fixture
 def two_boxes() -> Scenario:
     """Two buildings between the depot and two targets, no zones."""
@@ -156,3 +190,9 @@ def scenario_factory():
 def city_factory():
     """The :func:`random_city` factory."""
     return random_city
+
+
+@pytest.fixture(scope="session")
+def district_factory():
+    """The :func:`district` factory."""
+    return district

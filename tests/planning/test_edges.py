@@ -144,3 +144,35 @@ def test_add_points_reuses_the_graph_and_matches_a_fresh_table(city_factory):
     fresh = EdgeTable(field, table.points, zones)
     for k in idx:
         assert np.allclose(table.lengths[k, : idx[0]], fresh.lengths[k, : idx[0]], atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_paths_never_pass_through_a_point_marked_not_via(seed, city_factory):
+    """A point added with via=False is no corner of any path between two other points, and
+    no length is shorter than with every point a via point (which these scenes use)."""
+    sc = city_factory(seed, n_targets=10, altitude=(12.0, 45.0) if seed % 2 else 20.0)
+    field = ObstacleField.from_scenario(sc)
+    pts = np.array([sc.depot.position] + [t.position for t in sc.targets])
+    zones = [None] + [t.zone for t in sc.targets]
+    free = [k for k in range(len(pts)) if zones[k] is None]
+    plain = EdgeTable(field, pts, zones)
+    n = len(pts)
+    # the points other paths pass through (if any), and two more at random
+    passed = {
+        k for i, j in itertools.combinations(range(n), 2) for k in free[1:]
+        if k not in (i, j)
+        and np.linalg.norm(plain.path(i, j)[1:-1] - pts[k], axis=1).min(initial=np.inf) < 1e-6
+    }
+    rng = np.random.default_rng(seed)
+    blocked = sorted(passed | {int(k) for k in rng.choice(free[1:], size=2, replace=False)})
+    via = [k not in blocked for k in range(n)]
+    table = EdgeTable(field, pts, zones, via)
+    for i, j in itertools.combinations(range(n), 2):
+        for k in blocked:
+            if k in (i, j):
+                continue
+            inner = table.path(i, j)[1:-1]
+            assert np.linalg.norm(inner - pts[k], axis=1).min(initial=np.inf) > 1e-6
+        assert table.lengths[i, j] >= plain.lengths[i, j] - 1e-9
+    with pytest.raises(ValueError, match="via"):
+        EdgeTable(field, pts, zones, via[:-1])

@@ -135,3 +135,18 @@ def test_random_cities_fly(seed, city_factory, tmp_path) -> None:
     """Seeded random cities (10-30 targets, 3-10 UAVs, zones with one or two fathers) fly."""
     sc = city_case(city_factory, seed)
     check_flyable(sc, plan_mission(sc), tmp_path)
+
+
+# Random targets in paper-synthetic's district (the paper's Table 4 experiment) with large
+# fleets, improvement on. Each of these was refused by the trajectory stage before father
+# points and slots stopped being waypoints of other UAVs' paths, re-timings could span
+# several stops, and flown-through corners packed between profile knots could become stops.
+DISTRICT = ((38, 20, 1),)
+
+
+@pytest.mark.parametrize(("targets", "uavs", "seed"), DISTRICT)
+def test_larger_district_missions_fly(targets, uavs, seed, district_factory, tmp_path) -> None:
+    """Seeded random-target district missions with 15-20 UAVs plan without refusal and
+    fly within every limit, synchronised and min_separation apart (checked densely)."""
+    sc = district_factory(load_scenario("paper-synthetic"), targets, uavs, seed)
+    check_flyable(sc, plan_mission(sc, improve=True), tmp_path)

@@ -3,11 +3,13 @@ search, and refusals that name both UAVs."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from gcsplan.errors import PlanningError
-from gcsplan.planning.deconflict import deconflict
+from gcsplan.errors import ParameterError, PlanningError
+from gcsplan.planning.deconflict import SeparationParams, deconflict
 from gcsplan.planning.knots import Knot
 from gcsplan.planning.lift import Lifter
 from gcsplan.planning.model import Waypoint
@@ -224,3 +226,50 @@ def test_an_unresolvable_meeting_names_both_uavs_the_time_and_the_place() -> Non
     fa, fb = _head_on()
     with pytest.raises(PlanningError, match=r"UAV 1 and UAV 2 come within .* at t = .* near \("):
         deconflict([1, 2], [fa, fb], [(0, 0, 0), (0, 0, 0)], 3.0, A_MAX)
+
+
+def _crossing() -> tuple[Flight, Flight]:
+    """UAV 1 serves three targets (service 1 s; the last holds 12 s) before a fixed zone
+    entry; UAV 2 crosses its line between two fixed times just as it passes x = 60 m."""
+    pts = [(0, 0, 0), (0, 0, 20), (40, 0, 20), (80, 0, 20), (120, 0, 20), (160, 0, 20)]
+    kinds = ["slot", "slot", "target", "target", "target", "entry"]
+    service = {"t2": 1.0, "t3": 1.0, "t4": 1.0}
+    fa = _flight(_knots(pts, kinds, holds={2: 1.0, 3: 1.0, 4: 12.0}, zone="z"), 1, service)
+    t = np.linspace(0.0, fa.trajectory.end_time, 20001)
+    x = fa.trajectory.evaluate(t)[:, 0]
+    when = float(t[np.argmin(np.abs(x - 60.0) + 1e9 * (t < fa.times[1][2]))])
+    line = [(60, -60, 20), (60, -20, 20), (60, 20, 20), (60, 60, 20)]
+    kb = _knots(line, ["entry", "corner", "corner", "exit"], zone="zb")
+    lag = when - kb[0].waypoint.arrival - 60.0 / 4.0  # mean speed 4 m/s: y = 0 after 15 s
+    kb = [replace(k, waypoint=replace(k.waypoint, arrival=k.waypoint.arrival + lag,
+                                      departure=k.waypoint.departure + lag)) for k in kb]
+    return fa, _flight(kb, 2)
+
+
+def test_a_span_over_several_stops_passes_a_crossing_later() -> None:
+    """Where the stops next to a conflict cannot move (service holds, a fixed entry after),
+    the span from the stop before it to a later stop with time to spare is passed later."""
+    fa, fb = _crossing()
+    parked = [(0, 0, 0), (60, -60, 20)]
+    with pytest.raises(PlanningError, match="UAV 1 and UAV 2 come within"):
+        deconflict([1, 2], [fa, fb], parked, 3.0, A_MAX, SeparationParams(reach=1))
+    (ga, gb), moves, _, _ = deconflict([1, 2], [fa, fb], parked, 3.0, A_MAX)
+    assert moves >= 1 and ga is not None and gb is not None
+    t = np.linspace(0.0, max(ga.trajectory.end_time, gb.trajectory.end_time), 40001)
+    gap = np.linalg.norm(ga.trajectory.evaluate(t) - gb.trajectory.evaluate(t), axis=1)
+    assert gap.min() >= 3.0
+    assert gb.times[0].tolist() == fb.times[0].tolist()  # the crossing UAV is fixed
+    arr, dep = ga.times
+    old_arr, _ = fa.times
+    sync = [i for i, k in enumerate(ga.knots) if k.sync]
+    assert arr[sync].tolist() == old_arr[[i for i, k in enumerate(fa.knots) if k.sync]].tolist()
+    targets = [i for i, k in enumerate(ga.knots) if k.waypoint.kind == "target"]
+    assert np.all(dep[targets] - arr[targets] >= 1.0 - 1e-9)  # service kept
+    v = np.linalg.norm(ga.trajectory.evaluate(t[t <= ga.trajectory.end_time], 1), axis=1)
+    assert v.max() <= V + 1e-9
+
+
+def test_separation_reach_is_validated() -> None:
+    """A span reaching fewer than one stop either side is a parameter error."""
+    with pytest.raises(ParameterError, match="reach"):
+        SeparationParams(reach=0)

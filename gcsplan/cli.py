@@ -24,6 +24,7 @@ COMMANDS = (
     "plan",
     "export",
     "upload",
+    "start",
     "simulate",
     "stream",
     "autopilot",

@@ -1,0 +1,117 @@
+"""``gcsplan start``: start every UAV's uploaded mission at one moment, once all are ready.
+
+Connects to one vehicle per UAV of an export folder (as ``gcsplan upload`` does), checks that
+each holds this export's mission and stands at its home, arms all of them and sends
+MAV_CMD_MISSION_START to all in one burst (:mod:`mission_export.link.fleet_start`). If any
+vehicle fails a check or refuses to arm, none is started. Exit 0 only if every mission started.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
+    """Declare the subcommand and its arguments."""
+    p = sub.add_parser(
+        "start",
+        help="check, arm and start every UAV's uploaded mission at one moment",
+        description="Check that every vehicle holds its UAV's mission from the export folder "
+        "and stands at its home (launch slot), then arm all and send MAV_CMD_MISSION_START to "
+        "all at one moment, so that the mission time t = 0 is common to the fleet. If a "
+        "vehicle fails a check or refuses to arm, none is started (armed ones are disarmed). "
+        "Prints one line per vehicle; exit 0 only if every mission started.",
+    )
+    p.add_argument("out", metavar="OUT", help="export folder (with fleet.json), or its fleet.json")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "--connect",
+        nargs="+",
+        metavar="URL",
+        help="one connection per UAV in manifest order, or one shared by all (vehicles told "
+        "apart by sysid): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT",
+    )
+    where.add_argument(
+        "--connect-base",
+        metavar="URL",
+        help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k",
+    )
+    p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
+    p.add_argument(
+        "--home-tolerance",
+        type=float,
+        default=2.0,
+        metavar="M",
+        help="largest horizontal distance between a vehicle and its home in the manifest (m); "
+        "0 skips the check; default 2",
+    )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing key file (gcsplan keygen); default the file named by "
+        "$GCSPLAN_SIGNING_KEY, else no signing",
+    )
+    p.add_argument(
+        "--timeout", type=float, default=1.5, metavar="S", help="protocol timeout (s); default 1.5"
+    )
+    p.add_argument(
+        "--retries", type=int, default=5, metavar="N", help="resends per message; default 5"
+    )
+    p.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long to wait for each vehicle's heartbeat (s); default 5",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand."""
+    from pathlib import Path
+
+    from mission_export.link.connection import ConnectionParams
+    from mission_export.link.fleet_start import StartParams, start_fleet
+    from mission_export.link.fleet_upload import VehiclePlan
+    from mission_export.link.signing import SigningParams, resolve_key
+    from mission_export.link.transfer import TransferParams
+    from mission_export.manifest import read_manifest
+
+    from ..errors import ParameterError
+    from .upload import _urls, read_fleet
+
+    entries = read_fleet(args.out, args.uav)
+    if not entries:
+        raise ParameterError(f"{args.out}: the manifest has no UAVs")
+    path = Path(args.out)
+    manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
+    homes = {u.id: (u.home_lat, u.home_lon, u.home_alt_amsl) for u in manifest.uavs}
+    urls = _urls(args, len(entries))
+    key = resolve_key(args.signing_key)
+    params = StartParams(
+        transfer=TransferParams(timeout=args.timeout, retries=args.retries),
+        connection=ConnectionParams(heartbeat_timeout=args.heartbeat_timeout),
+        home_tolerance=args.home_tolerance,
+        signing=None if key is None else SigningParams(key),
+    )
+    plans = [
+        VehiclePlan(
+            f"uav {e.uav}", e.sysid, url, e.mission, skip_home_item=e.firmware == "ardupilot"
+        )
+        for e, url in zip(entries, urls, strict=True)
+    ]
+    outcomes = start_fleet(
+        plans,
+        [homes[e.uav] for e in entries],
+        params,
+        say=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    for o in outcomes:
+        print(o.line())
+    good = sum(o.ok for o in outcomes)
+    print(f"{good} of {len(outcomes)} missions started")
+    return 0 if good == len(outcomes) else 1

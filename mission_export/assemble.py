@@ -15,7 +15,7 @@ from gcsplan.geodesy import deg_to_e7
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .fence import fence_polygons
-from .items import MavCmd, MavFrame, MissionItem, SpeedType, wire_float
+from .items import MavCmd, MavFrame, MissionItem, SpeedType, wire_float, wire_floats
 from .mission import SyncPoint, UavMission, home_item
 from .route_points import RoutePoints
 from .sampling_params import SamplingParams
@@ -35,7 +35,13 @@ def _alt(z: np.ndarray | float, params: SamplingParams, home_z: float, ground: f
 
 
 class _Builder:
-    """Appends items with their times, labels and positions."""
+    """Appends items with their times, labels and positions.
+
+    :meth:`add` takes values as they go on the wire (float32-exact params and z, see
+    :func:`~mission_export.items.wire_float`); :meth:`add_item` rounds an item's own.
+    """
+
+    _NAN3 = (math.nan, math.nan, math.nan)
 
     def __init__(self) -> None:
         self.items: list[MissionItem] = []
@@ -45,31 +51,59 @@ class _Builder:
         self.enu: list[tuple[float, float, float]] = []
 
     def add(
-        self, item: MissionItem, arr: float, dep: float, label: str, enu: np.ndarray | None = None
+        self,
+        frame: int,
+        command: int,
+        params: tuple[float, float, float, float],
+        xyz: tuple[int, int, float],
+        arr: float,
+        dep: float,
+        label: str,
+        enu: tuple[float, float, float] | None = None,
+        autocontinue: int = 1,
     ) -> int:
         seq = len(self.items)
         self.items.append(
             MissionItem(
-                seq=seq,
-                frame=item.frame,
-                command=item.command,
-                current=int(seq == 0),
-                autocontinue=item.autocontinue,
-                param1=wire_float(item.param1),
-                param2=wire_float(item.param2),
-                param3=wire_float(item.param3),
-                param4=wire_float(item.param4),
-                x=item.x,
-                y=item.y,
-                z=wire_float(item.z),
+                seq,
+                frame,
+                command,
+                int(seq == 0),
+                autocontinue,
+                params[0],
+                params[1],
+                params[2],
+                params[3],
+                xyz[0],
+                xyz[1],
+                xyz[2],
             )
         )
         self.arr.append(float(arr))
         self.dep.append(float(dep))
         self.labels.append(label)
-        nan = (math.nan, math.nan, math.nan)
-        self.enu.append(nan if enu is None else (float(enu[0]), float(enu[1]), float(enu[2])))
+        self.enu.append(self._NAN3 if enu is None else enu)
         return seq
+
+    def add_item(
+        self, item: MissionItem, arr: float, dep: float, label: str, enu: np.ndarray | None = None
+    ) -> int:
+        return self.add(
+            item.frame,
+            item.command,
+            (
+                wire_float(item.param1),
+                wire_float(item.param2),
+                wire_float(item.param3),
+                wire_float(item.param4),
+            ),
+            (item.x, item.y, wire_float(item.z)),
+            arr,
+            dep,
+            label,
+            None if enu is None else (float(enu[0]), float(enu[1]), float(enu[2])),
+            item.autocontinue,
+        )
 
 
 def _label(tags: list[tuple[str, str | None, str | None]]) -> str:
@@ -108,97 +142,98 @@ def assemble(
     nav_frame = int(
         MavFrame.GLOBAL_RELATIVE_ALT if params.alt_frame == "relative" else MavFrame.GLOBAL
     )
-    yaw = math.nan if params.firmware == "px4" else 0.0
+    yaw = wire_float(math.nan if params.firmware == "px4" else 0.0)
     home_amsl = float(np.float32(s.ground_alt_amsl + home[2]))
     b = _Builder()
     if params.firmware == "ardupilot":
-        b.add(home_item((hx, hy), home_amsl), 0.0, 0.0, "home", home)
+        b.add_item(home_item((hx, hy), home_amsl), 0.0, 0.0, "home", home)
+    # Everything per point as plain Python values, rounded once as the wire carries them.
+    x_l, y_l = xs.tolist(), ys.tolist()
+    z_l = wire_floats(alt)
+    p_l = [tuple(q) for q in pts.p.tolist()]
+    arr_l, dep_l = pts.arr.tolist(), pts.dep.tolist()
+    speed_l = speed.tolist()
+    speed_w = wire_floats(speed)
+    radius_l = radius.tolist()
+    wp_cmd = int(MavCmd.NAV_WAYPOINT)
+    mission_frame = int(MavFrame.MISSION)
 
-    def waypoint(k: int, hold: float, radius: float) -> MissionItem:
-        return MissionItem(
-            seq=0,
-            frame=nav_frame,
-            command=int(MavCmd.NAV_WAYPOINT),
-            param1=hold,
-            param2=radius,
-            param4=yaw,
-            x=int(xs[k]),
-            y=int(ys[k]),
-            z=float(alt[k]),
+    def waypoint(k: int, hold: float, radius: float, arr: float, dep: float, label: str) -> int:
+        return b.add(
+            nav_frame,
+            wp_cmd,
+            (wire_float(hold), wire_float(radius), 0.0, yaw),
+            (x_l[k], y_l[k], z_l[k]),
+            arr,
+            dep,
+            label,
+            p_l[k],
         )
 
-    takeoff = MissionItem(
-        seq=0,
-        frame=nav_frame,
-        command=int(MavCmd.NAV_TAKEOFF),
-        param4=yaw,
-        x=hx,
-        y=hy,
-        z=float(alt[1]),
+    b.add(
+        nav_frame,
+        int(MavCmd.NAV_TAKEOFF),
+        (0.0, 0.0, 0.0, yaw),
+        (hx, hy, z_l[1]),
+        arr_l[1],
+        arr_l[1],
+        "takeoff",
+        p_l[1],
     )
-    b.add(takeoff, pts.arr[1], pts.arr[1], "takeoff", pts.p[1])
-    if pts.dep[1] - pts.arr[1] >= params.min_hold:
-        hold1 = pts.dep[1] - pts.arr[1]
-        b.add(
-            waypoint(1, hold1, params.accept_radius_stop),
-            pts.arr[1],
-            pts.dep[1],
-            _label(pts.tags[1]),
-            pts.p[1],
-        )
+    if dep_l[1] - arr_l[1] >= params.min_hold:
+        hold1 = dep_l[1] - arr_l[1]
+        waypoint(1, hold1, params.accept_radius_stop, arr_l[1], dep_l[1], _label(pts.tags[1]))
+    change_cmd = int(MavCmd.DO_CHANGE_SPEED)
+    ground_speed = float(SpeedType.GROUND_SPEED)
     seq_at: dict[int, tuple[int, int | None]] = {}
     for k in range(2, n - 1):
-        change = MissionItem(
-            seq=0,
-            frame=int(MavFrame.MISSION),
-            command=int(MavCmd.DO_CHANGE_SPEED),
-            param1=float(SpeedType.GROUND_SPEED),
-            param2=float(speed[k]),
-            param3=-1.0,
+        b.add(
+            mission_frame,
+            change_cmd,
+            (ground_speed, speed_w[k], -1.0, 0.0),
+            (0, 0, 0.0),
+            dep_l[k - 1],
+            dep_l[k - 1],
+            "speed",
         )
-        b.add(change, pts.dep[k - 1], pts.dep[k - 1], "speed")
         label = _label(pts.tags[k])
-        accept = float(radius[k])
+        accept = radius_l[k]
         if stop[k]:
             # A stop's sphere never reaches back past half its leg (a vehicle resting at the
             # previous point would count as arrived without moving), nor more than half a
             # second of flight: a slow vehicle counts as stopped once inside it.
             into = float(np.linalg.norm(pts.p[k] - pts.p[k - 1]))
-            slow = max(params.accept_radius_min, _STOP_LEAD_S * float(speed[k]))
+            slow = max(params.accept_radius_min, _STOP_LEAD_S * speed_l[k])
             accept = min(params.accept_radius_stop, 0.5 * into, slow)
         sy = delay_at.get(k)
         if sy is not None and sy.release is not None and sy.utc is not None:
-            seq = b.add(waypoint(k, 0.0, accept), pts.arr[k], pts.arr[k], label, pts.p[k])
-            delay = MissionItem(
-                seq=0,
-                frame=int(MavFrame.MISSION),
-                command=int(MavCmd.NAV_DELAY),
-                param1=-1.0,
-                param2=float(sy.utc.hour),
-                param3=float(sy.utc.minute),
-                param4=float(sy.utc.second),
+            seq = waypoint(k, 0.0, accept, arr_l[k], arr_l[k], label)
+            dseq = b.add(
+                mission_frame,
+                int(MavCmd.NAV_DELAY),
+                (-1.0, float(sy.utc.hour), float(sy.utc.minute), float(sy.utc.second)),
+                (0, 0, 0.0),
+                arr_l[k],
+                sy.release,
+                f"delay {sy.zone}",
             )
-            dseq = b.add(delay, pts.arr[k], sy.release, f"delay {sy.zone}")
             if sy.residual >= params.min_hold:
-                b.add(
-                    waypoint(k, sy.residual, accept),
-                    sy.release,
-                    sy.release + sy.residual,
-                    label,
-                    pts.p[k],
-                )
+                waypoint(k, sy.residual, accept, sy.release, sy.release + sy.residual, label)
             seq_at[k] = (seq, dseq)
         else:
-            hold = pts.dep[k] - pts.arr[k]
+            hold = dep_l[k] - arr_l[k]
             hold = hold if hold >= params.min_hold else 0.0
-            seq_at[k] = (
-                b.add(waypoint(k, hold, accept), pts.arr[k], pts.arr[k] + hold, label, pts.p[k]),
-                None,
-            )
-    land = MissionItem(
-        seq=0, frame=nav_frame, command=int(MavCmd.NAV_LAND), param4=yaw, x=hx, y=hy, z=ground_alt
+            seq_at[k] = (waypoint(k, hold, accept, arr_l[k], arr_l[k] + hold, label), None)
+    b.add(
+        nav_frame,
+        int(MavCmd.NAV_LAND),
+        (0.0, 0.0, 0.0, yaw),
+        (hx, hy, wire_float(ground_alt)),
+        arr_l[n - 1],
+        arr_l[n - 1],
+        "land",
+        (float(home[0]), float(home[1]), float(home[2])),
     )
-    b.add(land, pts.arr[n - 1], pts.arr[n - 1], "land", home)
     sync_points = []
     for sy in syncs:
         wp_seq, delay_seq = seq_at.get(sy.k, (0, None))  # every sync point has an item

@@ -8,10 +8,12 @@ the altitude in metres in ``frame``. Conversions to and from degrees go through
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 
@@ -23,6 +25,7 @@ __all__ = [
     "SpeedType",
     "renumber",
     "wire_float",
+    "wire_floats",
 ]
 
 
@@ -201,9 +204,25 @@ class MissionItem:
         )
 
 
+_FLOAT32 = struct.Struct("<f")
+
+
 def wire_float(value: float) -> float:
-    """``value`` rounded to the nearest float32, as a MAVLink float field holds it (NaN stays)."""
-    return float(np.float32(value))
+    """``value`` rounded to the nearest float32, as a MAVLink float field holds it (NaN stays).
+
+    Beyond the float32 range the result is +-inf (with numpy's overflow warning).
+    """
+    try:  # struct's C cast rounds as numpy does, and is several times cheaper per call
+        return float(_FLOAT32.unpack(_FLOAT32.pack(value))[0])
+    except OverflowError:
+        return float(np.float32(value))
+
+
+def wire_floats(values: ArrayLike) -> list[float]:
+    """:func:`wire_float` of every value, vectorised: a list of Python floats."""
+    single = np.asarray(values, dtype=np.float64).astype(np.float32)
+    out: list[float] = single.astype(np.float64).tolist()
+    return out
 
 
 def renumber(items: list[MissionItem] | tuple[MissionItem, ...]) -> list[MissionItem]:

@@ -9,7 +9,7 @@ import numpy as np
 from gcsplan.errors import ExportError
 from gcsplan.planning.model import UavPlan
 
-__all__ = ["RoutePoints", "Tag", "fail", "insert_points", "is_stop"]
+__all__ = ["RoutePoints", "Tag", "fail", "insert_points", "is_stop", "stop_points"]
 
 Tag = tuple[str, str | None, str | None]
 """What a route point is in the plan: (waypoint kind, id, zone)."""
@@ -60,6 +60,14 @@ def is_stop(k: int, pts: RoutePoints, min_hold: float) -> bool:
     the landing, a point where the plan is at rest, or a hold of at least ``min_hold`` s."""
     n = len(pts.arr)
     return k in (1, n - 2, n - 1) or bool(pts.rest[k]) or pts.dep[k] - pts.arr[k] >= min_hold
+
+
+def stop_points(pts: RoutePoints, min_hold: float) -> np.ndarray:
+    """:func:`is_stop` of every point at once (a new boolean array, shape ``(N,)``)."""
+    n = len(pts.arr)
+    out = np.asarray(pts.rest, dtype=bool) | (pts.dep - pts.arr >= min_hold)
+    out[[k for k in (1, n - 2, n - 1) if 0 <= k < n]] = True
+    return out
 
 
 def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) -> RoutePoints:

@@ -20,7 +20,13 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["corner_speed", "leg_time", "speed_for_time"]
+__all__ = [
+    "capped_leg_time",
+    "capped_speed_for_time",
+    "corner_speed",
+    "leg_time",
+    "speed_for_time",
+]
 
 
 def corner_speed(theta: float, radius: float, accel: float) -> float:
@@ -71,15 +77,22 @@ def leg_time(
         Largest speed at the end of the leg, m/s (overrides ``stop``; None: 0 if ``stop``,
         else no limit).
     """
-    u, v, d, a = entry_speed, speed, length, accel
-    e = _end_cap(stop, end_speed)
+    return capped_leg_time(length, entry_speed, speed, accel, _end_cap(stop, end_speed))
+
+
+def capped_leg_time(d: float, u: float, v: float, a: float, e: float) -> tuple[float, float]:
+    """:func:`leg_time` with the end cap ``e`` (m/s, >= 0, ``inf`` for none) given directly.
+
+    Plain floats in, plain floats out: this is the inner loop of the exporter's timing.
+    """
     if math.isinf(a):
         return d / v, min(v, e)
-    d_change = abs(v * v - u * u) / (2.0 * a)
-    d_brake = (v * v - e * e) / (2.0 * a) if v > e else 0.0
+    vv = v * v
+    d_change = abs(vv - u * u) / (2.0 * a)
+    d_brake = (vv - e * e) / (2.0 * a) if v > e else 0.0
     if d_change + d_brake <= d:
         t = abs(v - u) / a + (d - d_change - d_brake) / v + ((v - e) / a if v > e else 0.0)
-        return t, min(v, e)
+        return t, (v if v < e else e)
     if v > u:
         reach = math.sqrt(u * u + 2.0 * a * d)  # accelerating all the way
         if reach <= e:
@@ -89,7 +102,8 @@ def leg_time(
             peak = math.sqrt(0.5 * (2.0 * a * d + u * u + e * e))
             return (peak - u) / a + (peak - e) / a, e
     # Braking all the way (from above the command, or from above the end cap).
-    floor = min(v, e) if u > min(v, e) else u
+    low = v if v < e else e
+    floor = low if u > low else u
     w = math.sqrt(max(u * u - 2.0 * a * d, floor * floor))
     return (u - w) / a, w
 
@@ -109,49 +123,60 @@ def speed_for_time(
     complete, the speed it reaches). When no commanded speed gives the planned time, returns
     ``length / duration``, the mean speed.
     """
-    d, tt, u, a = length, duration, entry_speed, accel
-    e = _end_cap(stop, end_speed)
+    return capped_speed_for_time(length, duration, entry_speed, accel, _end_cap(stop, end_speed))
+
+
+def capped_speed_for_time(d: float, tt: float, u: float, a: float, e: float) -> float:
+    """:func:`speed_for_time` with the end cap ``e`` (m/s, >= 0, ``inf`` for none) given directly.
+
+    The candidate speeds are tried in a fixed order (the likely shapes first) and the first
+    one whose modelled time is within 1e-9 relative of ``tt`` wins; otherwise the closest one
+    within 1e-6 relative, otherwise the mean speed ``d / tt``.
+    """
     mean = d / tt
     if math.isinf(a) or a <= 0.0:
         return mean
     candidates: list[float] = []
+    finite = e != math.inf
+    uu = u * u
+    ad = a * d
+    at = a * tt
     # Quadratics v^2 + qb v + qc = 0, one per shape of the profile (every root is checked):
     # no braking, v >= u: v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0;
     # no braking, v < u:  v^2 + 2 (aT - u) v + (u^2 - 2 a d) = 0;
     # braking to e, v >= u: v^2 - (u + e + aT) v + (a d + (u^2 + e^2) / 2) = 0.
-    quadratics = [
-        (-2.0 * (u + a * tt), u * u + 2.0 * a * d),
-        (2.0 * (a * tt - u), u * u - 2.0 * a * d),
-    ]
-    if math.isfinite(e):
-        quadratics.append((-(u + e + a * tt), a * d + 0.5 * (u * u + e * e)))
+    quadratics = [(-2.0 * (u + at), uu + 2.0 * ad), (2.0 * (at - u), uu - 2.0 * ad)]
+    if finite:
+        quadratics.append((-(u + e + at), ad + 0.5 * (uu + e * e)))
         # Braking to e after slowing from u to v < u: linear, T = (u - e)/a + (d - (u^2 -
         # e^2) / (2a)) / v.
         den = tt - (u - e) / a
         if den > 0.0:
-            candidates.append((d - (u * u - e * e) / (2.0 * a)) / den)
+            candidates.append((d - (uu - e * e) / (2.0 * a)) / den)
     for qb, qc in quadratics:
         disc = qb * qb - 4.0 * qc
         if disc >= 0.0:
             root = math.sqrt(disc)
-            candidates.extend((0.5 * (-qb - root), 0.5 * (-qb + root)))
+            candidates.append(0.5 * (-qb - root))
+            candidates.append(0.5 * (-qb + root))
     # Legs too short for the profile to complete: the time no longer depends on the command
     # beyond the speed actually reached, which is then the natural command.
-    candidates.append(math.sqrt(u * u + 2.0 * a * d))
-    candidates.append(math.sqrt(max(u * u - 2.0 * a * d, 0.0)))
-    if math.isfinite(e):
-        candidates.append(math.sqrt(max(0.5 * (2.0 * a * d + u * u + e * e), 0.0)))
+    candidates.append(math.sqrt(uu + 2.0 * ad))
+    candidates.append(math.sqrt(max(uu - 2.0 * ad, 0.0)))
+    if finite:
+        candidates.append(math.sqrt(max(0.5 * (2.0 * ad + uu + e * e), 0.0)))
     best = mean
     err = math.inf
-    enough = 1e-9 * max(tt, 1.0)
+    scale = tt if tt > 1.0 else 1.0
+    enough = 1e-9 * scale
     for v in candidates:  # the likely shapes first: most legs stop at the first or second
         if not (0.0 < v < math.inf):
             continue
-        t, _ = leg_time(d, u, v, a, end_speed=e)
-        if abs(t - tt) < err:
-            best, err = v, abs(t - tt)
+        gap = abs(capped_leg_time(d, u, v, a, e)[0] - tt)
+        if gap < err:
+            best, err = v, gap
             if err <= enough:
-                break
-    if err > 1e-6 * max(tt, 1.0):
+                return best
+    if err > 1e-6 * scale:
         return mean
     return best

@@ -17,9 +17,9 @@ import numpy as np
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .radii import turn_geometry
-from .route_model import RoutePoints, fail, is_stop
+from .route_model import RoutePoints, fail, stop_points
 from .sampling_params import SamplingParams
-from .speed_model import corner_speed, leg_time, speed_for_time
+from .speed_model import capped_leg_time, capped_speed_for_time, corner_speed
 from .sync_delays import Sync, apply_delays, sync_points
 
 __all__ = ["leg_speeds", "time_route"]
@@ -82,9 +82,11 @@ def leg_speeds(
     at ``k``, ``lead`` seconds before its point's planned time, from where the model is.
     """
     n = len(pts.arr)
-    stop = [is_stop(k, pts, params.min_hold) or k in delay_at for k in range(n)]
-    r = np.where(stop, 0.0, radius)
-    ld = np.where(stop, 0.0, lead)
+    stop_mask = stop_points(pts, params.min_hold)
+    if delay_at:
+        stop_mask[[k for k in delay_at if 0 <= k < n]] = True
+    r = np.where(stop_mask, 0.0, radius)
+    ld = np.where(stop_mask, 0.0, lead)
     length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
     _, _, theta = turn_geometry(pts.p)
     cos = np.cos(theta)
@@ -95,33 +97,41 @@ def leg_speeds(
     bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
     if len(bad):
         raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
-    speed = np.zeros(n)
-    pred = np.zeros(n)
-    clock = pts.dep[0]
+    # The sequential part runs on plain floats (numpy scalars are several times slower here).
+    stop: list[bool] = stop_mask.tolist()
+    arr, dep = pts.arr.tolist(), pts.dep.tolist()
+    r_l, ld_l, cos_l, theta_l = r.tolist(), ld.tolist(), cos.tolist(), theta.tolist()
+    length_l, dist_l = length.tolist(), dist.tolist()
+    dur_l, caps_l = duration.tolist(), caps.tolist()
+    speed = [0.0] * n
+    pred = [0.0] * n
+    clock = dep[0]
     w = 0.0
     for k in range(1, n):
+        rk = r_l[k]
         if stop[k]:
             cap_end = 0.0
         else:
-            c = corner_speed(theta[k], r[k], accel)
-            cap_end = math.sqrt(c * c + 2.0 * accel * r[k]) if math.isfinite(c) else math.inf
-        u = 0.0 if stop[k - 1] else w * max(cos[k - 1], 0.0)
+            c = corner_speed(theta_l[k], rk, accel)
+            cap_end = math.sqrt(c * c + 2.0 * accel * rk) if math.isfinite(c) else math.inf
+        u = 0.0 if stop[k - 1] else w * max(cos_l[k - 1], 0.0)
         # Aim at the planned switch time from where the model is: a vehicle running late
         # (a leg it could not fly in its time) catches up on the next legs, at most twice as
         # fast as planned on each.
-        aim = max(pts.arr[k] - ld[k] - clock, 0.5 * duration[k])
-        if length[k] <= 0.0:
+        aim = max(arr[k] - ld_l[k] - clock, 0.5 * dur_l[k])
+        if length_l[k] <= 0.0:
             speed[k], t, w = (speed[k - 1] or 1.0), 0.0, u
         else:
-            v = speed_for_time(dist[k], aim, u, accel, end_speed=cap_end)
-            speed[k] = min(v, caps[k])
-            t, w = leg_time(dist[k], u, speed[k], accel, end_speed=cap_end)
-        pred[k] = clock + t + ld[k]
+            e = max(0.0, cap_end)
+            v = capped_speed_for_time(dist_l[k], aim, u, accel, e)
+            speed[k] = min(v, caps_l[k])
+            t, w = capped_leg_time(dist_l[k], u, speed[k], accel, e)
+        pred[k] = clock + t + ld_l[k]
         sy = delay_at.get(k)
         if sy is not None and sy.release is not None:
             clock = max(pred[k], sy.release) + sy.residual
         elif stop[k]:
-            clock = pred[k] + pts.dep[k] - pts.arr[k]
+            clock = pred[k] + dep[k] - arr[k]
         else:
-            clock = pred[k] - ld[k]
-    return stop, speed, pred
+            clock = pred[k] - ld_l[k]
+    return stop, np.array(speed), np.array(pred)

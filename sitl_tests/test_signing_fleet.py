@@ -67,7 +67,7 @@ def test_signed_upload_and_stream_work() -> None:
 
 def test_upload_without_the_key_fails_and_changes_nothing() -> None:
     """An unsigned or wrongly signed fleet upload is refused by keyed vehicles: it fails, says
-    so, and the vehicles still hold no mission."""
+    so (unsigned: with a hint to give the key), and the vehicles still hold no mission."""
     fleet = signed_fleet(1)
     try:
         mission = (
@@ -84,6 +84,7 @@ def test_upload_without_the_key_fails_and_changes_nothing() -> None:
         for signing in (None, SigningParams(OTHER)):
             outcomes = upload_fleet(plans, replace(fast, signing=signing), clock=fleet.clock)
             assert not outcomes[0].ok and outcomes[0].error
+            assert ("--signing-key" in outcomes[0].error) == (signing is None)
             with v.lock:
                 assert list(v.store.items()) == []
             assert v.signer.rejected > 0

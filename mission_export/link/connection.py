@@ -219,6 +219,9 @@ class MavConnection:
         self.sent = 0
         self.received = 0
         self.bad = 0
+        #: System ids whose MAVLink 2 frames carry a signature (whether or not we check them).
+        self.signed_senders: set[int] = set()
+        self.signing = signing is not None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"mavlink {self.url}", daemon=True)
         self._thread.start()
@@ -318,6 +321,9 @@ class MavConnection:
         if getattr(msg, "target_component", 0) not in (0, own_comp):
             return
         sysid = msg.get_srcSystem()
+        buf = getattr(msg, "_msgbuf", None)
+        if buf and buf[0] == 0xFD and buf[2] & 0x01:  # MAVLINK_IFLAG_SIGNED
+            self.signed_senders.add(sysid)
         if kind == "HEARTBEAT" and _is_vehicle_heartbeat(msg):
             with self._state:
                 if sysid not in self._vehicles:
@@ -357,8 +363,21 @@ class MavConnection:
                     return self._vehicles[sysid]
                 remaining = deadline - self.clock.monotonic()
                 if remaining <= 0:
-                    raise HeartbeatTimeout(self.url, limit, sysid)
+                    raise HeartbeatTimeout(self.url, limit, sysid, self._silence_hint(sysid))
                 self._state.wait(real_seconds(self.clock, remaining))
+
+    def _silence_hint(self, sysid: int | None) -> str:
+        """Why a vehicle may be silent, when what we saw suggests it."""
+        if self.signing:
+            return ""
+        if sysid is not None and sysid in self.signed_senders:
+            return " (it signs its messages: give the fleet's key with --signing-key)"
+        if self.received == 0:
+            return (
+                " and nothing else was heard (check the address and port; a vehicle with a "
+                "signing key ignores unsigned ground stations: --signing-key)"
+            )
+        return ""
 
     def vehicle(self, sysid: int, compid: int = 1, label: str | None = None) -> VehicleLink:
         """A link to one vehicle on this connection (messages from ``sysid`` only)."""

@@ -192,6 +192,19 @@ def _check_plans(plans: Sequence[VehiclePlan]) -> None:
         seen[key] = p.name
 
 
+def _signing_hint(link: Link, sysid: int) -> str:
+    """A hint when an unsigned ground station talks to a vehicle that signs its messages."""
+    conn = getattr(link, "connection", None)
+    if conn is None or getattr(conn, "signing", True):
+        return ""
+    if sysid in getattr(conn, "signed_senders", ()):
+        return (
+            " (the vehicle signs its messages and may refuse unsigned ones: give the fleet's "
+            "key with --signing-key)"
+        )
+    return ""
+
+
 def _serve(
     plan: VehiclePlan,
     params: FleetUploadParams,
@@ -234,7 +247,7 @@ def _serve(
                 notes.extend(done.notes)
             except UploadFailed as exc:
                 mission_state = MissionState.UNKNOWN
-                return outcome(str(exc))
+                return outcome(str(exc) + _signing_hint(link, plan.sysid))
             if not params.with_fence:
                 return outcome()
             try:

@@ -219,12 +219,14 @@ class MissionMismatch(LinkError):
 class HeartbeatTimeout(LinkError):
     """No vehicle heartbeat arrived on a connection in time."""
 
-    def __init__(self, url: str, timeout: float, sysid: int | None = None) -> None:
+    def __init__(
+        self, url: str, timeout: float, sysid: int | None = None, hint: str = ""
+    ) -> None:
         self.url = url
         self.timeout = timeout
         self.sysid = sysid
         who = "a vehicle" if sysid is None else f"vehicle sysid {sysid}"
-        super().__init__(f"{url}: no heartbeat from {who} within {timeout:g} s")
+        super().__init__(f"{url}: no heartbeat from {who} within {timeout:g} s{hint}")
 
 
 class CommandError(LinkError):

@@ -40,7 +40,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
     from .model import ScenarioSummary
 
-__all__ = ["TOL", "InflatedPrism", "ObstacleField", "SegmentIndex", "inflate_footprint"]
+__all__ = [
+    "TOL",
+    "InflatedPrism",
+    "ObstacleField",
+    "SegmentIndex",
+    "inflate_footprint",
+    "inflate_footprints",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -66,25 +73,44 @@ def inflate_footprint(footprint: Polygon | MultiPolygon, margin: float) -> list[
     whose mitre would be cut by GEOS' mitre limit falls back to a circumscribed
     round buffer. ``margin = 0`` returns the (repaired) footprint itself.
     """
+    return inflate_footprints([footprint], margin)[0]
+
+
+def _repaired(footprint: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
     geom = footprint if footprint.is_valid else shapely.make_valid(footprint)
     if not isinstance(geom, Polygon | MultiPolygon):  # a collection from make_valid
         polys = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon | MultiPolygon)]
         geom = shapely.union_all(polys) if polys else Polygon()
+    return geom
+
+
+def inflate_footprints(
+    footprints: Sequence[Polygon | MultiPolygon], margin: float
+) -> list[list[Polygon]]:
+    """:func:`inflate_footprint` of many footprints, each GEOS step run once for all."""
+    if not footprints:
+        return []
+    fps = np.array(list(footprints), dtype=object)
+    valid = shapely.is_valid(fps)
+    geoms = np.array([g if ok else _repaired(g) for g, ok in zip(fps, valid, strict=True)],
+                     dtype=object)
     if margin > 0:
-        simple = shapely.simplify(geom, _SIMPLIFY, preserve_topology=True)
-        changed = shapely.get_num_coordinates(simple) != shapely.get_num_coordinates(geom)
-        grow = margin + (_SIMPLIFY if changed else 0.0)
+        simple = shapely.simplify(geoms, _SIMPLIFY, preserve_topology=True)
+        changed = shapely.get_num_coordinates(simple) != shapely.get_num_coordinates(geoms)
+        grow = margin + np.where(changed, _SIMPLIFY, 0.0)
         grown = shapely.buffer(simple, grow, join_style="mitre", mitre_limit=5.0)
-        exact = shapely.buffer(geom, margin, quad_segs=8)
-        if shapely.area(shapely.difference(exact, grown)) > 1e-9:
+        exact = shapely.buffer(geoms, margin, quad_segs=8)
+        bevelled = shapely.area(shapely.difference(exact, grown)) > 1e-9
+        if bevelled.any():
             # A very sharp corner was bevelled: circumscribe the round buffer instead.
-            grown = shapely.buffer(geom, margin / np.cos(np.pi / 16.0), quad_segs=4)
-        geom = grown
-    parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
-    out: list[Polygon] = []
-    for p in parts:
-        if isinstance(p, Polygon) and not p.is_empty and p.area > 0:
-            out.append(orient(p, 1.0))
+            grown[bevelled] = shapely.buffer(geoms[bevelled], margin / np.cos(np.pi / 16.0),
+                                             quad_segs=4)
+        geoms = grown
+    out: list[list[Polygon]] = []
+    for geom in geoms:
+        parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
+        out.append([orient(p, 1.0) for p in parts
+                    if isinstance(p, Polygon) and not p.is_empty and p.area > 0])
     return out
 
 
@@ -141,9 +167,8 @@ class SegmentIndex:
         self.bounds = (
             shapely.bounds(self.polygons) if self.polygons.size else np.zeros((0, 4))
         )
-        for g in self.polygons:
-            if g is not None:
-                shapely.prepare(g)
+        if self.polygons.size:
+            shapely.prepare(self.polygons)
         self.edges = PolygonEdges(list(self.polygons))
 
     def points_inside(self, xy: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -226,9 +251,9 @@ class ObstacleField:
         self.margin = float(margin)
         self.footprints = np.array([p.footprint for p in self.prisms], dtype=object)
         # Strict-interior tests run against footprints shrunk by TOL.
-        self.shrunk = np.array(
-            [shapely.buffer(p.footprint, -TOL, join_style="mitre") for p in self.prisms],
-            dtype=object,
+        self.shrunk = (
+            shapely.buffer(self.footprints, -TOL, join_style="mitre")
+            if self.prisms else np.zeros(0, dtype=object)
         )
         # A prism standing on the ground reaches below it: ground points inside count.
         floors = np.array([p.floor for p in self.prisms], dtype=float)
@@ -238,8 +263,7 @@ class ObstacleField:
         self.zone_ids: tuple[str | None, ...] = tuple(p.zone for p in self.prisms)
         self.ids: tuple[str, ...] = tuple(p.id for p in self.prisms)
         self.tree = shapely.STRtree(self.footprints)
-        for p in self.prisms:
-            shapely.prepare(p.footprint)
+        shapely.prepare(self.footprints)
         self.index = SegmentIndex(list(self.shrunk))
 
     # ------------------------------------------------------------------ construction
@@ -248,8 +272,9 @@ class ObstacleField:
         """Inflate the scenario's merged obstacles by its safety margin; add its zones."""
         margin = float(scenario.planning.safety_margin)
         prisms: list[InflatedPrism] = []
-        for ob in scenario.obstacles:
-            prisms += _inflated(ob.id, ob.kind, ob.footprint, ob.floor, ob.ceiling, margin)
+        grown = inflate_footprints([ob.footprint for ob in scenario.obstacles], margin)
+        for ob, parts in zip(scenario.obstacles, grown, strict=True):
+            prisms += _inflated(ob.id, ob.kind, parts, ob.floor, ob.ceiling, margin)
         for z in scenario.zones:
             targets = bool(z.target_ids) or any(t.zone == z.id for t in scenario.targets)
             prisms += _zone(z.id, z.footprint, z.floor, z.ceiling, targets)
@@ -260,9 +285,9 @@ class ObstacleField:
         """The same field from a plan's :class:`ScenarioSummary` (no scenario files needed)."""
         margin = float(summary.safety_margin)
         prisms: list[InflatedPrism] = []
-        for ob in summary.obstacles:
-            poly = Polygon(ob.footprint, [list(h) for h in ob.holes])
-            prisms += _inflated(ob.id, ob.kind, poly, ob.floor, ob.ceiling, margin)
+        polys = [Polygon(ob.footprint, [list(h) for h in ob.holes]) for ob in summary.obstacles]
+        for ob, parts in zip(summary.obstacles, inflate_footprints(polys, margin), strict=True):
+            prisms += _inflated(ob.id, ob.kind, parts, ob.floor, ob.ceiling, margin)
         for z in summary.zones:
             prisms += _zone(z.id, Polygon(z.footprint), z.floor, z.ceiling, bool(z.target_ids))
         return cls(prisms, margin)
@@ -467,12 +492,11 @@ def _as_points(points: ArrayLike) -> FloatArray:
 def _inflated(
     ident: str,
     kind: str,
-    footprint: Polygon,
+    parts: list[Polygon],
     floor: float,
     ceiling: float,
     margin: float,
 ) -> list[InflatedPrism]:
-    parts = inflate_footprint(footprint, margin)
     lo = max(0.0, float(floor) - margin)
     hi = float(ceiling) + margin
     k = "no_fly" if kind == "no_fly" else "building"

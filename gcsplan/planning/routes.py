@@ -31,8 +31,10 @@ __all__ = [
     "FatherSlot",
     "PointInfo",
     "Routes",
+    "SegmentSet",
     "crossing_mask",
     "crossing_pairs",
+    "crossing_pairs_of",
     "zone_order_acyclic",
 ]
 
@@ -57,6 +59,31 @@ class FatherSlot:
     mode: str
 
 
+@dataclass(frozen=True)
+class SegmentSet:
+    """Per-segment quantities of :func:`crossing_pairs`, computed once for a set of segments
+    (ENU m): plan boxes, plan directions and lengths, end margins, altitudes."""
+
+    p0: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    d: FloatArray
+    length: FloatArray
+    margin: FloatArray
+    dz: FloatArray
+
+    @classmethod
+    def of(cls, a0: FloatArray, a1: FloatArray) -> SegmentSet:
+        """The set of segments ``a0[k] -> a1[k]``."""
+        d = a1[:, :2] - a0[:, :2]
+        length = np.hypot(d[:, 0], d[:, 1])
+        return cls(a0, np.minimum(a0[:, :2], a1[:, :2]), np.maximum(a0[:, :2], a1[:, :2]), d,
+                   length, 1e-3 / np.maximum(length, 1e-12), a1[:, 2] - a0[:, 2])
+
+    def __len__(self) -> int:
+        return int(self.p0.shape[0])
+
+
 def crossing_pairs(
     a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray, vertical: float
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -69,30 +96,33 @@ def crossing_pairs(
     empty = np.zeros(0, dtype=np.intp)
     if a0.shape[0] == 0 or b0.shape[0] == 0:
         return empty, empty
-    alo, ahi = np.minimum(a0[:, :2], a1[:, :2]), np.maximum(a0[:, :2], a1[:, :2])
-    blo, bhi = np.minimum(b0[:, :2], b1[:, :2]), np.maximum(b0[:, :2], b1[:, :2])
+    return crossing_pairs_of(SegmentSet.of(a0, a1), SegmentSet.of(b0, b1), vertical)
+
+
+def crossing_pairs_of(a: SegmentSet, b: SegmentSet, vertical: float
+                      ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """:func:`crossing_pairs` of two prepared segment sets."""
+    empty = np.zeros(0, dtype=np.intp)
+    if len(a) == 0 or len(b) == 0:
+        return empty, empty
+    alo, ahi, blo, bhi = a.lo, a.hi, b.lo, b.hi
     ov = (alo[:, None, 0] <= bhi[None, :, 0]) & (blo[None, :, 0] <= ahi[:, None, 0])
     ov &= (alo[:, None, 1] <= bhi[None, :, 1]) & (blo[None, :, 1] <= ahi[:, None, 1])
     ki, mi = np.nonzero(ov)
     if ki.size == 0:
         return empty, empty
-    p, q = a0[ki], a1[ki]
-    r_, s_ = b0[mi], b1[mi]
-    d1 = q[:, :2] - p[:, :2]
-    d2 = s_[:, :2] - r_[:, :2]
+    p, r_ = a.p0[ki], b.p0[mi]
+    d1, d2 = a.d[ki], b.d[mi]
     w = r_[:, :2] - p[:, :2]
     denom = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    l1 = np.hypot(d1[:, 0], d1[:, 1])
-    l2 = np.hypot(d2[:, 0], d2[:, 1])
-    ok = np.abs(denom) > 1e-9 * l1 * l2 + 1e-12
+    ok = np.abs(denom) > 1e-9 * a.length[ki] * b.length[mi] + 1e-12
     safe = np.where(ok, denom, 1.0)
     t = (w[:, 0] * d2[:, 1] - w[:, 1] * d2[:, 0]) / safe
     u = (w[:, 0] * d1[:, 1] - w[:, 1] * d1[:, 0]) / safe
-    et = 1e-3 / np.maximum(l1, 1e-12)
-    eu = 1e-3 / np.maximum(l2, 1e-12)
+    et, eu = a.margin[ki], b.margin[mi]
     hit = ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
-    za = p[:, 2] + t * (q[:, 2] - p[:, 2])
-    zb = r_[:, 2] + u * (s_[:, 2] - r_[:, 2])
+    za = p[:, 2] + t * a.dz[ki]
+    zb = r_[:, 2] + u * b.dz[mi]
     hit &= np.abs(za - zb) < vertical
     return ki[hit], mi[hit]
 
@@ -212,6 +242,7 @@ class Routes:
             self.routes = [[0, 0] for _ in range(self.m)]
         self._poly: dict[int, FloatArray] = {}
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
+        self._seg_set: SegmentSet | None = None
         self._bearing: dict[int, float | None] = {}
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
@@ -244,6 +275,7 @@ class Routes:
         self.lengths[h] = self.route_length(route)
         self._poly.pop(h, None)
         self._segs = None
+        self._seg_set = None
         self._bear_cache = None
 
     def insert(self, h: int, pos: int, point: int) -> None:
@@ -329,7 +361,9 @@ class Routes:
             a0, a1 = pts[start], pts[1:][start[:-1]]
             lown = np.repeat(np.arange(len(polys)), sizes - 1)
             b0, b1, rown = self._all_segments()
-            ki, mi = crossing_pairs(a0, a1, b0, b1, self.vertical)
+            if self._seg_set is None:
+                self._seg_set = SegmentSet.of(b0, b1)
+            ki, mi = crossing_pairs_of(SegmentSet.of(a0, a1), self._seg_set, self.vertical)
             if ki.size:
                 hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
                 hits[ki, rown[mi]] = True

@@ -11,8 +11,8 @@ question is answered with numpy over every ring edge of the pair's polygon:
   or if it lies wholly inside, which a crossing-number test of its first end
   decides (holes count as rings, so even-odd parity handles them);
 - every orientation is a 2x2 determinant in floating point, whose rounding error
-  is far below ``1e-12 * s**2`` (``s`` the largest coordinate magnitude, metres,
-  plus one). Only signs beyond that bound are trusted; a pair with any decisive
+  is far below ``1e-12 * s**2`` (``s`` the largest coordinate magnitude in the
+  batch, metres, plus one). Only signs beyond that bound are trusted; a pair with any decisive
   determinant inside the bound (a touching, collinear or grazing configuration)
   is *undecided* and goes back to GEOS.
 
@@ -67,6 +67,7 @@ class PolygonEdges:
         self.e0 = np.vstack(starts) if starts else np.zeros((0, 2))
         self.e1 = np.vstack(ends) if ends else np.zeros((0, 2))
         self.count = count
+        self.scale = float(max(np.abs(self.e0).max(initial=0.0), np.abs(self.e1).max(initial=0.0)))
         self.first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.intp)
 
     def meets(self, a: FloatArray, b: FloatArray, k: IntArray) -> BoolArray:
@@ -101,8 +102,8 @@ class PolygonEdges:
         bx, by = b[pair, 0], b[pair, 1]
         cx, cy = self.e0[edge, 0], self.e0[edge, 1]
         dx, dy = self.e1[edge, 0], self.e1[edge, 1]
-        s = np.maximum.reduce([np.abs(ax), np.abs(ay), np.abs(bx), np.abs(by),
-                               np.abs(cx), np.abs(cy), np.abs(dx), np.abs(dy)]) + 1.0
+        # one bound for the batch: the largest coordinate magnitude of any pair
+        s = max(float(np.abs(a).max()), float(np.abs(b).max()), self.scale) + 1.0
         tol = _REL * s * s
         ux, uy = bx - ax, by - ay
         vx, vy = dx - cx, dy - cy

@@ -96,3 +96,25 @@ def test_one_refusal_grounds_the_whole_fleet(flavour: str) -> None:
             assert kinds in ([], ["armed", "disarmed"]), (v.sysid, kinds)
     finally:
         fleet.stop()
+
+
+def test_a_vehicle_off_its_track_start_grounds_the_fleet() -> None:
+    """A vehicle standing 8 m from where its track starts (moved after its local origin was
+    set): the streamer names it and the distance, and nobody arms."""
+    fleet = Fleet.launch(3, VehicleParams(trace_interval=0.1), speedup=10.0)
+    try:
+        moved = fleet.by_sysid(3)
+        with moved.lock:
+            x, y, z = moved.pm.position
+            moved.pm.position = (x + 8.0, y, z)  # ENU: 8 m east of its local origin
+        pts = [(0, 0, 0), (0, 0, -5), (20, 0, -5), (20, 0, 0)]
+        tracks = [track_through(i + 1, pts, [4.0, 6.0, 4.0]) for i in range(3)]
+        report = FleetStreamer(tracks, fleet.urls, StreamParams(), fleet.clock).run()
+        assert report.aborted is not None and "nobody took off" in report.aborted
+        assert "uav 3: at N 0.0 E 8.0 m, 8.0 m from its track's start" in report.aborted
+        assert "uav 1" not in report.aborted and "uav 2" not in report.aborted
+        for v in fleet.vehicles:
+            with v.lock:
+                assert not v.armed and not any(k == "armed" for _, k, _ in v.events), v.sysid
+    finally:
+        fleet.stop()

@@ -93,6 +93,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="seconds of setpoints before the switch to offboard; default 1.5",
     )
     p.add_argument(
+        "--start-tolerance",
+        type=float,
+        default=2.0,
+        metavar="M",
+        help="largest horizontal distance between a vehicle's reported local position and "
+        "the start of its track before engaging (m); farther, nobody takes off; 0 skips the "
+        "check; default 2",
+    )
+    p.add_argument(
         "--progress",
         choices=("auto", "plain", "none"),
         default="auto",
@@ -143,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     params = StreamParams(
         rate=args.rate,
         prestream=args.prestream,
+        start_tolerance=args.start_tolerance,
         heartbeat_timeout=args.heartbeat_timeout,
         on_loss=args.on_loss,
         connection=ConnectionParams(heartbeat_timeout=args.connect_timeout),

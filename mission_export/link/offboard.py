@@ -161,7 +161,7 @@ class FleetStreamer(Phases):
             self._connect()
             self._scheduler.start()
             self._show()
-            aborted = self._prestream() or self._engage()
+            aborted = self._prestream() or self._check_start() or self._engage()
             if aborted is None:
                 self._fly()
         finally:

@@ -43,6 +43,11 @@ class StreamParams:
         Seconds after its last setpoint before a vehicle is switched to LAND or HOLD.
     finish_timeout : float
         Seconds to wait, after the end action, for a landing vehicle to disarm.
+    start_tolerance : float
+        Largest horizontal distance (m) between where a vehicle reports itself
+        (LOCAL_POSITION_NED) and the first setpoint of its track before engaging; farther, and
+        nobody takes off (the track would be flown shifted from where the plan put it).
+        0 skips the check.
     switch_interval : float or None
         While streaming, the interpreter's thread switch interval is at most this (real
         seconds; Python's default 5 ms is longer than a tick at high rates or speedups, so
@@ -60,6 +65,7 @@ class StreamParams:
     command_retries: int = 3
     end_settle: float = 1.0
     finish_timeout: float = 30.0
+    start_tolerance: float = 2.0
     switch_interval: float | None = 0.0005
     connection: ConnectionParams = field(default_factory=ConnectionParams)
 
@@ -68,10 +74,10 @@ class StreamParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"stream {name}: expected a number > 0, got {value!r}")
-        for name in ("prestream", "start_delay", "end_settle"):
+        for name in ("prestream", "start_delay", "end_settle", "start_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"stream {name}: expected seconds >= 0, got {value!r}")
+                raise ParameterError(f"stream {name}: expected a number >= 0, got {value!r}")
         if not (isinstance(self.command_retries, int) and self.command_retries >= 0):
             raise ParameterError(
                 f"stream command_retries: expected >= 0, got {self.command_retries!r}"

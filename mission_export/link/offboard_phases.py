@@ -72,6 +72,32 @@ class Phases:
                 )
             self._pause()
 
+    def _check_start(self) -> str | None:
+        """Every vehicle reports a position within ``start_tolerance`` of its first setpoint."""
+        tol = self.p.start_tolerance
+        if tol <= 0:
+            return None
+        bad = []
+        for s in self.sessions:
+            pos, first = s.telemetry.position, s.row(0, None, self.p.rate)
+            if pos is None:
+                bad.append(f"{s.track.name}: no LOCAL_POSITION_NED heard")
+                continue
+            off = math.hypot(pos[0] - first[0], pos[1] - first[1])
+            if off > tol:
+                bad.append(
+                    f"{s.track.name}: at N {pos[0]:.1f} E {pos[1]:.1f} m, {off:.1f} m from its "
+                    f"track's start (tolerance {tol:g} m): is it on its slot, with its local "
+                    "origin there?"
+                )
+        if not bad:
+            return None
+        for s in self.sessions:
+            s.phase = Phase.FAILED
+            s.streaming = False
+            self._event(s, "not engaged: " + "; ".join(bad))
+        return "vehicles not at their start (" + "; ".join(bad) + "); nobody took off"
+
     def _engage(self) -> str | None:
         for s in self.sessions:
             s.phase = Phase.ENGAGING

@@ -102,7 +102,34 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="hold at points where the plan rests without holding (a waypoint without a hold "
         "is flown through); default 0.1 s for PX4, 1 s for ArduPilot",
     )
+    p.add_argument(
+        "--sysids",
+        metavar="ID,ID,...",
+        help="MAVLink system id of each UAV's vehicle, in UAV order (UAV 1 first); default "
+        "the UAV ids 1, 2, ...",
+    )
     p.set_defaults(run=run)
+
+
+def _sysids(text: str | None, plan: Any) -> dict[int, int]:
+    """``--sysids`` as {uav id: sysid}: one distinct id in 1..255 per UAV of the plan."""
+    from ..errors import ParameterError
+
+    if text is None:
+        return {}
+    ids = [u.id for u in plan.uavs]
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"--sysids {text!r}: expected integers separated by commas") from None
+    if len(values) != len(ids):
+        raise ParameterError(f"--sysids: {len(values)} ids for {len(ids)} UAVs {ids}")
+    bad = [v for v in values if not 1 <= v <= 255]
+    if bad:
+        raise ParameterError(f"--sysids: {bad[0]} is not a MAVLink system id (1..255)")
+    if len(set(values)) != len(values):
+        raise ParameterError(f"--sysids: ids must be distinct, got {values}")
+    return dict(zip(ids, values, strict=True))
 
 
 def _start_time(text: str | None) -> Any:
@@ -179,8 +206,8 @@ def run(args: argparse.Namespace) -> int:
         track_margin=args.track_margin,
         stop_hold=args.stop_hold,
     )
-    params = ExportParams(sampling=sampling, rate=args.rate)
     plan = _plan_from(args.source, args.uavs)
+    params = ExportParams(sampling=sampling, rate=args.rate, sysids=_sysids(args.sysids, plan))
     result = export_fleet(plan, args.out, params, force=args.force)
     roles: dict[int, list[str]] = {}
     for z in plan.zones:

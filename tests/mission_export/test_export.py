@@ -174,6 +174,15 @@ def test_cli_exports_a_plan(tmp_path, hand_plan, capsys):
     assert (doc["firmware"], doc["sync"], doc["setpoint_rate_hz"]) == ("ardupilot", "delays", 10.0)
 
 
+def test_cli_sysids_name_each_uavs_vehicle(tmp_path, hand_plan, capsys):
+    """`--sysids 21,7,12` gives UAVs 1, 2, 3 those MAVLink system ids in fleet.json."""
+    plan_path = save_plan(hand_plan, tmp_path / "plan.json")
+    out = tmp_path / "out"
+    assert main(["export", str(plan_path), "--out", str(out), "--sysids", "21,7,12"]) == 0
+    doc = json.loads((out / "fleet.json").read_text())
+    assert {u["id"]: u["sysid"] for u in doc["uavs"]} == {1: 21, 2: 7, 3: 12}
+
+
 @pytest.mark.parametrize(
     ("extra", "pattern"),
     [
@@ -186,6 +195,10 @@ def test_cli_exports_a_plan(tmp_path, hand_plan, capsys):
         (["--force", "--rate", "0"], "--rate"),
         (["--force", "--track-margin", "2"], "track_margin"),
         (["--force", "--stop-hold", "-1"], "stop_hold"),
+        (["--force", "--sysids", "4,5"], "2 ids for 3 UAVs"),
+        (["--force", "--sysids", "4,4,5"], "distinct"),
+        (["--force", "--sysids", "1,2,300"], "300 is not a MAVLink system id"),
+        (["--force", "--sysids", "a,b,c"], "integers separated by commas"),
     ],
 )
 def test_cli_errors_are_one_line(tmp_path, hand_plan, capsys, extra, pattern):

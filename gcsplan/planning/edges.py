@@ -32,6 +32,8 @@ pass-through waypoints. New points (fathers, Section 4.2(c)) are added with
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -517,9 +519,14 @@ def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
     """Drop consecutive duplicate points (zero-length legs)."""
     if poly.shape[0] < 2:
         return poly
-    step = poly[1:] - poly[:-1]
-    moved = np.sqrt(np.add.reduce(step * step, axis=1)) > tol  # as np.linalg.norm
-    if moved.all():
+    # leg lengths as np.linalg.norm computes them ((dx*dx + dy*dy) + dz*dz, then the root),
+    # in plain floats: polylines are short
+    rows = poly.tolist()
+    moved = [
+        math.sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0) + (z1 - z0) * (z1 - z0)) > tol
+        for (x0, y0, z0), (x1, y1, z1) in itertools.pairwise(rows)
+    ]
+    if all(moved):
         return poly
     keep = np.ones(poly.shape[0], dtype=bool)
     keep[1:] = moved

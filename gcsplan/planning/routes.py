@@ -243,6 +243,8 @@ class Routes:
         self._poly: dict[int, FloatArray] = {}
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
         self._seg_set: SegmentSet | None = None
+        self._leg_counts: dict[tuple[int, int], NDArray[np.intp]] = {}
+        self._leg_state = -1
         self._bearing: dict[int, float | None] = {}
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
@@ -276,6 +278,7 @@ class Routes:
         self._poly.pop(h, None)
         self._segs = None
         self._seg_set = None
+        self._leg_counts = {}
         self._bear_cache = None
 
     def insert(self, h: int, pos: int, point: int) -> None:
@@ -338,9 +341,15 @@ class Routes:
         out = np.zeros(len(cands), dtype=np.intp)
         if not cands:
             return out
-        # every distinct leg is tested once, against every route at once
+        # every distinct leg is tested once, against every route at once; its counts per UAV
+        # are kept until a route changes or points are added to the table
+        state = len(self.table)
+        if self._leg_state != state:
+            self._leg_counts.clear()
+            self._leg_state = state
+        known = self._leg_counts
         leg_id: dict[tuple[int, int], int] = {}
-        polys: list[FloatArray] = []
+        keys: list[tuple[int, int]] = []
         ent_c: list[int] = []  # one entry per (candidate, leg)
         ent_l: list[int] = []
         for c, (_, legs) in enumerate(cands):
@@ -348,35 +357,20 @@ class Routes:
                 key = (a, b) if a <= b else (b, a)
                 k = leg_id.get(key)
                 if k is None:
-                    k = leg_id[key] = len(polys)
-                    polys.append(self.table.path(*key))
+                    k = leg_id[key] = len(keys)
+                    keys.append(key)
                 ent_c.append(c)
                 ent_l.append(k)
-        if polys:
-            sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
-            pts = np.concatenate(polys)
-            last = np.cumsum(sizes) - 1
-            start = np.ones(pts.shape[0], dtype=bool)
-            start[last] = False
-            a0, a1 = pts[start], pts[1:][start[:-1]]
-            lown = np.repeat(np.arange(len(polys)), sizes - 1)
-            b0, b1, rown = self._all_segments()
-            if self._seg_set is None:
-                self._seg_set = SegmentSet.of(b0, b1)
-            ki, mi = crossing_pairs_of(SegmentSet.of(a0, a1), self._seg_set, self.vertical)
-            if ki.size:
-                hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
-                hits[ki, rown[mi]] = True
-                # a leg segment counts when it crosses some route other than the candidate's:
-                # per leg and UAV h, how many of its segments cross a route other than h
-                n_own = hits.sum(axis=1)
-                other = (n_own[:, None] - hits) > 0
-                per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
-                np.add.at(per_leg, lown, other)
-                cc = np.asarray(ent_c, dtype=np.intp)
-                uav_of = np.array([h for h, _ in cands], dtype=np.intp)
-                out += np.bincount(cc, weights=per_leg[np.asarray(ent_l), uav_of[cc]],
-                                   minlength=len(cands)).astype(np.intp)
+        fresh = [key for key in keys if key not in known]
+        if fresh:
+            for key, row in zip(fresh, self._leg_crossings(fresh), strict=True):
+                known[key] = row
+        if keys:
+            per_leg = np.stack([known[key] for key in keys])
+            cc = np.asarray(ent_c, dtype=np.intp)
+            uav_of = np.array([h for h, _ in cands], dtype=np.intp)
+            out += np.bincount(cc, weights=per_leg[np.asarray(ent_l), uav_of[cc]],
+                               minlength=len(cands)).astype(np.intp)
         touch = [c for c, (_, legs) in enumerate(cands)
                  if legs and (legs[0][0] == 0 or legs[-1][1] == 0)]
         if touch:
@@ -400,6 +394,28 @@ class Routes:
                 hit[np.arange(rc.size), uav] = False
                 out[rc] += hit.sum(axis=1)
         return out
+
+    def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
+        """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
+        properly cross a route other than h's."""
+        polys = [self.table.path(*key) for key in keys]
+        per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
+        sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
+        pts = np.concatenate(polys)
+        start = np.ones(pts.shape[0], dtype=bool)
+        start[np.cumsum(sizes) - 1] = False
+        a0, a1 = pts[start], pts[1:][start[:-1]]
+        lown = np.repeat(np.arange(len(polys)), sizes - 1)
+        b0, b1, rown = self._all_segments()
+        if self._seg_set is None:
+            self._seg_set = SegmentSet.of(b0, b1)
+        ki, mi = crossing_pairs_of(SegmentSet.of(a0, a1), self._seg_set, self.vertical)
+        if ki.size:
+            hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
+            hits[ki, rown[mi]] = True
+            other = (hits.sum(axis=1)[:, None] - hits) > 0
+            np.add.at(per_leg, lown, other)
+        return per_leg
 
     def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Out and in bearings (rad) of every route at the depot, and which routes have them."""
@@ -592,9 +608,15 @@ class Routes:
 
 
 def _point_polyline_distances(pts: FloatArray, polys: Sequence[FloatArray]) -> FloatArray:
-    owner = np.concatenate([np.full(max(p.shape[0] - 1, 1), k) for k, p in enumerate(polys)])
-    a0 = np.vstack([p[:-1] if p.shape[0] > 1 else p for p in polys])
-    a1 = np.vstack([p[1:] if p.shape[0] > 1 else p for p in polys])
+    sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
+    legs = np.maximum(sizes - 1, 1)  # a single point is one zero-length segment
+    owner = np.repeat(np.arange(len(polys)), legs)
+    flat = np.concatenate(polys)
+    first = np.cumsum(sizes) - sizes  # row of each polyline's first point in ``flat``
+    i0 = np.repeat(first, legs) + (np.arange(owner.shape[0]) - np.repeat(np.cumsum(legs) - legs,
+                                                                         legs))
+    a0 = flat[i0]
+    a1 = flat[i0 + (sizes[owner] > 1)]
     d = a1 - a0
     dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
     rel = pts[:, None, :] - a0[None, :, :]

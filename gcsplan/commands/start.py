@@ -11,6 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .vehicles import (
+    add_fleet_arguments,
+    add_protocol_arguments,
+    add_signing_argument,
+    fleet_urls,
+)
+
 __all__ = ["register", "run"]
 
 
@@ -25,21 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "vehicle fails a check or refuses to arm, none is started (armed ones are disarmed). "
         "Prints one line per vehicle; exit 0 only if every mission started.",
     )
-    p.add_argument("out", metavar="OUT", help="export folder (with fleet.json), or its fleet.json")
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument(
-        "--connect",
-        nargs="+",
-        metavar="URL",
-        help="one connection per UAV in manifest order, or one shared by all (vehicles told "
-        "apart by sysid): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT",
-    )
-    where.add_argument(
-        "--connect-base",
-        metavar="URL",
-        help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k",
-    )
-    p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
+    add_fleet_arguments(p)
     p.add_argument(
         "--home-tolerance",
         type=float,
@@ -48,25 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="largest horizontal distance between a vehicle and its home in the manifest (m); "
         "0 skips the check; default 2",
     )
-    p.add_argument(
-        "--signing-key",
-        metavar="FILE",
-        help="MAVLink 2 signing key file (gcsplan keygen); default the file named by "
-        "$GCSPLAN_SIGNING_KEY, else no signing",
-    )
-    p.add_argument(
-        "--timeout", type=float, default=1.5, metavar="S", help="protocol timeout (s); default 1.5"
-    )
-    p.add_argument(
-        "--retries", type=int, default=5, metavar="N", help="resends per message; default 5"
-    )
-    p.add_argument(
-        "--heartbeat-timeout",
-        type=float,
-        default=5.0,
-        metavar="S",
-        help="how long to wait for each vehicle's heartbeat (s); default 5",
-    )
+    add_signing_argument(p)
+    add_protocol_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -82,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from mission_export.manifest import read_manifest
 
     from ..errors import ParameterError
-    from .upload import _urls, read_fleet
+    from .upload import read_fleet
 
     entries = read_fleet(args.out, args.uav)
     if not entries:
@@ -90,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.out)
     manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
     homes = {u.id: (u.home_lat, u.home_lon, u.home_alt_amsl) for u in manifest.uavs}
-    urls = _urls(args, len(entries))
+    urls = fleet_urls(args, len(entries))
     key = resolve_key(args.signing_key)
     params = StartParams(
         transfer=TransferParams(timeout=args.timeout, retries=args.retries),

@@ -14,6 +14,8 @@ import argparse
 import logging
 import sys
 
+from .vehicles import add_fleet_arguments, add_signing_argument, fleet_urls
+
 __all__ = ["register", "run"]
 
 
@@ -28,21 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "runs, start all tracks at one t = 0, and land each vehicle at the end of its track. "
         "Exit 0 only if every vehicle flew its whole track, 1 otherwise, 2 on bad input.",
     )
-    p.add_argument("out", metavar="OUT", help="export folder (with fleet.json), or its fleet.json")
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument(
-        "--connect",
-        nargs="+",
-        metavar="URL",
-        help="one connection per UAV in manifest order, or one shared by all (vehicles told "
-        "apart by sysid): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT",
-    )
-    where.add_argument(
-        "--connect-base",
-        metavar="URL",
-        help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k",
-    )
-    p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
+    add_fleet_arguments(p)
     p.add_argument(
         "--rate",
         type=float,
@@ -65,12 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="when a vehicle stops answering or leaves offboard: the others fly on "
         "(continue, default), or every vehicle is switched to HOLD by a mode change (hold-all)",
     )
-    p.add_argument(
-        "--signing-key",
-        metavar="FILE",
-        help="MAVLink 2 signing key file (gcsplan keygen); default the file named by "
-        "$GCSPLAN_SIGNING_KEY, else no signing",
-    )
+    add_signing_argument(p)
     p.add_argument(
         "--heartbeat-timeout",
         type=float,
@@ -111,25 +94,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.set_defaults(run=run)
 
 
-def _urls(args: argparse.Namespace, n: int) -> list[str]:
-    from mission_export.link.connection import parse_url
-
-    from ..errors import ParameterError
-
-    if args.connect_base is not None:
-        base = parse_url(args.connect_base)
-        return [base.with_port_offset(k).url for k in range(n)]
-    urls = [parse_url(u).url for u in args.connect]
-    if len(urls) == 1:
-        return urls * n
-    if len(urls) != n:
-        raise ParameterError(
-            f"--connect: {len(urls)} URLs for {n} UAVs; give one per UAV in manifest order, "
-            "or one shared by all"
-        )
-    return urls
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand: 0 if every vehicle flew its track, 1 if not."""
     from mission_export.clock import ScaledClock, SystemClock
@@ -146,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.speedup > 0:
         raise ParameterError(f"--speedup: expected a factor > 0, got {args.speedup!r}")
     tracks = tracks_from_manifest(args.out, args.uav)
-    urls = _urls(args, len(tracks))
+    urls = fleet_urls(args, len(tracks))
     key = resolve_key(args.signing_key)
     signing = SigningParams(key) if key is not None else None
     params = StreamParams(

@@ -15,6 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .vehicles import (
+    add_fleet_arguments,
+    add_protocol_arguments,
+    add_signing_argument,
+    fleet_urls,
+)
+
 __all__ = ["FleetEntry", "read_fleet", "register", "run"]
 
 
@@ -28,48 +35,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "compare them with what was sent. Prints one verified/FAILED line per vehicle; exits 0 "
         "only if all are verified.",
     )
-    p.add_argument("out", metavar="OUT", help="export folder (with fleet.json), or its fleet.json")
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument(
-        "--connect",
-        nargs="+",
-        metavar="URL",
-        help="one connection per UAV in manifest order, or one shared by all (vehicles told "
-        "apart by sysid): udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT",
-    )
-    where.add_argument(
-        "--connect-base",
-        metavar="URL",
-        help="the first UAV's URL; UAV k (0-based, manifest order) uses its port + k, "
-        "e.g. udpout:127.0.0.1:14540",
-    )
-    p.add_argument(
-        "--signing-key",
-        metavar="FILE",
-        help="MAVLink 2 signing key file (gcsplan keygen); default the file named by "
-        "$GCSPLAN_SIGNING_KEY, else no signing",
-    )
-    p.add_argument("--uav", type=int, nargs="+", metavar="ID", help="only these UAV ids")
+    add_fleet_arguments(p, "udpout:127.0.0.1:14540")
+    add_signing_argument(p)
     p.add_argument("--no-fence", action="store_true", help="upload the missions only")
-    p.add_argument(
-        "--timeout", type=float, default=1.5, metavar="S", help="protocol timeout (s); default 1.5"
-    )
-    p.add_argument(
-        "--retries", type=int, default=5, metavar="N", help="resends per message; default 5"
-    )
+    add_protocol_arguments(p)
     p.add_argument(
         "--attempts",
         type=int,
         default=2,
         metavar="N",
         help="whole upload-and-verify attempts after a timeout or mismatch; default 2",
-    )
-    p.add_argument(
-        "--heartbeat-timeout",
-        type=float,
-        default=5.0,
-        metavar="S",
-        help="how long to wait for each vehicle's heartbeat (s); default 5",
     )
     p.add_argument(
         "--parallel", type=int, default=32, metavar="N", help="vehicles served at once; default 32"
@@ -131,25 +106,6 @@ def read_fleet(out: str | Path, only: list[int] | None = None) -> list[FleetEntr
     return entries
 
 
-def _urls(args: argparse.Namespace, n: int) -> list[str]:
-    from mission_export.link.connection import parse_url
-
-    from ..errors import ParameterError
-
-    if args.connect_base is not None:
-        base = parse_url(args.connect_base)
-        return [base.with_port_offset(k).url for k in range(n)]
-    urls = [parse_url(u).url for u in args.connect]
-    if len(urls) == 1:
-        return urls * n
-    if len(urls) != n:
-        raise ParameterError(
-            f"--connect: {len(urls)} URLs for {n} UAVs; give one per UAV in manifest order, "
-            "or one shared by all"
-        )
-    return urls
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
     from mission_export.link.connection import ConnectionParams
@@ -163,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     entries = read_fleet(args.out, args.uav)
     if not entries:
         raise ParameterError(f"{args.out}: the manifest has no UAVs")
-    urls = _urls(args, len(entries))
+    urls = fleet_urls(args, len(entries))
     if args.parallel < 1:
         raise ParameterError(f"--parallel: expected at least 1, got {args.parallel}")
     params = FleetUploadParams(

@@ -86,7 +86,7 @@ def split_legs(
     spacing = sample_spacing(tolerance)
     counts = _sample_counts(trajectory, spans, spacing, speed_bound)
     while True:
-        t = np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(spans, counts, strict=True)])
+        t = _spaced(spans, counts)
         p = trajectory.evaluate(t)
         ends = np.cumsum(counts)
         starts = ends - counts
@@ -99,11 +99,12 @@ def split_legs(
         counts = counts.astype(int)
     limit = tolerance - 0.5 * float(gaps.max(initial=0.0))
     keep = np.unique(np.r_[starts, ends - 1])
+    cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
     # First on every 8th sample (cheap rounds while chords are long), then on all of them.
     for stride in (8, 1):
         active = np.arange(0, len(p), stride)
         while True:
-            worst = _violations(p, keep, limit, active)
+            worst = _violations(cols, keep, limit, active)
             if len(worst) == 0:
                 break
             # Only the chords just split can still be too far: recheck their samples only.
@@ -125,7 +126,7 @@ def _sample_counts(
     for i, (t0, t1) in enumerate(spans):
         m = max(2, math.ceil((t1 - t0) / 0.5) + 1)
         counts[i] = m
-    t = np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(spans, counts, strict=True)])
+    t = _spaced(spans, counts)
     p = trajectory.evaluate(t)
     ends = np.cumsum(counts)
     step = np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -137,16 +138,52 @@ def _sample_counts(
     return np.maximum(2, np.ceil((counts - 1) * np.maximum(fine, 1e-9) / spacing) + 1).astype(int)
 
 
-def _violations(p: FloatArray, keep: np.ndarray, limit: float, idx: np.ndarray) -> np.ndarray:
+def _spaced(spans: Sequence[tuple[float, float]], counts: np.ndarray) -> FloatArray:
+    """``np.linspace(t0, t1, c)`` of every span, concatenated, computed for all spans at once.
+
+    The arithmetic is linspace's own (``i * ((t1 - t0) / (c - 1)) + t0``, the last sample set
+    to ``t1``), so the times are exactly the ones it gives; every count must be >= 2.
+    """
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    t0 = np.array([a for a, _ in spans], dtype=float)
+    t1 = np.array([b for _, b in spans], dtype=float)
+    step = (t1 - t0) / (counts - 1)
+    i = (np.arange(int(ends[-1]) if len(ends) else 0) - np.repeat(starts, counts)).astype(float)
+    # (linspace divides by the count first where the step underflows to 0: for spans of time
+    # that happens only when t0 == t1, where both give t0.)
+    step_i = i * np.repeat(step, counts)
+    t = step_i + np.repeat(t0, counts)
+    t[ends - 1] = t1
+    return t
+
+
+def _violations(
+    cols: tuple[FloatArray, FloatArray, FloatArray],
+    keep: np.ndarray,
+    limit: float,
+    idx: np.ndarray,
+) -> np.ndarray:
     """For each chord between consecutive ``keep`` indices farther than ``limit`` from one of its
-    samples ``idx``, the index of its farthest sample (vectorised over all chords)."""
+    samples ``idx``, the index of its farthest sample (vectorised over all chords).
+
+    ``cols`` are the sample coordinates as three contiguous columns (x, y, z). The distance is
+    the one from the sample ``q`` to its nearest chord point ``a + s (b - a)``, with the dot
+    products summed as ``(x + z) + y`` and the squares as ``(x + y) + z``: the order numpy's
+    ``einsum`` and ``norm`` use on rows of three, so that the chords chosen are exactly
+    theirs, at a fraction of the cost of gathering (N, 3) rows.
+    """
+    px, py, pz = cols
     seg = np.clip(np.searchsorted(keep, idx, side="right") - 1, 0, len(keep) - 2)
-    a, b = p[keep[seg]], p[keep[seg + 1]]
-    q = p[idx]
-    ab = b - a
-    den = np.einsum("ij,ij->i", ab, ab)
-    s = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-    d = np.linalg.norm(q - (a + s[:, None] * ab), axis=1)
+    ia, ib = keep[seg], keep[seg + 1]
+    ax, ay, az = px[ia], py[ia], pz[ia]
+    abx, aby, abz = px[ib] - ax, py[ib] - ay, pz[ib] - az
+    qx, qy, qz = px[idx], py[idx], pz[idx]
+    den = (abx * abx + abz * abz) + aby * aby
+    dot = ((qx - ax) * abx + (qz - az) * abz) + (qy - ay) * aby
+    s = np.clip(dot / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    dx, dy, dz = qx - (ax + s * abx), qy - (ay + s * aby), qz - (az + s * abz)
+    d = np.sqrt((dx * dx + dy * dy) + dz * dz)
     bad = np.flatnonzero(d > limit)
     if len(bad) == 0:
         return np.empty(0, dtype=int)

@@ -41,10 +41,10 @@ from gcsplan.geodesy import deg_to_e7, e7_to_deg
 from gcsplan.planning.plan_io import atomic_write_text
 
 from .items import MavCmd, MavFrame, MissionItem, MissionType, wire_float
-from .jsontext import dumps
+from .jsontext import RawJson, dumps, encode_value
 from .mission import FIRMWARE_TYPE, UavMission, home_item, upload_list
 
-__all__ = ["QgcPlan", "plan_document", "read_qgc_plan", "write_qgc_plan"]
+__all__ = ["QgcPlan", "plan_document", "plan_text", "read_qgc_plan", "write_qgc_plan"]
 
 VEHICLE_QUADROTOR = 2
 _ALT_MODE = {int(MavFrame.GLOBAL_RELATIVE_ALT): 1, int(MavFrame.GLOBAL): 2}
@@ -112,11 +112,50 @@ def _item_json(it: MissionItem, lat: float, lon: float, jump: int) -> dict[str, 
     return out
 
 
-def _items_json(items: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
+def _jnum(v: float) -> str:
+    """The JSON text of ``_num(v)``: ``null`` for NaN, a float as ``json`` writes it."""
+    if v != v:
+        return "null"
+    if type(v) is float and v - v == 0.0:  # a finite plain float: json writes its repr
+        return float.__repr__(v)
+    return encode_value(v)  # ints, bools, float subclasses; refuses inf like json
+
+
+def _item_text(it: MissionItem, lat: float, lon: float, jump: int) -> RawJson:
+    """``encode_value(_item_json(it, lat, lon, jump))``, rendered directly (no dict)."""
+    mission = it.frame == MavFrame.MISSION
+    x, y = (float(it.x), float(it.y)) if mission else (lat, lon)
+    z = _jnum(it.z)
+    head = ""
+    if it.has_position and not mission:
+        mode = _ALT_MODE.get(it.frame, 1)
+        head = f'"AMSLAltAboveTerrain": null, "Altitude": {z}, "AltitudeMode": {mode}, '
+    return RawJson(
+        f'{{{head}"autoContinue": {"true" if it.autocontinue else "false"}, '
+        f'"command": {int(it.command)}, "doJumpId": {jump}, "frame": {int(it.frame)}, '
+        f'"params": [{_jnum(it.param1)}, {_jnum(it.param2)}, {_jnum(it.param3)}, '
+        f'{_jnum(it.param4)}, {_jnum(x)}, {_jnum(y)}, {z}], "type": "SimpleItem"}}'
+    )
+
+
+def _degrees(items: tuple[MissionItem, ...]) -> tuple[list[float], list[float]]:
     lat = np.asarray(e7_to_deg(np.array([it.x for it in items], dtype=np.int64))).tolist()
     lon = np.asarray(e7_to_deg(np.array([it.y for it in items], dtype=np.int64))).tolist()
+    return lat, lon
+
+
+def _items_json(items: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
+    lat, lon = _degrees(items)
     return [
         _item_json(it, a, b, n)
+        for n, (it, a, b) in enumerate(zip(items, lat, lon, strict=True), start=1)
+    ]
+
+
+def _items_text(items: tuple[MissionItem, ...]) -> list[RawJson]:
+    lat, lon = _degrees(items)
+    return [
+        _item_text(it, a, b, n)
         for n, (it, a, b) in enumerate(zip(items, lat, lon, strict=True), start=1)
     ]
 
@@ -141,6 +180,20 @@ def _polygons(fence: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
 
 def plan_document(mission: UavMission, hover_speed: float | None = None) -> dict[str, Any]:
     """The ``.plan`` JSON object of one UAV's mission."""
+    return _document(mission, hover_speed, _items_json(mission.mission_slice))
+
+
+def plan_text(mission: UavMission, hover_speed: float | None = None) -> str:
+    """The ``.plan`` file text of one UAV's mission: :func:`plan_document` as written.
+
+    The items are rendered straight to JSON text (the same text the encoder gives for
+    their objects), which is most of the work for a long mission.
+    """
+    doc = _document(mission, hover_speed, _items_text(mission.mission_slice))
+    return dumps(doc, depth=3) + "\n"
+
+
+def _document(mission: UavMission, hover_speed: float | None, items: list[Any]) -> dict[str, Any]:
     alt_mode = 1 if mission.alt_frame == "relative" else 2
     speed = mission.cruise_speed
     return {
@@ -152,7 +205,7 @@ def plan_document(mission: UavMission, hover_speed: float | None = None) -> dict
             "firmwareType": FIRMWARE_TYPE[mission.firmware],
             "globalPlanAltitudeMode": alt_mode,
             "hoverSpeed": speed if hover_speed is None else hover_speed,
-            "items": _items_json(mission.mission_slice),
+            "items": items,
             "plannedHomePosition": [
                 float(e7_to_deg(mission.home_e7[0])),
                 float(e7_to_deg(mission.home_e7[1])),
@@ -169,7 +222,7 @@ def plan_document(mission: UavMission, hover_speed: float | None = None) -> dict
 def write_qgc_plan(path: str | os.PathLike[str], mission: UavMission) -> Path:
     """Write one UAV's ``.plan`` atomically; returns the path."""
     p = Path(path)
-    atomic_write_text(p, dumps(plan_document(mission), depth=3) + "\n")
+    atomic_write_text(p, plan_text(mission))
     return p
 
 

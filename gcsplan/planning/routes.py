@@ -250,6 +250,7 @@ class Routes:
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
         self._events: dict[tuple[int, ...], tuple[str, ...]] = {}
         self._edge_dist: dict[Any, Any] = {}
+        self._table_len = len(self.table)
         self.lengths = np.array([self.route_length(r) for r in self.routes])
 
     # ------------------------------------------------------------------ basics
@@ -269,6 +270,14 @@ class Routes:
             sons=dict(self.sons),
             fathers={z: list(v) for z, v in self.fathers.items()},
         )
+        if len(self.table) == self._table_len:
+            # every cache was filled against the current table: the copy starts with them
+            # (per-route ones are dropped by set_route; the rest depend on the table only)
+            new._poly = dict(self._poly)
+            new._segs, new._seg_set = self._segs, self._seg_set
+            new._leg_counts, new._leg_state = dict(self._leg_counts), self._leg_state
+            new._bear_cache = self._bear_cache
+            new._bearing, new._gaps, new._events = self._bearing, self._gaps, self._events
         return new
 
     def set_route(self, h: int, route: list[int]) -> None:

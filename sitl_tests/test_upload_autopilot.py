@@ -180,7 +180,7 @@ def test_arducopter_storage_verifies_only_on_an_ardupilot_vehicle(flavour, verif
             if verified:
                 client.upload_verified(items)
             else:
-                with pytest.raises(UploadFailed, match="differ|param"):
+                with pytest.raises(UploadFailed, match=r"differ|param"):
                     client.upload_verified(items)
         kept = list(vehicle.store.items(0))
         assert equal_on_wire(kept, [ardupilot_stored(it) for it in items])

@@ -178,7 +178,10 @@ def all_face_candidates(
                 inner = shrunk[faces[f][0]]
                 if not bool(shapely.contains_xy(inner, xy[:, 0], xy[:, 1]).all()):
                     break
-            pts.append(np.c_[xy, np.full(c, centre[2])])
+            q = np.empty((c, 3))
+            q[:, :2] = xy
+            q[:, 2] = centre[2]
+            pts.append(q)
             owner += [f] * c
             count += [c] * c
     allp = np.vstack(pts) if pts else np.zeros((0, 3))

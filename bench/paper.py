@@ -338,7 +338,15 @@ def table4(base: Scenario, ns: list[int], ms: list[int], seeds: int) -> tuple[st
         "within 10 %).",
         f"- The trajectory stage refused {refused} of {len(cells) * seeds} runs (their time "
         "up to the refusal is counted): "
-        f"{refusal_summary([r for runs in cells.values() for r in runs])}.",
+        f"{refusal_summary([r for runs in cells.values() for r in runs]) or 'none'}.",
+        "- Compute time per run (s, median / max over every run): "
+        + "; ".join(
+            f"{stage} {statistics.median(v):.2f} / {max(v):.2f}"
+            for stage in ("total", "improve", "trajectory")
+            if (v := [r.total if stage == "total" else r.timings.get(stage, 0.0)
+                      for runs in cells.values() for r in runs])
+        )
+        + ".",
     ]
     if skipped:
         notes.append(f"- {len(skipped)} random instance(s) refused before the trajectory stage "
@@ -388,7 +396,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="fewer instances and sizes (a few minutes); writes results/quick/")
     ap.add_argument("--out", type=Path, help="results folder (default bench/results[/quick])")
+    ap.add_argument("--table4-only", action="store_true",
+                    help="run Table 4 alone (n = 30, 50, 70, 90; m = 3, 9, 15, 20; 2 seeds) "
+                    "and print it with its refusals and compute times; writes nothing")
     args = ap.parse_args(argv)
+    if args.table4_only:
+        t4, notes4 = table4(load_scenario("paper-synthetic"), [30, 50, 70, 90], [3, 9, 15, 20], 2)
+        print("\n".join([t4, "", *notes4]))
+        return 0
     out = args.out or (RESULTS / "quick" if args.quick else RESULTS)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()

@@ -21,6 +21,7 @@ from .speed_model import corner_speed, leg_time, speed_for_time
 __all__ = [
     "corner_speed",
     "leg_time",
+    "linspaces",
     "sample_spacing",
     "speed_for_time",
     "split_chords",
@@ -86,7 +87,7 @@ def split_legs(
     spacing = sample_spacing(tolerance)
     counts = _sample_counts(trajectory, spans, spacing, speed_bound)
     while True:
-        t = _spaced(spans, counts)
+        t = linspaces(spans, counts)
         p = trajectory.evaluate(t)
         ends = np.cumsum(counts)
         starts = ends - counts
@@ -126,7 +127,7 @@ def _sample_counts(
     for i, (t0, t1) in enumerate(spans):
         m = max(2, math.ceil((t1 - t0) / 0.5) + 1)
         counts[i] = m
-    t = _spaced(spans, counts)
+    t = linspaces(spans, counts)
     p = trajectory.evaluate(t)
     ends = np.cumsum(counts)
     step = np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -138,7 +139,7 @@ def _sample_counts(
     return np.maximum(2, np.ceil((counts - 1) * np.maximum(fine, 1e-9) / spacing) + 1).astype(int)
 
 
-def _spaced(spans: Sequence[tuple[float, float]], counts: np.ndarray) -> FloatArray:
+def linspaces(spans: Sequence[tuple[float, float]], counts: np.ndarray) -> FloatArray:
     """``np.linspace(t0, t1, c)`` of every span, concatenated, computed for all spans at once.
 
     The arithmetic is linspace's own (``i * ((t1 - t0) / (c - 1)) + t0``, the last sample set

@@ -32,7 +32,7 @@ from gcsplan.planning.model import UavPlan
 
 from .clear_legs import split_blocked
 from .clearance import FlightClearance
-from .route_model import RoutePoints, insert_points, is_stop
+from .route_model import RoutePoints, insert_points, stop_points
 from .sampling_params import SamplingParams
 
 __all__ = ["CUT_MARGIN", "acceptance_radii", "switch_leads", "turn_geometry"]
@@ -105,7 +105,8 @@ def _choose(
     """Radii of one polyline, and the points whose neighbouring legs should be split."""
     n = len(pts.arr)
     radius = np.zeros(n)
-    k = np.array([i for i in range(2, n - 2) if not is_stop(i, pts, params.min_hold)], dtype=int)
+    k = np.flatnonzero(~stop_points(pts, params.min_hold))
+    k = k[(k >= 2) & (k < n - 2)]
     if len(k) == 0:
         return radius, set()
     u_in, u_out, theta = turn_geometry(pts.p)

@@ -78,19 +78,25 @@ def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) 
     assert tr is not None
     if not times:
         return pts
-    order: list[tuple[int, float]] = []  # (source point, or -1 for a new one; its time)
-    for k in range(len(pts.arr)):
-        order.extend((-1, float(t)) for t in times.get(k, ()))
-        order.append((k, float(pts.arr[k])))
-    src = np.array([k for k, _ in order])
-    t = np.array([t for _, t in order])
+    n = len(pts.arr)
+    added = [np.asarray(times.get(k, ()), dtype=float).ravel() for k in range(n)]
+    count = np.array([len(x) for x in added], dtype=int)
+    # New points go before the point of their leg: point k moves to k + (points added so far).
+    at = np.arange(n) + np.cumsum(count)
+    total = n + int(count.sum())
+    src = np.full(total, -1)
+    src[at] = np.arange(n)
     new = src < 0
+    t = np.empty(total)
+    t[at] = pts.arr
+    if total > n:
+        t[new] = np.concatenate(added)
     base = np.where(new, 0, src)
     p = pts.p[base].copy()
     p[new] = tr.evaluate(t[new]).reshape(-1, 3)
     arr = np.where(new, t, pts.arr[base])
     dep = np.where(new, t, pts.dep[base])
-    tags = [[] if s < 0 else list(pts.tags[s]) for s in src]
+    tags = [[] if s < 0 else list(pts.tags[s]) for s in src.tolist()]
     rest = np.where(new, False, pts.rest[base])
     poly = np.where(new, True, pts.poly[base])
     return RoutePoints(p, arr, dep, tags, rest, poly)

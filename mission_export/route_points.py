@@ -19,7 +19,7 @@ from gcsplan.planning.model import UavPlan
 
 from .clear_legs import keep_margin, split_blocked
 from .clearance import FlightClearance
-from .legs import split_legs
+from .legs import linspaces, split_legs
 from .route_model import RoutePoints, Tag, fail, insert_points, is_stop
 from .sampling_params import SamplingParams
 from .slot_legs import slot_legs, vertical_ends
@@ -114,7 +114,7 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
     if len(held):
         counts = np.maximum(2, np.ceil((out.dep[held] - out.arr[held]) / 0.1).astype(int) + 1)
         owner = np.repeat(held, counts)
-        frac = np.concatenate([np.linspace(0.0, 1.0, c) for c in counts])
+        frac = linspaces([(0.0, 1.0)] * len(counts), counts)
         t = out.arr[owner] + frac * (out.dep[owner] - out.arr[owner])
         off = np.linalg.norm(tr.evaluate(t) - out.p[owner], axis=1)
         if np.any(off > min(tol, _CONSISTENT_M)):
@@ -165,8 +165,13 @@ def route_points(
 
 def _merge_close(pts: RoutePoints) -> RoutePoints:
     """Fold a point that is (almost) where the previous one is into it, as a hold."""
-    keep = [0]
     n = len(pts.arr)
+    # Points of a merged run are all within _MERGE_M of its first, so consecutive ones are
+    # within twice that: without such a pair (the usual case) there is nothing to fold.
+    step = np.linalg.norm(np.diff(pts.p, axis=0), axis=1)
+    if not np.any(step[1 : n - 2] < 3.0 * _MERGE_M):
+        return pts.take(np.arange(n))
+    keep = [0]
     for k in range(1, n):
         j = keep[-1]
         if 1 < k < n - 1 and np.linalg.norm(pts.p[k] - pts.p[j]) < _MERGE_M:

@@ -25,6 +25,7 @@ __all__ = [
     "capped_speed_for_time",
     "corner_speed",
     "leg_time",
+    "solve_leg",
     "speed_for_time",
 ]
 
@@ -133,10 +134,17 @@ def capped_speed_for_time(d: float, tt: float, u: float, a: float, e: float) -> 
     one whose modelled time is within 1e-9 relative of ``tt`` wins; otherwise the closest one
     within 1e-6 relative, otherwise the mean speed ``d / tt``.
     """
+    return solve_leg(d, tt, u, a, e)[0]
+
+
+def solve_leg(
+    d: float, tt: float, u: float, a: float, e: float
+) -> tuple[float, tuple[float, float] | None]:
+    """:func:`capped_speed_for_time` and the :func:`capped_leg_time` of the speed it returns
+    (None when that is the mean-speed fallback, whose time was not modelled)."""
     mean = d / tt
     if math.isinf(a) or a <= 0.0:
-        return mean
-    candidates: list[float] = []
+        return mean, None
     finite = e != math.inf
     uu = u * u
     ad = a * d
@@ -145,6 +153,7 @@ def capped_speed_for_time(d: float, tt: float, u: float, a: float, e: float) -> 
     # no braking, v >= u: v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0;
     # no braking, v < u:  v^2 + 2 (aT - u) v + (u^2 - 2 a d) = 0;
     # braking to e, v >= u: v^2 - (u + e + aT) v + (a d + (u^2 + e^2) / 2) = 0.
+    candidates: list[float] = []
     quadratics = [(-2.0 * (u + at), uu + 2.0 * ad), (2.0 * (at - u), uu - 2.0 * ad)]
     if finite:
         quadratics.append((-(u + e + at), ad + 0.5 * (uu + e * e)))
@@ -166,17 +175,19 @@ def capped_speed_for_time(d: float, tt: float, u: float, a: float, e: float) -> 
     if finite:
         candidates.append(math.sqrt(max(0.5 * (2.0 * ad + uu + e * e), 0.0)))
     best = mean
+    best_tw: tuple[float, float] | None = None
     err = math.inf
     scale = tt if tt > 1.0 else 1.0
     enough = 1e-9 * scale
     for v in candidates:  # the likely shapes first: most legs stop at the first or second
         if not (0.0 < v < math.inf):
             continue
-        gap = abs(capped_leg_time(d, u, v, a, e)[0] - tt)
+        tw = capped_leg_time(d, u, v, a, e)
+        gap = abs(tw[0] - tt)
         if gap < err:
-            best, err = v, gap
+            best, best_tw, err = v, tw, gap
             if err <= enough:
-                return best
+                return best, best_tw
     if err > 1e-6 * scale:
-        return mean
-    return best
+        return mean, None
+    return best, best_tw

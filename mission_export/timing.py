@@ -19,7 +19,7 @@ from gcsplan.planning.model import FleetPlan, UavPlan
 from .radii import turn_geometry
 from .route_model import RoutePoints, fail, stop_points
 from .sampling_params import SamplingParams
-from .speed_model import capped_leg_time, capped_speed_for_time, corner_speed
+from .speed_model import capped_leg_time, corner_speed, solve_leg
 from .sync_delays import Sync, apply_delays, sync_points
 
 __all__ = ["leg_speeds", "time_route"]
@@ -123,9 +123,11 @@ def leg_speeds(
             speed[k], t, w = (speed[k - 1] or 1.0), 0.0, u
         else:
             e = max(0.0, cap_end)
-            v = capped_speed_for_time(dist_l[k], aim, u, accel, e)
+            v, tw = solve_leg(dist_l[k], aim, u, accel, e)
             speed[k] = min(v, caps_l[k])
-            t, w = capped_leg_time(dist_l[k], u, speed[k], accel, e)
+            if tw is None or speed[k] != v:  # capped (or the mean speed): model it
+                tw = capped_leg_time(dist_l[k], u, speed[k], accel, e)
+            t, w = tw
         pred[k] = clock + t + ld_l[k]
         sy = delay_at.get(k)
         if sy is not None and sy.release is not None:

@@ -12,7 +12,7 @@ import pytest
 
 from mission_export.items import MavCmd, MavFrame, MissionItem, wire_float, wire_floats
 from mission_export.jsontext import RawJson, dumps, encode_value
-from mission_export.legs import _spaced
+from mission_export.legs import linspaces
 from mission_export.qgc_plan import plan_document, plan_text
 from mission_export.sampling import SamplingParams, fleet_missions
 from mission_export.speed_model import (
@@ -46,8 +46,8 @@ def test_wire_float_is_numpys_float32(seed):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_spaced_is_linspace(seed):
-    """_spaced gives, bit for bit, the concatenated np.linspace of every span."""
+def test_linspaces_is_linspace(seed):
+    """linspaces gives, bit for bit, the concatenated np.linspace of every span."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 80))
     t0 = np.cumsum(rng.uniform(0.0, 40.0, n)) * 10.0 ** rng.integers(-2, 3)
@@ -55,7 +55,7 @@ def test_spaced_is_linspace(seed):
     counts = rng.integers(2, 300, n)
     spans = list(zip(t0.tolist(), t1.tolist(), strict=True))
     ref = np.concatenate([np.linspace(a, b, c) for (a, b), c in zip(spans, counts, strict=True)])
-    assert np.array_equal(_spaced(spans, counts), ref)
+    assert np.array_equal(linspaces(spans, counts), ref)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -17,7 +17,9 @@ question is answered with numpy over every ring edge of the pair's polygon:
   is *undecided* and goes back to GEOS.
 
 The answers are therefore exactly those of ``shapely.intersects``, only faster
-where the configuration is not degenerate, which is nearly always.
+where the configuration is not degenerate, which is nearly always. Polygons with
+many edges (OSM footprints) go to GEOS directly: its prepared-geometry index beats
+testing every edge.
 """
 
 from __future__ import annotations
@@ -36,6 +38,9 @@ BoolArray = NDArray[np.bool_]
 
 _REL = 1e-12
 """Determinants within ``_REL * s**2`` of zero are undecided (see the module docstring)."""
+
+_MAX_EDGES = 8
+"""Polygons with more ring edges than this are tested by GEOS directly."""
 
 
 class PolygonEdges:
@@ -80,8 +85,13 @@ class PolygonEdges:
         out = np.zeros(n, dtype=bool)
         if n == 0:
             return out
-        hit, unsure = self._decide(a, b, k)
-        out[hit] = True
+        # polygons with many edges: GEOS' indexed test of a prepared polygon is cheaper
+        small = np.flatnonzero(self.count[k] <= _MAX_EDGES)
+        unsure = np.ones(n, dtype=bool)
+        if small.size:
+            hit, doubt = self._decide(a[small], b[small], k[small])
+            out[small[hit]] = True
+            unsure[small[~doubt]] = False
         if unsure.any():
             u = np.flatnonzero(unsure)
             lines = shapely.linestrings(np.stack([a[u], b[u]], axis=1))

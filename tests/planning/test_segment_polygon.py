@@ -21,6 +21,8 @@ def _polygons(rng: np.random.Generator, n: int = 10) -> list[shapely.Geometry]:
         if rng.random() < 0.3:  # a courtyard: a hole
             g = g.difference(shapely.box(x + 2, y + 2, x + 4, y + 4))
         g = inflate_footprint(g, 3.0)[0]
+        if rng.random() < 0.2:  # many edges: the GEOS path
+            g = shapely.Point(x, y).buffer(rng.uniform(5, 30), quad_segs=8)
         if rng.random() < 0.5:
             g = shapely.buffer(g, -TOL, join_style="mitre")
         out.append(g)

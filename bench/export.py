@@ -6,6 +6,9 @@ The plan is synthetic (no planner needed): each UAV climbs from its own slot, se
 (2 s holds, ~30 m apart) along a curved route of quintic legs in a 600 m square, and lands. Times
 are the best of R runs, in-process, for: mission items (adaptive chords, speed model, delays
 off), each writer, each reader, setpoint generation, and the whole atomic ``export_fleet``.
+The issue's target is the line "all mission formats": the mission items plus the four writers
+made from them (.plan, .waypoints, fleet.json, routes.geojson), setpoint CSVs left out. CPU
+time is printed beside wall time because the machine may be shared.
 """
 
 from __future__ import annotations
@@ -207,12 +210,17 @@ def main() -> None:
         f"setpoints {sum(len(s.t) for s in sps)} rows at 20 Hz; "
         f"{platform.machine()}, Python {platform.python_version()}, best of {args.repeat}"
     )
-    print(f"{'stage':<34} {'wall s':>8} {'cpu s':>8}")
+    print(f"{'stage':<40} {'wall s':>8} {'cpu s':>8}")
     for name, (w, c) in results:
-        print(f"{name:<34} {w:>8.3f} {c:>8.3f}")
+        print(f"{name:<40} {w:>8.3f} {c:>8.3f}")
     w = sum(r[1][0] for r in results if r[0] in item_formats)
     c = sum(r[1][1] for r in results if r[0] in item_formats)
-    print(f"{'mission-item formats (sum of 4)':<34} {w:>8.3f} {c:>8.3f}   target < 1 s")
+    print(f"{'mission-item formats (sum of 4)':<40} {w:>8.3f} {c:>8.3f}")
+    sampling = dict(results)["mission items (sampling)"]
+    print(
+        f"{'all mission formats (items + 4 writers)':<40} {w + sampling[0]:>8.3f} "
+        f"{c + sampling[1]:>8.3f}   target < 1 s"
+    )
     print(f"export folder size: {size:.1f} MB")
 
 

@@ -173,13 +173,20 @@ def acceptance_radii(
     return pts, radius
 
 
-def switch_leads(uav: UavPlan, pts: RoutePoints, radius: np.ndarray) -> np.ndarray:
+def switch_leads(
+    uav: UavPlan, pts: RoutePoints, radius: np.ndarray, only: np.ndarray | None = None
+) -> np.ndarray:
     """Per point, how long (s) before its planned arrival the plan is ``radius`` away from it
-    (0 where the radius is 0): when a vehicle on time switches to the next leg."""
+    (0 where the radius is 0): when a vehicle on time switches to the next leg.
+
+    ``only`` (boolean, per point) limits the work to those points (0 elsewhere); each point's
+    lead depends on its own radius alone, so a caller that changes a few radii recomputes just
+    those.
+    """
     tr = uav.trajectory
     assert tr is not None
     lead = np.zeros(len(pts.arr))
-    k = np.flatnonzero(radius > 0)
+    k = np.flatnonzero(radius > 0 if only is None else (radius > 0) & only)
     k = k[k >= 1]
     if len(k) == 0:
         return lead

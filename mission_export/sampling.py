@@ -154,7 +154,7 @@ def uav_mission(
     slow = ~np.asarray(stop) & (radius > np.maximum(params.accept_radius_min, speed) + 1e-9)
     if slow.any():
         radius = np.where(slow, np.maximum(params.accept_radius_min, speed), radius)
-        lead = switch_leads(uav, base, radius)
+        lead = np.where(slow, switch_leads(uav, base, radius, only=slow), lead)
         pts, syncs, delay_at, stop, speed, pred = time_route(
             plan, uav, base, radius, lead, caps, accel, params
         )

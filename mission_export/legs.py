@@ -171,8 +171,10 @@ def _violations(
     ``cols`` are the sample coordinates as three contiguous columns (x, y, z). The distance is
     the one from the sample ``q`` to its nearest chord point ``a + s (b - a)``, with the dot
     products summed as ``(x + z) + y`` and the squares as ``(x + y) + z``: the order numpy's
-    ``einsum`` and ``norm`` use on rows of three, so that the chords chosen are exactly
-    theirs, at a fraction of the cost of gathering (N, 3) rows.
+    ``einsum`` and ``norm`` use on rows of three on x86-64 (numpy 2), so that the chords
+    chosen are the ones the row-wise form chose, at a fraction of the cost of gathering
+    (N, 3) rows. (Elsewhere a last-bit difference can at most move a split point by one
+    sample; every chord is still checked against the same limit.)
     """
     px, py, pz = cols
     seg = np.clip(np.searchsorted(keep, idx, side="right") - 1, 0, len(keep) - 2)

@@ -40,7 +40,7 @@ class RoutePoints:
             self.p[i].copy(),
             self.arr[i].copy(),
             self.dep[i].copy(),
-            [list(self.tags[k]) for k in i],
+            [list(self.tags[k]) for k in i.tolist()],
             self.rest[i].copy(),
             self.poly[i].copy(),
         )

@@ -60,18 +60,6 @@ def wpl_text(rows: Sequence[MissionItem]) -> str:
     """The file text of rows (row 0 must be home); seq and current come from the row position."""
     lat = np.asarray(e7_to_deg(np.array([it.x for it in rows], dtype=np.int64))).tolist()
     lon = np.asarray(e7_to_deg(np.array([it.y for it in rows], dtype=np.int64))).tolist()
-    # Missions repeat most parameter values (0, -1, NaN yaw, hold times, radii): format each
-    # distinct value once. Zero is left out of the memo, as 0.0 and -0.0 are equal keys.
-    memo: dict[float, str] = {}
-
-    def g(v: float) -> str:
-        text = memo.get(v)
-        if text is None:
-            text = _g(v)
-            if v:
-                memo[v] = text
-        return text
-
     out = [HEADER]
     for n, (it, la, lo) in enumerate(zip(rows, lat, lon, strict=True)):
         if it.frame in _GLOBAL_FRAMES:
@@ -79,8 +67,8 @@ def wpl_text(rows: Sequence[MissionItem]) -> str:
         else:
             pos = f"{it.x}\t{it.y}"
         out.append(
-            f"{n}\t{int(n == 0)}\t{it.frame}\t{it.command}\t{g(it.param1)}\t{g(it.param2)}"
-            f"\t{g(it.param3)}\t{g(it.param4)}\t{pos}\t{g(it.z)}\t{it.autocontinue}"
+            f"{n}\t{int(n == 0)}\t{it.frame}\t{it.command}\t{_g(it.param1)}\t{_g(it.param2)}"
+            f"\t{_g(it.param3)}\t{_g(it.param4)}\t{pos}\t{_g(it.z)}\t{it.autocontinue}"
         )
     return "\n".join(out) + "\n"
 

@@ -128,7 +128,7 @@ def test_plan_text_renders_unusual_items_as_json_does(hand_plan):
 
 
 def test_wpl_text_keeps_the_sign_of_zero(hand_plan):
-    """The formatting memo of wpl_text tells 0.0 from -0.0 (equal as dictionary keys)."""
+    """wpl_text writes 0.0 as 0 and -0.0 as -0 (a float32 field keeps the sign)."""
     m = fleet_missions(hand_plan, SamplingParams())[0]
     a, b = m.items[1], m.items[2]
     rows = [m.home, replace(a, param3=0.0), replace(b, param3=-0.0), replace(a, param3=0.0)]

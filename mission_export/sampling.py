@@ -97,6 +97,22 @@ def _rest_holds(pts: RoutePoints, hold: float, min_hold: float, skip: set[int]) 
             pts.dep[k] = pts.arr[k] + min(hold, 0.5 * room)
 
 
+def _whole_second_holds(pts: RoutePoints, min_hold: float) -> None:
+    """Round every hold up to whole seconds, as ArduPilot keeps them (it stores a waypoint's
+    hold as an integer; a fractional one would be cut short). The departure moves later by
+    under a second, never past the next point's arrival; the speed model then aims the next
+    leg at the plan's time from there."""
+    n = len(pts.arr)
+    for k in range(1, n - 1):
+        hold = pts.dep[k] - pts.arr[k]
+        if hold >= min_hold:
+            whole = math.ceil(hold - 1e-6)
+            if pts.arr[k] + whole < pts.arr[k + 1]:
+                pts.dep[k] = pts.arr[k] + whole
+            else:
+                pts.dep[k] = pts.arr[k] + math.floor(hold + 1e-6)
+
+
 def uav_mission(
     plan: FleetPlan, uav: UavPlan, params: SamplingParams, fields: PlanFields | None = None
 ) -> UavMission:
@@ -139,6 +155,8 @@ def uav_mission(
         {sy.k for sy in sync_points(plan, uav, pts, params)} if params.sync == "delays" else set()
     )
     _rest_holds(pts, params.rest_hold, params.min_hold, delayed)
+    if params.firmware == "ardupilot":
+        _whole_second_holds(pts, params.min_hold)
     lead = switch_leads(uav, pts, radius)
     # Never command more than the cruise speed, the vehicle's limit (a leg the model cannot
     # fly in its time then runs late, catches up later where it can, and says so below).

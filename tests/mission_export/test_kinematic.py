@@ -23,12 +23,15 @@ BUDGET = 2.0  # s, the issue's bound on zone entry and exit
 @pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("sync", ["speeds", "delays"])
 def test_zone_entry_and_exit_on_time(tmp_path, make_hand_plan, export_flight, seed, sync):
-    """Flying the items, son and fathers enter and leave the zone within 2 s of the plan."""
+    """Flying the items, son and fathers enter and leave the zone within 2 s of the plan
+    (ArduPilot's whole-second holds let a hover father leave up to a second later, never
+    earlier)."""
     plan = make_hand_plan(seed)
+    ardupilot = bool(seed % 2)
     sampling = SamplingParams(
         sync=sync,
         start_utc=START if sync == "delays" else None,
-        firmware="ardupilot" if seed % 2 else "px4",
+        firmware="ardupilot" if ardupilot else "px4",
     )
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
     _, flights = export_flight.fly(plan, tmp_path / "out")
@@ -38,7 +41,8 @@ def test_zone_entry_and_exit_on_time(tmp_path, make_hand_plan, export_flight, se
     for uid, role, entry, t_in, exit_, t_out in export_flight.zone_times(plan, flights):
         if role == "hover":
             assert t_in <= entry + tight, (uid, t_in, entry)
-            assert abs(t_out - exit_) <= min(BUDGET, tight), (uid, t_out, exit_)
+            late = 1.0 if ardupilot else 0.0
+            assert -tight <= t_out - exit_ <= min(BUDGET, tight + late), (uid, t_out, exit_)
         else:
             assert abs(t_in - entry) <= min(BUDGET, tight), (uid, role, t_in, entry)
             assert abs(t_out - exit_) <= min(BUDGET, tight), (uid, role, t_out, exit_)

@@ -79,6 +79,30 @@ def test_holds_for_service_and_hover(hand_plan):
     assert f_wp.departure == pytest.approx(zone.exit)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_ardupilot_holds_are_whole_seconds_never_shorter(make_hand_plan, seed):
+    """For ArduPilot (which keeps a hold as an integer) every hold is a whole number of
+    seconds, at least the plan's and less than a second more; PX4 keeps the plan's."""
+    plan = make_hand_plan(seed)
+    px4 = {m.uav: m for m in fleet_missions(plan, SamplingParams())}
+    seen = 0
+    for m in fleet_missions(plan, SamplingParams(firmware="ardupilot")):
+        holds = [it.param1 for it in m.items if it.command == 16 and it.param1 > 0]
+        assert all(h == int(h) for h in holds), holds
+        seen += len(holds)
+        for label in ("target T1", "target T2", "father Z1"):
+            got = [it.param1 for it, lab in zip(m.items, m.labels, strict=True) if lab == label]
+            want = [
+                it.param1
+                for it, lab in zip(px4[m.uav].items, px4[m.uav].labels, strict=True)
+                if lab == label
+            ]
+            assert len(got) == len(want)
+            for g, w in zip(got, want, strict=True):
+                assert w - 1e-5 <= g < w + 1.0, (label, g, w)
+    assert seen > 0
+
+
 def test_altitude_frames(hand_plan):
     """Relative: z - home z in frame 3; AMSL: ground altitude + z in frame 0."""
     target = next(w for w in hand_plan.uav(1).waypoints if w.kind == "target")

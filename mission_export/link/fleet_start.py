@@ -41,7 +41,6 @@ from .fleet_upload import VehiclePlan, _Connections
 from .mav import mavlink
 from .signing import SigningParams
 from .transfer import MissionClient, TransferParams, run_exchange
-from .verify import compare_items
 
 __all__ = ["StartOutcome", "StartParams", "start_fleet"]
 
@@ -120,15 +119,7 @@ def _check(
 ) -> float | None:
     """Raise GcsplanError unless the vehicle holds the mission and stands at home."""
     transfer = replace(p.transfer, skip_home_item=p.transfer.skip_home_item or plan.skip_home_item)
-    client = MissionClient(link, transfer)
-    got = client.download()
-    diff = compare_items(
-        plan.mission,
-        got,
-        transfer.alt_tolerance,
-        skip_first=transfer.skip_home_item,
-        stored=client._storage(),
-    )
+    diff = MissionClient(link, transfer).holds(plan.mission)
     if diff is not None:
         raise GcsplanError(f"its mission is not this export's ({diff}): run gcsplan upload first")
     if p.home_tolerance <= 0:

@@ -531,6 +531,28 @@ class MissionClient:
             return ardupilot_stored
         return None
 
+    def _held_differs(
+        self,
+        items: Sequence[MissionItem],
+        mission_type: int,
+        progress: Progress | None,
+        notes: list[str],
+    ) -> str | None:
+        """Read the vehicle's items back; the first difference from ``items``, or None."""
+        p = self.params
+        skip = p.skip_home_item and mission_type == MissionType.MISSION
+        phase = f"{mission_type_name(mission_type)} verify"
+        got = self._verify_download(mission_type, progress, phase, notes)
+        return compare_items(items, got, p.alt_tolerance, skip_first=skip, stored=self._storage())
+
+    def holds(
+        self, items: Sequence[MissionItem], mission_type: int = MissionType.MISSION
+    ) -> str | None:
+        """Whether the vehicle holds ``items`` (compared as :meth:`upload_verified` does): the
+        first difference, or None when it does."""
+        with self.link.transfer_lock:
+            return self._held_differs(items, mission_type, None, [])
+
     def upload_verified(
         self,
         items: Sequence[MissionItem],
@@ -549,7 +571,6 @@ class MissionClient:
         p = self.params
         t0 = _time.perf_counter()
         notes: list[str] = []
-        skip = p.skip_home_item and mission_type == MissionType.MISSION
         name = mission_type_name(mission_type)
         with self.link.transfer_lock:
             for attempt in range(1, p.attempts + 1):
@@ -559,10 +580,7 @@ class MissionClient:
                         notes.append(
                             f"{name} ACK not heard (attempt {attempt}); verified by read-back"
                         )
-                    got = self._verify_download(mission_type, progress, f"{name} verify", notes)
-                    diff = compare_items(
-                        items, got, p.alt_tolerance, skip_first=skip, stored=self._storage()
-                    )
+                    diff = self._held_differs(items, mission_type, progress, notes)
                     if diff is not None:
                         raise MissionMismatch(self.link.name, mission_type, diff)
                     return VerifiedUpload(

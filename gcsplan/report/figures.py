@@ -177,6 +177,20 @@ def attribution(fig: Any, plan: FleetPlan) -> None:
         )
 
 
+def finish_scene(mpl: Any, fig: Any, plan: FleetPlan, handles: list[Any]) -> None:
+    """The legend of a scene figure (the UAVs' ``handles``, then the scene's symbols) outside
+    on the right, and the data attribution under it."""
+    handles = handles + scene_legend(mpl, plan)
+    fig.legend(
+        handles=handles,
+        loc="outside right upper",
+        fontsize=8.5,
+        ncols=1 if len(handles) <= 22 else 2,
+        frameon=False,
+    )
+    attribution(fig, plan)
+
+
 def title(plan: FleetPlan, what: str) -> str:
     s = plan.scenario
     note = "" if all(u.trajectory is not None for u in plan.uavs) else " (waypoint legs)"
@@ -274,13 +288,5 @@ def top_view(plan: FleetPlan) -> Any:
     ax.set_ylabel("north, m")
     ax.grid(True, color="0.9", lw=0.6, zorder=0)
     ax.set_title(title(plan, "top view"), fontsize=11)
-    handles += scene_legend(mpl, plan)
-    fig.legend(
-        handles=handles,
-        loc="outside right upper",
-        fontsize=8.5,
-        ncols=1 if len(handles) <= 22 else 2,
-        frameon=False,
-    )
-    attribution(fig, plan)
+    finish_scene(mpl, fig, plan, handles)
     return fig

@@ -15,12 +15,11 @@ from shapely.geometry import Polygon
 
 from ..planning.model import FleetPlan
 from .figures import (
-    attribution,
     draw_uav_paths,
     extent,
     father_points,
+    finish_scene,
     path_points,
-    scene_legend,
     title,
 )
 from .style import (
@@ -192,13 +191,5 @@ def view_3d(plan: FleetPlan, elev: float = 32.0, azim: float = -62.0) -> Any:
     ax.set_ylabel("north, m")
     ax.set_zlabel("up, m")
     ax.set_title(title(plan, "3D view"), fontsize=11)
-    handles += scene_legend(mpl, plan)
-    fig.legend(
-        handles=handles,
-        loc="outside right upper",
-        fontsize=8.5,
-        ncols=1 if len(handles) <= 22 else 2,
-        frameon=False,
-    )
-    attribution(fig, plan)
+    finish_scene(mpl, fig, plan, handles)
     return fig

@@ -366,12 +366,22 @@ class MavConnection:
                     raise HeartbeatTimeout(self.url, limit, sysid, self._silence_hint(sysid))
                 self._state.wait(real_seconds(self.clock, remaining))
 
+    def signing_hint(self, sysid: int | None) -> str:
+        """A hint to append to an error when we do not sign and ``sysid`` signs its frames
+        (it may refuse what we send), else ""."""
+        if self.signing or sysid is None or sysid not in self.signed_senders:
+            return ""
+        return (
+            " (the vehicle signs its messages and may refuse unsigned ones: give the fleet's "
+            "key with --signing-key)"
+        )
+
     def _silence_hint(self, sysid: int | None) -> str:
         """Why a vehicle may be silent, when what we saw suggests it."""
         if self.signing:
             return ""
-        if sysid is not None and sysid in self.signed_senders:
-            return " (it signs its messages: give the fleet's key with --signing-key)"
+        if hint := self.signing_hint(sysid):
+            return hint
         if self.received == 0:
             return (
                 " and nothing else was heard (check the address and port; a vehicle with a "

@@ -193,16 +193,9 @@ def _check_plans(plans: Sequence[VehiclePlan]) -> None:
 
 
 def _signing_hint(link: Link, sysid: int) -> str:
-    """A hint when an unsigned ground station talks to a vehicle that signs its messages."""
+    """:meth:`MavConnection.signing_hint` of the link's connection ("" for other links)."""
     conn = getattr(link, "connection", None)
-    if conn is None or getattr(conn, "signing", True):
-        return ""
-    if sysid in getattr(conn, "signed_senders", ()):
-        return (
-            " (the vehicle signs its messages and may refuse unsigned ones: give the fleet's "
-            "key with --signing-key)"
-        )
-    return ""
+    return conn.signing_hint(sysid) if isinstance(conn, MavConnection) else ""
 
 
 def _serve(
@@ -259,7 +252,7 @@ def _serve(
                     notes.append("the vehicle has no fence support, and there is no fence to send")
                     return outcome()
                 fence_state = MissionState.UNKNOWN
-                return outcome(str(exc))
+                return outcome(str(exc) + _signing_hint(link, plan.sysid))
             if plan.rally:
                 try:
                     client.upload_verified(plan.rally, MissionType.RALLY, progress)

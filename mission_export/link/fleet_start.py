@@ -22,7 +22,6 @@ LOITER). Nothing here forces a vehicle past its own safety checks.
 from __future__ import annotations
 
 import threading
-import time as _time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
@@ -104,10 +103,12 @@ class StartOutcome:
 
 
 def _position(link: VehicleLink, timeout: float) -> tuple[float, float] | None:
-    """The vehicle's next GLOBAL_POSITION_INT as (lat, lon) degrees, or None."""
+    """The vehicle's next GLOBAL_POSITION_INT as (lat, lon) degrees, or None after ``timeout``
+    seconds of the link's clock."""
     link.drain()
-    deadline = _time.monotonic() + timeout
-    while (left := deadline - _time.monotonic()) > 0:
+    clock = link.clock
+    deadline = clock.monotonic() + timeout
+    while (left := deadline - clock.monotonic()) > 0:
         msg = link.recv(left)
         if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT":
             return msg.lat * 1e-7, msg.lon * 1e-7

@@ -31,9 +31,10 @@ from numpy.typing import NDArray
 from .routes import (
     FatherSlot,
     Routes,
+    SegmentSet,
     _interleave,
     _interleave_many,
-    crossing_pairs,
+    crossing_pairs_of,
     zone_order_acyclic,
 )
 
@@ -371,48 +372,45 @@ class _Search:
     def _pair_counts(self) -> NDArray[np.intp]:
         """(m, m) crossings between every two current routes (cached until a move)."""
         if self._pairs is None:
-            a, b, owner = self.r._all_segments()
-            ki, mi = crossing_pairs(a, b, a, b, self.r.vertical)
+            every, owner = self.r.segment_set()
+            ki, mi = crossing_pairs_of(every, every, self.r.vertical)
             c = np.zeros((self.r.m, self.r.m), dtype=np.intp)
             keep = owner[ki] < owner[mi]
             np.add.at(c, (owner[ki][keep], owner[mi][keep]), 1)
             self._pairs = c + c.T
         return self._pairs
 
-    def _new_edges_clear(self, new: dict[int, list[int]], inside: NDArray[np.bool_]) -> bool:
+    def _new_edges_clear(self, new: dict[int, list[int]]) -> bool:
         """Whether the legs a move adds cross no other route (their new or old segments)."""
         r = self.r
-        a0s, a1s, owners = [], [], []
+        sets: list[SegmentSet] = []
+        owners: list[int] = []
         for h, route in new.items():
             old = set(itertools.pairwise(r.routes[h]))
             for a, b in itertools.pairwise(route):
                 if (a, b) in old:
                     continue
-                p = r.table.path(a, b)
-                if p.shape[0] >= 2:
-                    a0s.append(p[:-1])
-                    a1s.append(p[1:])
-                    owners.append(np.full(p.shape[0] - 1, h))
-        if not a0s:
+                seg = r.leg_segments(a, b)
+                if len(seg):
+                    sets.append(seg)
+                    owners.append(h)
+        if not sets:
             return True
-        a0, a1, own = np.vstack(a0s), np.vstack(a1s), np.concatenate(owners)
-        b0, b1 = r.others_segments(list(new))
-        if crossing_pairs(a0, a1, b0, b1, r.vertical)[0].size:
-            return False
-        hs = list(new)
-        if len(hs) > 1:
-            polys = {h: r.path_of(new[h]) for h in hs}
-            for h in hs:
-                mine = own == h
-                if not mine.any():
-                    continue
-                for g in hs:
-                    if g == h:
-                        continue
-                    q = polys[g]
-                    if crossing_pairs(a0[mine], a1[mine], q[:-1], q[1:], r.vertical)[0].size:
-                        return False
-        return True
+        own = np.repeat(np.asarray(owners, dtype=np.intp), [len(x) for x in sets])
+        # one test against every other route as it is and every moved route as it would be
+        every, owner = r.segment_set()
+        moved = np.zeros(r.m, dtype=bool)
+        moved[list(new)] = True
+        keep = ~moved[owner]
+        parts, part_owner = [SegmentSet(every.rows[keep])], [owner[keep]]
+        if len(new) > 1:
+            for h, route in new.items():
+                seg = SegmentSet.of_polyline(r.path_of(route))
+                parts.append(seg)
+                part_owner.append(np.full(len(seg), h, dtype=np.intp))
+        ki, mi = crossing_pairs_of(SegmentSet.concat(sets), SegmentSet.concat(parts),
+                                   r.vertical)
+        return not bool(np.any(own[ki] != np.concatenate(part_owner)[mi]))
 
     def _crossings_ok(self, new: dict[int, list[int]], strict: bool = False) -> bool:
         r = self.r
@@ -422,19 +420,25 @@ class _Search:
         inside[hs] = True
         before = int(pairs[inside][:, ~inside].sum())
         before += int(np.triu(pairs[np.ix_(inside, inside)], 1).sum())
-        if before == 0 and not strict and not self._new_edges_clear(new, inside):
+        quick = before == 0 and not strict
+        if quick and not self._new_edges_clear(new):
             return False  # quick refusal: a new leg crosses another route
-        polys = [r.path_of(new[h]) for h in hs]
-        a0 = np.vstack([p[:-1] for p in polys])
-        a1 = np.vstack([p[1:] for p in polys])
-        own = np.concatenate([np.full(p.shape[0] - 1, k) for k, p in enumerate(polys)])
-        b0, b1 = r.others_segments(hs)
-        after = int(crossing_pairs(a0, a1, b0, b1, r.vertical)[0].size)
-        ki, mi = crossing_pairs(a0, a1, a0, a1, r.vertical)
-        after += int(np.count_nonzero(own[ki] < own[mi]))
+        if quick:
+            # the moved routes crossed nothing and no new leg crosses anything: every
+            # segment of the moved routes is an old one or a new leg, so none crosses now
+            after = 0
+        else:
+            sets = [SegmentSet.of_polyline(r.path_of(new[h])) for h in hs]
+            own = np.repeat(np.arange(len(hs)), [len(x) for x in sets])
+            mine = SegmentSet.concat(sets)
+            every, owner = r.segment_set()
+            others = SegmentSet(every.rows[~inside[owner]])
+            after = int(crossing_pairs_of(mine, others, r.vertical)[0].size)
+            ki, mi = crossing_pairs_of(mine, mine, r.vertical)
+            after += int(np.count_nonzero(own[ki] < own[mi]))
 
         out_b, in_b, live = r._route_bearings()
-        others = live & ~inside
+        others_live = live & ~inside
 
         def interleave(rts: dict[int, list[int]]) -> int:
             n = 0
@@ -442,7 +446,7 @@ class _Search:
             for k, mine in enumerate(angles):
                 if mine is None:
                     continue
-                n += int((_interleave_many(mine, out_b, in_b) & others).sum())
+                n += int((_interleave_many(mine, out_b, in_b) & others_live).sum())
                 for other in angles[k + 1 :]:
                     if _interleave(mine, other):
                         n += 1

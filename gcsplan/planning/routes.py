@@ -59,29 +59,84 @@ class FatherSlot:
     mode: str
 
 
+# columns of SegmentSet.rows
+_X0, _Y0, _Z0, _DX, _DY, _DZ, _LEN, _MARGIN, _LOX, _LOY, _HIX, _HIY = range(12)
+
+
 @dataclass(frozen=True)
 class SegmentSet:
     """Per-segment quantities of :func:`crossing_pairs`, computed once for a set of segments
-    (ENU m): plan boxes, plan directions and lengths, end margins, altitudes."""
+    (ENU m) and packed in one (K, 12) array ``rows`` so that a subset is one indexing call:
+    start point, plan direction and altitude change, plan length, end margin (fraction of
+    the length that is 1 mm), plan bounding box."""
 
-    p0: FloatArray
-    lo: FloatArray
-    hi: FloatArray
-    d: FloatArray
-    length: FloatArray
-    margin: FloatArray
-    dz: FloatArray
+    rows: FloatArray
 
     @classmethod
     def of(cls, a0: FloatArray, a1: FloatArray) -> SegmentSet:
         """The set of segments ``a0[k] -> a1[k]``."""
-        d = a1[:, :2] - a0[:, :2]
-        length = np.hypot(d[:, 0], d[:, 1])
-        return cls(a0, np.minimum(a0[:, :2], a1[:, :2]), np.maximum(a0[:, :2], a1[:, :2]), d,
-                   length, 1e-3 / np.maximum(length, 1e-12), a1[:, 2] - a0[:, 2])
+        rows = np.empty((a0.shape[0], 12))
+        rows[:, _X0:_DX] = a0
+        d = rows[:, _DX:_DZ]
+        np.subtract(a1[:, :2], a0[:, :2], out=d)
+        rows[:, _DZ] = a1[:, 2] - a0[:, 2]
+        rows[:, _LEN] = np.hypot(d[:, 0], d[:, 1])
+        rows[:, _MARGIN] = 1e-3 / np.maximum(rows[:, _LEN], 1e-12)
+        np.minimum(a0[:, :2], a1[:, :2], out=rows[:, _LOX:_HIX])
+        np.maximum(a0[:, :2], a1[:, :2], out=rows[:, _HIX:])
+        return cls(rows)
+
+    @classmethod
+    def of_polyline(cls, poly: FloatArray) -> SegmentSet:
+        """The consecutive segments of a (K, 3) polyline (none for a single point)."""
+        return cls.of(poly[:-1], poly[1:])
+
+    @classmethod
+    def concat(cls, sets: Sequence[SegmentSet]) -> SegmentSet:
+        """One set holding the segments of ``sets`` in order."""
+        if len(sets) == 1:
+            return sets[0]
+        if not sets:
+            return cls(np.zeros((0, 12)))
+        return cls(np.concatenate([s.rows for s in sets]))
+
+    @property
+    def p0(self) -> FloatArray:
+        """(K, 3) segment starts, ENU m."""
+        return self.rows[:, _X0:_DX]
+
+    @property
+    def lo(self) -> FloatArray:
+        """(K, 2) lower corners of the plan bounding boxes, m."""
+        return self.rows[:, _LOX:_HIX]
+
+    @property
+    def hi(self) -> FloatArray:
+        """(K, 2) upper corners of the plan bounding boxes, m."""
+        return self.rows[:, _HIX:]
+
+    @property
+    def d(self) -> FloatArray:
+        """(K, 2) plan directions (end minus start), m."""
+        return self.rows[:, _DX:_DZ]
+
+    @property
+    def length(self) -> FloatArray:
+        """(K,) plan lengths, m."""
+        return self.rows[:, _LEN]
+
+    @property
+    def margin(self) -> FloatArray:
+        """(K,) 1 mm as a fraction of each plan length."""
+        return self.rows[:, _MARGIN]
+
+    @property
+    def dz(self) -> FloatArray:
+        """(K,) altitude change along each segment, m."""
+        return self.rows[:, _DZ]
 
     def __len__(self) -> int:
-        return int(self.p0.shape[0])
+        return int(self.rows.shape[0])
 
 
 def crossing_pairs(
@@ -93,36 +148,41 @@ def crossing_pairs(
     (1 mm), and only counts where the two segments are less than ``vertical``
     metres apart in altitude at the crossing point. Bounding boxes prefilter.
     """
-    empty = np.zeros(0, dtype=np.intp)
     if a0.shape[0] == 0 or b0.shape[0] == 0:
-        return empty, empty
+        return _EMPTY, _EMPTY
     return crossing_pairs_of(SegmentSet.of(a0, a1), SegmentSet.of(b0, b1), vertical)
+
+
+_EMPTY = np.zeros(0, dtype=np.intp)
+_EMPTY.flags.writeable = False
 
 
 def crossing_pairs_of(a: SegmentSet, b: SegmentSet, vertical: float
                       ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """:func:`crossing_pairs` of two prepared segment sets."""
-    empty = np.zeros(0, dtype=np.intp)
-    if len(a) == 0 or len(b) == 0:
-        return empty, empty
-    alo, ahi, blo, bhi = a.lo, a.hi, b.lo, b.hi
-    ov = (alo[:, None, 0] <= bhi[None, :, 0]) & (blo[None, :, 0] <= ahi[:, None, 0])
-    ov &= (alo[:, None, 1] <= bhi[None, :, 1]) & (blo[None, :, 1] <= ahi[:, None, 1])
+    A, B = a.rows, b.rows
+    if A.shape[0] == 0 or B.shape[0] == 0:
+        return _EMPTY, _EMPTY
+    ov = A[:, _LOX, None] <= B[None, :, _HIX]
+    ov &= B[None, :, _LOX] <= A[:, _HIX, None]
+    ov &= A[:, _LOY, None] <= B[None, :, _HIY]
+    ov &= B[None, :, _LOY] <= A[:, _HIY, None]
     ki, mi = np.nonzero(ov)
     if ki.size == 0:
-        return empty, empty
-    p, r_ = a.p0[ki], b.p0[mi]
-    d1, d2 = a.d[ki], b.d[mi]
-    w = r_[:, :2] - p[:, :2]
-    denom = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    ok = np.abs(denom) > 1e-9 * a.length[ki] * b.length[mi] + 1e-12
+        return _EMPTY, _EMPTY
+    P, Q = A[ki].T, B[mi].T  # one row per quantity, one column per box-overlapping pair
+    w0, w1 = Q[_X0] - P[_X0], Q[_Y0] - P[_Y0]
+    denom = P[_DX] * Q[_DY] - P[_DY] * Q[_DX]
+    ok = np.abs(denom) > 1e-9 * P[_LEN] * Q[_LEN] + 1e-12
     safe = np.where(ok, denom, 1.0)
-    t = (w[:, 0] * d2[:, 1] - w[:, 1] * d2[:, 0]) / safe
-    u = (w[:, 0] * d1[:, 1] - w[:, 1] * d1[:, 0]) / safe
-    et, eu = a.margin[ki], b.margin[mi]
+    t = (w0 * Q[_DY] - w1 * Q[_DX]) / safe
+    u = (w0 * P[_DY] - w1 * P[_DX]) / safe
+    et, eu = P[_MARGIN], Q[_MARGIN]
     hit = ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
-    za = p[:, 2] + t * a.dz[ki]
-    zb = r_[:, 2] + u * b.dz[mi]
+    if not hit.any():
+        return _EMPTY, _EMPTY
+    za = P[_Z0] + t * P[_DZ]
+    zb = Q[_Z0] + u * Q[_DZ]
     hit &= np.abs(za - zb) < vertical
     return ki[hit], mi[hit]
 
@@ -242,7 +302,10 @@ class Routes:
             self.routes = [[0, 0] for _ in range(self.m)]
         self._poly: dict[int, FloatArray] = {}
         self._segs: tuple[FloatArray, FloatArray, NDArray[np.intp]] | None = None
-        self._seg_set: SegmentSet | None = None
+        self._seg_set: tuple[SegmentSet, NDArray[np.intp]] | None = None
+        self._route_sets: dict[int, SegmentSet] = {}
+        self._leg_sets: dict[tuple[int, int], SegmentSet] = {}
+        self._leg_sets_state = len(self.table)
         self._leg_counts: dict[tuple[int, int], NDArray[np.intp]] = {}
         self._leg_state = -1
         self._bearing: dict[int, float | None] = {}
@@ -274,6 +337,8 @@ class Routes:
             # every cache was filled against the current table: the copy starts with them
             # (per-route ones are dropped by set_route; the rest depend on the table only)
             new._poly = dict(self._poly)
+            new._route_sets = dict(self._route_sets)
+            new._leg_sets, new._leg_sets_state = self._leg_sets, self._leg_sets_state
             new._segs, new._seg_set = self._segs, self._seg_set
             new._leg_counts, new._leg_state = dict(self._leg_counts), self._leg_state
             new._bear_cache = self._bear_cache
@@ -285,6 +350,7 @@ class Routes:
         self.routes[h] = route
         self.lengths[h] = self.route_length(route)
         self._poly.pop(h, None)
+        self._route_sets.pop(h, None)
         self._segs = None
         self._seg_set = None
         self._leg_counts = {}
@@ -330,6 +396,33 @@ class Routes:
         else:
             self._segs = (np.vstack(starts), np.vstack(ends), np.concatenate(owner))
         return self._segs
+
+    def route_segments(self, h: int) -> SegmentSet:
+        """The segments of UAV ``h``'s polyline, kept until its route changes."""
+        s = self._route_sets.get(h)
+        if s is None:
+            s = self._route_sets[h] = SegmentSet.of_polyline(self.polyline(h))
+        return s
+
+    def leg_segments(self, a: int, b: int) -> SegmentSet:
+        """The segments of the path from point ``a`` to point ``b`` (in that direction),
+        kept until points are added to the table."""
+        if self._leg_sets_state != len(self.table):
+            self._leg_sets.clear()
+            self._leg_sets_state = len(self.table)
+        key = (a, b)
+        s = self._leg_sets.get(key)
+        if s is None:
+            s = self._leg_sets[key] = SegmentSet.of_polyline(self.table.path(a, b))
+        return s
+
+    def segment_set(self) -> tuple[SegmentSet, NDArray[np.intp]]:
+        """Every route's segments in one set, and the UAV owning each segment."""
+        if self._seg_set is None:
+            sets = [self.route_segments(g) for g in range(self.m)]
+            owner = np.repeat(np.arange(self.m, dtype=np.intp), [len(x) for x in sets])
+            self._seg_set = (SegmentSet.concat(sets), owner)
+        return self._seg_set
 
     def others_segments(self, h: int | Iterable[int]) -> tuple[FloatArray, FloatArray]:
         """Segments (starts, ends) of every route except ``h`` (one UAV or several)."""
@@ -407,20 +500,14 @@ class Routes:
     def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
         """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
         properly cross a route other than h's."""
-        polys = [self.table.path(*key) for key in keys]
-        per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
-        sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
-        pts = np.concatenate(polys)
-        start = np.ones(pts.shape[0], dtype=bool)
-        start[np.cumsum(sizes) - 1] = False
-        a0, a1 = pts[start], pts[1:][start[:-1]]
-        lown = np.repeat(np.arange(len(polys)), sizes - 1)
-        b0, b1, rown = self._all_segments()
-        if self._seg_set is None:
-            self._seg_set = SegmentSet.of(b0, b1)
-        ki, mi = crossing_pairs_of(SegmentSet.of(a0, a1), self._seg_set, self.vertical)
+        sets = [self.leg_segments(*key) for key in keys]
+        per_leg = np.zeros((len(sets), self.m), dtype=np.intp)
+        mine = SegmentSet.concat(sets)
+        lown = np.repeat(np.arange(len(sets)), [len(x) for x in sets])
+        every, rown = self.segment_set()
+        ki, mi = crossing_pairs_of(mine, every, self.vertical)
         if ki.size:
-            hits = np.zeros((a0.shape[0], self.m), dtype=bool)  # segment crosses route g
+            hits = np.zeros((len(mine), self.m), dtype=bool)  # segment crosses route g
             hits[ki, rown[mi]] = True
             other = (hits.sum(axis=1)[:, None] - hits) > 0
             np.add.at(per_leg, lown, other)
@@ -485,8 +572,8 @@ class Routes:
 
     def total_crossings(self) -> int:
         """Crossing segment pairs between all routes (each pair of UAVs once)."""
-        a, b, owner = self._all_segments()
-        ki, mi = crossing_pairs(a, b, a, b, self.vertical)
+        every, owner = self.segment_set()
+        ki, mi = crossing_pairs_of(every, every, self.vertical)
         return int(np.count_nonzero(owner[ki] < owner[mi]))
 
     # ------------------------------------------------------------------ zone rules

@@ -35,7 +35,6 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,14 +52,6 @@ IntArray = NDArray[np.intp]
 BoolArray = NDArray[np.bool_]
 
 _DIRECT, _GRADIENT, _CLIMB, _VIA = 0, 1, 2, 3
-
-
-@dataclass
-class _Group:
-    """One graph search: a set of active blockers, its sources and predecessor rows."""
-
-    sources: dict[int, int]
-    pred: IntArray
 
 
 class EdgeTable:
@@ -107,10 +98,11 @@ class EdgeTable:
         self.via = np.zeros(0, dtype=bool)
         self.lengths = np.zeros((0, 0))
         self._recipe: dict[tuple[int, int], tuple[int, int, int]] = {}
-        self._groups: list[_Group] = []
+        self._pred_rows: list[IntArray] = []  # graph-search predecessor rows, by row number
+        self._dist_rows: dict[int, FloatArray] = {}  # their distances, for the current graph
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
-        self._searches: tuple[tuple[int, int], dict[bytes, dict[int, Any]]] | None = None
+        self._searches: tuple[tuple[int, int], dict[bytes, dict[int, int]]] | None = None
         self._xy_cache: FloatArray | None = None
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
@@ -278,103 +270,104 @@ class EdgeTable:
     ) -> tuple[FloatArray, IntArray, IntArray]:
         """2D shortest path lengths for pairs (i, j), one graph search per active set.
 
-        Returns lengths, the search (group) of each pair, and which endpoint was the
-        source (the side with fewer distinct points in each group).
+        Pairs with the same active set form a group; its searches start from the side
+        with fewer distinct points. Returns lengths, the stored search (predecessor row)
+        of each pair, and which endpoint was the source.
         """
         out = np.full(i.shape[0], np.inf)
-        gid = np.full(i.shape[0], -1)
+        row = np.full(i.shape[0], -1)
         srcs = i.copy()
         if i.shape[0] == 0:
-            return out, gid, srcs
+            return out, row, srcs
         # a pair with an end inside an active blocker has no path: skip its search
         inside = self._point_inside()
         dead = np.any((inside[i] | inside[j]) & active, axis=1)
         if dead.all():
-            return out, gid, srcs
+            return out, row, srcs
         if dead.any():
             live = np.flatnonzero(~dead)
-            o2, g2, s2 = self._graph_lengths(i[live], j[live], active[live])
-            out[live], gid[live], srcs[live] = o2, g2, s2
-            return out, gid, srcs
-        packed = np.packbits(active, axis=1)
-        keys, first, inverse = np.unique(packed, axis=0, return_index=True, return_inverse=True)
+            o2, r2, s2 = self._graph_lengths(i[live], j[live], active[live])
+            out[live], row[live], srcs[live] = o2, r2, s2
+            return out, row, srcs
+        _, first, inverse = np.unique(np.packbits(active, axis=1), axis=0, return_index=True,
+                                      return_inverse=True)
         inverse = inverse.ravel()
+        n_g, n = first.shape[0], len(self)
+        # distinct points on each side of each group; the smaller side starts the searches
+        count_i = np.bincount(np.unique(inverse * n + i) // n, minlength=n_g)
+        count_j = np.bincount(np.unique(inverse * n + j) // n, minlength=n_g)
+        swap = (count_j < count_i)[inverse]
+        src = np.where(swap, j, i)
+        dst = np.where(swap, i, j)
         c = self.vis.n_corners
-        n_nodes = c + len(self)
-        w, blk, edge_of, indptr, indices, owner = self._graph_structure()
-        n_e = w.shape[0]
-        acts = active[first]  # (groups, blockers)
+        n_nodes = c + n
+        w, edge_of, indptr, indices, blk, starts, has = self._graph_structure()
         # which edges each group blocks: any active blocker among the edge's blockers
         if blk.size:
-            starts = np.searchsorted(owner, np.arange(n_e))
-            has = np.diff(np.append(starts, blk.size)) > 0
-            red = np.logical_or.reduceat(acts[:, blk], np.minimum(starts, blk.size - 1), axis=1)
-            blocked_all = red & has[None, :]
+            red = np.logical_or.reduceat(active[first][:, blk], starts, axis=1)
+            blocked = red & has[None, :]
         else:
-            blocked_all = np.zeros((keys.shape[0], n_e), dtype=bool)
+            blocked = np.zeros((n_g, w.shape[0]), dtype=bool)
         # searches are cached per graph (blocked-edge mask) and source until points are
         # added: two active sets often block the same edges, and climb-first and gradient
         # paths share sources (each source's search is independent of the others')
         skey = (n_nodes, len(self._point_edges))
         if self._searches is None or self._searches[0] != skey:
             self._searches = (skey, {})
+            self._dist_rows = {}
         done = self._searches[1]
-        order = np.argsort(inverse, kind="stable")
-        bounds = np.searchsorted(inverse[order], np.arange(keys.shape[0] + 1))
-        plan = []  # per group: members, source ends, other ends, sources, graph key
-        need: dict[bytes, tuple[int, list[int]]] = {}  # graph key -> (group, new sources)
-        for g in range(keys.shape[0]):
-            members = order[bounds[g] : bounds[g + 1]]
-            a_, b_ = i[members], j[members]
-            ua, ub = np.unique(a_), np.unique(b_)
-            if ub.size < ua.size:
-                a_, b_, ua = b_, a_, ub
-            gkey = blocked_all[g].tobytes()
+        gkeys = [r.tobytes() for r in np.packbits(blocked, axis=1)]
+        combo, where = np.unique(inverse * n + src, return_inverse=True)
+        combo_row = np.empty(combo.shape[0], dtype=np.intp)
+        jobs: dict[bytes, tuple[int, list[int], list[int]]] = {}  # key -> group, sources, slots
+        for k, (g, s_) in enumerate(zip((combo // n).tolist(), (combo % n).tolist(),
+                                        strict=True)):
+            gkey = gkeys[g]
             rows = done.setdefault(gkey, {})
-            src_list = ua.tolist()
-            todo = need.setdefault(gkey, (g, []))[1]
-            for s_ in src_list:
-                if s_ not in rows and s_ not in todo:
-                    todo.append(s_)
-            plan.append((members, a_, b_, ua, src_list, gkey))
-        self._search(need, blocked_all, w, edge_of, indptr, indices, n_nodes, c, done)
-        for members, a_, b_, ua, src_list, gkey in plan:
-            rows = done[gkey]
-            dist = np.stack([rows[s_][0] for s_ in src_list])
-            pred = np.stack([rows[s_][1] for s_ in src_list])
-            rowmap = {s_: r for r, s_ in enumerate(src_list)}
-            self._groups.append(_Group(rowmap, pred))
-            r = np.searchsorted(ua, a_)
-            out[members] = dist[r, b_ + c]
-            gid[members] = len(self._groups) - 1
-            srcs[members] = a_
-        return out, gid, srcs
+            r = rows.get(s_, -1)
+            if r < 0:
+                job = jobs.setdefault(gkey, (g, [], []))
+                if s_ not in job[1]:
+                    job[1].append(s_)
+                job[2].append(k)
+            combo_row[k] = r
+        if jobs:
+            self._search(jobs, blocked, w, edge_of, indptr, indices, n_nodes, c, done)
+            for gkey, (_, _, slots) in jobs.items():
+                rows = done[gkey]
+                for k in slots:
+                    combo_row[k] = rows[int(combo[k] % n)]
+        dist = np.stack([self._dist_rows[r] for r in combo_row.tolist()])
+        out[:] = dist[where.ravel(), dst + c]
+        row[:] = combo_row[where.ravel()]
+        srcs[:] = src
+        return out, row, srcs
 
-    @staticmethod
     def _search(
-        need: dict[bytes, tuple[int, list[int]]],
-        blocked_all: BoolArray,
+        self,
+        jobs: dict[bytes, tuple[int, list[int], list[int]]],
+        blocked: BoolArray,
         w: FloatArray,
         edge_of: IntArray,
         indptr: NDArray[np.int32],
         indices: NDArray[np.int32],
         n_nodes: int,
         c: int,
-        done: dict[bytes, dict[int, Any]],
+        done: dict[bytes, dict[int, int]],
     ) -> None:
-        """Run every pending search in one Dijkstra call and store its rows in ``done``.
+        """Run every pending search in one Dijkstra call and store its rows.
 
         The graphs of all pending groups are stacked as disjoint copies (copy ``q`` numbers
         its nodes from ``q * n_nodes``), so each source's search runs exactly as it would
         on its own graph (blocked edges keep an infinite weight, as in a single search),
-        but the per-call overhead is paid once.
+        but the per-call overhead is paid once. Each source's distances go to
+        ``_dist_rows`` and its predecessors to ``_pred_rows`` under one new row number,
+        recorded in ``done[graph key][source]``.
         """
-        jobs = [(gkey, g, todo) for gkey, (g, todo) in need.items() if todo]
-        if not jobs:
-            return
-        q = len(jobs)
+        keys = list(jobs)
+        q = len(keys)
         nnz = indices.shape[0]
-        data = np.where(blocked_all[[g for _, g, _ in jobs]], np.inf, w[None, :])[:, edge_of]
+        data = np.where(blocked[[jobs[k][0] for k in keys]], np.inf, w[None, :])[:, edge_of]
         offs = (np.arange(q) * n_nodes)[:, None]
         big_indices = (indices[None, :] + offs).astype(np.int32).ravel()
         big_ptr = np.concatenate([
@@ -382,16 +375,22 @@ class EdgeTable:
         ]).astype(np.int32)
         graph = csr_matrix((data.ravel(), big_indices, big_ptr),
                            shape=(q * n_nodes, q * n_nodes))
-        srcs = np.concatenate([np.asarray(todo) + c + k * n_nodes
-                               for k, (_, _, todo) in enumerate(jobs)])
+        copy = np.concatenate([np.full(len(jobs[k][1]), x) for x, k in enumerate(keys)])
+        srcs = np.concatenate([np.asarray(jobs[k][1]) for k in keys]) + c + copy * n_nodes
         dist, pred = dijkstra(graph, directed=True, indices=srcs, return_predecessors=True)
-        r = 0
-        for k, (gkey, _, todo) in enumerate(jobs):
-            lo, hi = k * n_nodes, (k + 1) * n_nodes
-            rows = done[gkey]
-            for s_ in todo:
-                pr = pred[r, lo:hi]
-                rows[s_] = (dist[r, lo:hi], np.where(pr >= 0, pr - lo, pr).astype(pr.dtype))
+        # each row's own copy of the graph, renumbered from 0
+        r_ = np.arange(srcs.shape[0])
+        dist = dist.reshape(-1, q, n_nodes)[r_, copy]
+        pred = pred.reshape(-1, q, n_nodes)[r_, copy]
+        pred = np.where(pred >= 0, pred - (copy * n_nodes)[:, None], pred).astype(pred.dtype)
+        first = len(self._pred_rows)
+        self._pred_rows.extend(pred)
+        r = first
+        for k in keys:
+            rows = done[k]
+            for s_ in jobs[k][1]:
+                self._dist_rows[r] = dist[r - first]
+                rows[s_] = r
                 r += 1
 
     def _point_inside(self) -> BoolArray:
@@ -408,9 +407,11 @@ class EdgeTable:
 
     def _graph_structure(
         self,
-    ) -> tuple[FloatArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32], IntArray]:
+    ) -> tuple[FloatArray, IntArray, NDArray[np.int32], NDArray[np.int32], IntArray, IntArray,
+               BoolArray]:
         """One CSR structure (both directions) of every candidate edge, whose weights are
-        masked per group; cached until points are added."""
+        masked per group, with each edge's blocker list (``blk`` split at ``starts``; ``has``
+        says which edges have any); cached until points are added."""
         key = (len(self), len(self._point_edges))
         if self._structure is not None and self._structure[0] == key:
             return self._structure[1]  # type: ignore[no-any-return,unused-ignore]
@@ -426,7 +427,10 @@ class EdgeTable:
         indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         indices = cols.astype(np.int32)
         owner = np.repeat(np.arange(n_e), np.diff(ptr))
-        value = (w, blk, edge_of, indptr, indices, owner)
+        starts = np.searchsorted(owner, np.arange(n_e))
+        has = np.diff(np.append(starts, blk.size)) > 0
+        starts = np.minimum(starts, max(blk.size - 1, 0))
+        value = (w, edge_of, indptr, indices, blk, starts, has)
         self._structure = (key, value)
         return value
 
@@ -473,9 +477,8 @@ class EdgeTable:
             first, second = self.path(a, g), self.path(g, b)
             return _dedupe(np.vstack([first, second[1:]]))
         dst = b if src == a else a
-        grp = self._groups[g]
         c = self.vis.n_corners
-        row = grp.pred[grp.sources[src]]
+        row = self._pred_rows[g]
         nodes = [dst + c]
         while nodes[-1] != src + c:
             nxt = int(row[nodes[-1]])

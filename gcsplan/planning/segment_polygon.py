@@ -74,6 +74,22 @@ class PolygonEdges:
         self.count = count
         self.scale = float(max(np.abs(self.e0).max(initial=0.0), np.abs(self.e1).max(initial=0.0)))
         self.first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.intp)
+        # the edges of the small polygons again, one row per polygon padded with NaN to a
+        # common width: every comparison with a padded edge is False, so a pair's edges
+        # are tested as one (pairs, width) block with no per-edge index arrays
+        small = count <= _MAX_EDGES
+        self.width = int(count[small].max(initial=0))
+        pad = np.full((len(self.polygons), self.width, 4), np.nan)
+        if self.width:
+            rows = np.flatnonzero(small & (count > 0))
+            slot = np.arange(self.width)[None, :]
+            fill = slot < count[rows, None]
+            edge = (self.first[rows, None] + slot)[fill]
+            pad[np.repeat(rows, count[rows]), np.broadcast_to(slot, fill.shape)[fill]] = (
+                np.c_[self.e0[edge], self.e1[edge]]
+            )
+        self._cx, self._cy, self._dx, self._dy = (np.ascontiguousarray(pad[:, :, q])
+                                                  for q in range(4))
 
     def meets(self, a: FloatArray, b: FloatArray, k: IntArray) -> BoolArray:
         """Whether the closed segment ``a[i] -> b[i]`` meets the closed polygon ``k[i]``.
@@ -99,19 +115,14 @@ class PolygonEdges:
         return out
 
     def _decide(self, a: FloatArray, b: FloatArray, k: IntArray) -> tuple[BoolArray, BoolArray]:
-        """(certainly meets, undecided) per pair."""
+        """(certainly meets, undecided) per pair; every ``k`` has at most ``_MAX_EDGES`` edges."""
         n = int(k.shape[0])
-        cnt = self.count[k]
-        rows = int(cnt.sum())
-        if rows == 0:
+        if n == 0 or self.width == 0:
             return np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        pair = np.repeat(np.arange(n), cnt)
-        start = np.cumsum(cnt) - cnt
-        edge = np.arange(rows) + np.repeat(self.first[k] - start, cnt)
-        ax, ay = a[pair, 0], a[pair, 1]
-        bx, by = b[pair, 0], b[pair, 1]
-        cx, cy = self.e0[edge, 0], self.e0[edge, 1]
-        dx, dy = self.e1[edge, 0], self.e1[edge, 1]
+        # (pairs, width) blocks: the segment's ends broadcast along the polygon's edges
+        ax, ay = a[:, 0:1], a[:, 1:2]
+        bx, by = b[:, 0:1], b[:, 1:2]
+        cx, cy, dx, dy = self._cx[k], self._cy[k], self._dx[k], self._dy[k]
         # one bound for the batch: the largest coordinate magnitude of any pair
         s = max(float(np.abs(a).max()), float(np.abs(b).max()), self.scale) + 1.0
         tol = _REL * s * s
@@ -121,7 +132,7 @@ class PolygonEdges:
         o2 = ux * (dy - ay) - uy * (dx - ax)
         o3 = vx * (ay - cy) - vy * (ax - cx)
         o4 = vx * (by - cy) - vy * (bx - cx)
-        # exact comparisons: strictly disjoint boxes cannot meet
+        # exact comparisons: strictly disjoint boxes cannot meet (never true for padding)
         boxes = (
             (np.maximum(ax, bx) >= np.minimum(cx, dx))
             & (np.maximum(cx, dx) >= np.minimum(ax, bx))
@@ -137,8 +148,8 @@ class PolygonEdges:
         straddle = (cy > ay) != (dy > ay)
         unsure_pip = straddle & (np.abs(o3) <= tol)
         flip = straddle & ((o3 > 0) == (dy > cy))
-        hit = np.bincount(pair, weights=cross, minlength=n) > 0
-        unsure = np.bincount(pair, weights=near | unsure_pip, minlength=n) > 0
-        odd = (np.bincount(pair, weights=flip, minlength=n).astype(np.intp) % 2) == 1
+        hit = cross.any(axis=1)
+        unsure = (near | unsure_pip).any(axis=1)
+        odd = (np.count_nonzero(flip, axis=1) % 2) == 1
         certain_hit = hit | (~unsure & odd)
         return certain_hit, ~hit & unsure

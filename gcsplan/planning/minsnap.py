@@ -371,15 +371,26 @@ def peak_norms(
     c = np.asarray(coefficients, dtype=float)
     t = np.asarray(durations, dtype=float)
     b = _normalised(c, t)  # (D, N, 8): derivatives in s, scaled by T^-k afterwards
-    vals = np.einsum("anp,sp->nsa", b, _grid_basis(samples, derivative))
-    norm2 = np.einsum("nsa,nsa->ns", vals, vals)
+    n_axes, n_seg = b.shape[0], b.shape[1]
+    # one 2-D contraction for all axes and segments (the same sums as per axis, fewer loops)
+    vals = np.einsum("np,sp->ns", b.reshape(n_axes * n_seg, _NC), _grid_basis(samples, derivative))
+    vals = vals.reshape(n_axes, n_seg, samples)
+    norm2 = np.einsum("ans,ans->ns", vals, vals)
     best = np.argmax(norm2, axis=1)
     grid = np.linspace(0.0, 1.0, samples)
     s_best = grid[best]
     best_val = norm2[np.arange(t.size), best]
     s = s_best.copy()
+    bases = np.empty((3, n_seg, _NC))
     for _ in range(newton_steps):
-        d0, d1, d2 = (np.einsum("anp,np->na", b, _basis(s, derivative + j)) for j in range(3))
+        # the powers of s once for the three derivatives (each basis takes its slice)
+        powers = s[:, None] ** _POW[None, :]
+        for j in range(3):
+            k = derivative + j
+            shifted = np.zeros((n_seg, _NC))
+            shifted[:, k:] = powers[:, : _NC - k]
+            np.multiply(_deriv_factors(k)[0][None, :], shifted, out=bases[j])
+        d0, d1, d2 = np.einsum("anp,jnp->jna", b, bases)
         g = np.einsum("na,na->n", d0, d1)
         gp = np.einsum("na,na->n", d1, d1) + np.einsum("na,na->n", d0, d2)
         # Only step towards a maximum (gp < 0); stay inside the segment.

@@ -118,7 +118,7 @@ class IntervalPlan:
     def knots(self) -> KnotPlan:
         """Times of the interval's knots and the knots to insert."""
         if not math.isfinite(self.sigma):
-            return KnotPlan(np.zeros(len(self.sub)), (), self.sigma)
+            return KnotPlan.empty(np.zeros(len(self.sub)), self.sigma)
         return place_knots(self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME)
 
     @property
@@ -310,29 +310,41 @@ def build_interval(
     kp = plan.knots
     _, arr, dep = knot_arrays(sub)
     hold = dep - arr
-    h_incl = np.concatenate([[0.0], np.cumsum(hold[1:])])  # holds of knots 1..j
+    h_incl = np.concatenate([[0.0], np.cumsum(hold[1:])]).tolist()  # holds of knots 1..j
+    hold_l = hold.tolist()
+    knot_times = kp.knot_times.tolist()
     t0 = float(dep[0])
     # The ends' prescribed speeds hold for this pass only: set (or clear) them anew.
     first = sub[0] if sub[0].rest else replace(sub[0], velocity=start_velocity, acceleration=None)
     out = [first]
-    inserted: dict[int, list[tuple[FloatArray, float, FloatArray, FloatArray]]] = {}
-    for leg, pos, t, vel, acc in kp.inserted:
-        inserted.setdefault(leg, []).append((pos, t, vel, acc))
+    # one conversion of the inserted knots to plain floats, grouped by leg
+    legs = kp.legs.tolist()
+    pos_l, vel_l, acc_l = kp.positions.tolist(), kp.velocities.tolist(), kp.accelerations.tolist()
+    times_l = kp.times.tolist()
+    m = len(legs)
+    r = 0
     last = len(sub) - 1
     for j in range(1, last + 1):
         k = sub[j - 1]
-        for pos, t, vel, acc in inserted.get(j - 1, []):
-            when = t0 + t + float(h_incl[j - 1])
-            w = Waypoint("vertex", _vec(pos), when, when, zone=k.leg_zone)
-            out.append(Knot(w, False, False, k.leg_limit, k.leg_zone, _vec(vel), "ramp", _vec(acc)))
+        if r < m and legs[r] == j - 1:
+            h = h_incl[j - 1]
+            limit, zone = k.leg_limit, k.leg_zone
+            while r < m and legs[r] == j - 1:
+                when = t0 + times_l[r] + h
+                x, y, z = pos_l[r]
+                w = Waypoint("vertex", (x, y, z), when, when, zone=zone)
+                vx, vy, vz = vel_l[r]
+                ax, ay, az = acc_l[r]
+                out.append(Knot(w, False, False, limit, zone, (vx, vy, vz), "ramp", (ax, ay, az)))
+                r += 1
         kj = sub[j]
         if j in plan.stops:
             kj = replace(kj, rest=True, waypoint=replace(kj.waypoint, stop=True))
         if j == last and not plan.open_end:
             out.append(kj if kj.rest else replace(kj, velocity=end_velocity, acceleration=None))
             continue
-        arrival = t0 + float(kp.knot_times[j]) + float(h_incl[j - 1])
-        w = replace(kj.waypoint, arrival=arrival, departure=arrival + float(hold[j]))
+        arrival = t0 + knot_times[j] + h_incl[j - 1]
+        w = replace(kj.waypoint, arrival=arrival, departure=arrival + hold_l[j])
         kj = replace(kj, waypoint=w)
         if kj.velocity is not None and not kj.rest and j < last:
             # A pinned collision vertex keeps its straight leg and takes the profile's speed.

@@ -25,7 +25,6 @@ Units: metres, seconds; nothing here knows about UAVs or waypoints.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -218,16 +217,35 @@ def profile(
 class KnotPlan:
     """Times for the given knots and the knots to insert, after stretching a profile.
 
-    ``knot_times`` (n + 1,) are seconds from the start of the polyline. Each inserted
-    knot is ``(leg, position, time, velocity, acceleration)``: on leg ``leg``, at
-    ``position`` (3,) m, reached at ``time`` s, with ``velocity`` (3,) m/s and
-    ``acceleration`` (3,) m/s^2 (jerk zero). ``sigma`` is the stretch (<= 1 when the
-    profile fits in the time given).
+    ``knot_times`` (n + 1,) are seconds from the start of the polyline. The knots to
+    insert come as arrays, in order: ``legs`` (M,) the leg each lies on,
+    ``positions`` (M, 3) m, ``times`` (M,) s, ``velocities`` (M, 3) m/s and
+    ``accelerations`` (M, 3) m/s^2 (jerk zero); :attr:`inserted` gives them one by
+    one. ``sigma`` is the stretch (<= 1 when the profile fits in the time given).
     """
 
     knot_times: FloatArray
-    inserted: tuple[tuple[int, FloatArray, float, FloatArray, FloatArray], ...]
+    legs: NDArray[np.intp]
+    positions: FloatArray
+    times: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
     sigma: float
+
+    @classmethod
+    def empty(cls, knot_times: FloatArray, sigma: float) -> KnotPlan:
+        """A plan that inserts no knot."""
+        none = np.zeros((0, 3))
+        return cls(knot_times, np.zeros(0, np.intp), none, np.zeros(0), none, none, sigma)
+
+    @property
+    def inserted(self) -> tuple[tuple[int, FloatArray, float, FloatArray, FloatArray], ...]:
+        """Each inserted knot as ``(leg, position, time, velocity, acceleration)``."""
+        return tuple(
+            (int(i), self.positions[k], float(self.times[k]), self.velocities[k],
+             self.accelerations[k])
+            for k, i in enumerate(self.legs.tolist())
+        )
 
 
 def _ramp_points(u0: float, u1: float, duration: float) -> list[tuple[float, float, float, float]]:
@@ -253,9 +271,12 @@ def _spaced(
     knots: list[tuple[float, float, float, float]], length: float, t_end: float, gap: float
 ) -> bool:
     """Whether knots ``(time, distance, ...)`` lie inside the leg, in order, ``gap`` s apart."""
-    times = [0.0, *(t for t, _, _, _ in knots), t_end]
-    inside = all(0.0 < s < length for _, s, _, _ in knots)
-    return inside and all(b - a > gap for a, b in itertools.pairwise(times))
+    before = 0.0
+    for t, s, _, _ in knots:
+        if not (0.0 < s < length and t - before > gap):
+            return False
+        before = t
+    return t_end - before > gap
 
 
 def place_knots(
@@ -280,8 +301,10 @@ def place_knots(
     length = np.linalg.norm(legs, axis=1)
     leg_t = np.maximum(prof.leg_times, min_leg_time)
     sigma = float(np.sum(leg_t)) / total
+    sigma2 = sigma**2
     start = np.concatenate([[0.0], np.cumsum(leg_t)])
-    # plain floats: the loop below is sequential, and numpy scalars are slow one by one
+    # plain floats: the loop below is sequential, and numpy scalars are slow one by one;
+    # the vector arithmetic of the placed knots is done once for all of them at the end
     tz = prof.t_zone.tolist()
     length_l, cruise, speed, zone = (
         length.tolist(), prof.cruise.tolist(), prof.speed.tolist(), prof.zone.tolist()
@@ -289,7 +312,11 @@ def place_knots(
     d_in, d_cruise, d_out = prof.d_in.tolist(), prof.d_cruise.tolist(), prof.d_out.tolist()
     t_in, t_cruise, t_out = prof.t_in.tolist(), prof.t_cruise.tolist(), prof.t_out.tolist()
     start_l = start.tolist()
-    inserted: list[tuple[int, FloatArray, float, FloatArray, FloatArray]] = []
+    on_leg: list[int] = []
+    dist: list[float] = []
+    when: list[float] = []
+    speeds: list[float] = []
+    accels: list[float] = []
     for i in np.flatnonzero((prof.cruise > 0) & (length > 0)).tolist():
         li, up = length_l[i], cruise[i]
         u0, u1 = speed[i], speed[i + 1]
@@ -317,17 +344,30 @@ def place_knots(
             groups.append([(t_dec0 + td, s_dec0 + d_out[i], u1, 0.0)])
         t_end = t_dec0 + td + tz[i + 1]
         t_gap = min(_MIN_GAP, 0.02 * t_end)
-        direction = legs[i] / li
         last = 0.0
+        t_start = start_l[i]
         for group in groups:
             # A group is placed whole or not at all, clear of the leg's ends and of the
             # knot before it.
-            times = [t for t, _, _, _ in group]
-            if not (_spaced(group, li, t_end, t_gap) and times[0] > last + t_gap):
+            if not (group[0][0] > last + t_gap and _spaced(group, li, t_end, t_gap)):
                 continue
             for t, s, v, a in group:
-                at = (start_l[i] + t) / sigma
-                vel = direction * (v * sigma)
-                inserted.append((i, points[i] + direction * s, at, vel, direction * (a * sigma**2)))
-            last = times[-1]
-    return KnotPlan(start / sigma, tuple(inserted), sigma)
+                on_leg.append(i)
+                dist.append(s)
+                when.append((t_start + t) / sigma)
+                speeds.append(v * sigma)
+                accels.append(a * sigma2)
+            last = group[-1][0]
+    if not on_leg:
+        return KnotPlan.empty(start / sigma, sigma)
+    idx = np.array(on_leg, dtype=np.intp)
+    direction = legs[idx] / length[idx, None]
+    return KnotPlan(
+        start / sigma,
+        idx,
+        points[idx] + direction * np.array(dist)[:, None],
+        np.array(when),
+        direction * np.array(speeds)[:, None],
+        direction * np.array(accels)[:, None],
+        sigma,
+    )

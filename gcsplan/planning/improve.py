@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,23 +72,23 @@ class _Unit:
     father: bool
 
 
-def _units(routes: Routes) -> list[_Unit]:
+def _route_units(routes: Routes, h: int, r: list[int]) -> tuple[list[_Unit], list[_Unit]]:
+    """The movable units of UAV ``h``'s route ``r``: single points and son blocks, then
+    chains of two and three consecutive free targets (or-opt)."""
     out = []
-    for h, r in enumerate(routes.routes):
-        i = 1
-        while i < len(r) - 1:
-            inf = routes.info[r[i]]
-            if inf.kind == "target" and inf.zone is not None:
-                j = i
-                while j + 1 < len(r) - 1 and routes.block_zone(r[j + 1]) == inf.zone:
-                    j += 1
-                out.append(_Unit(h, i, j, inf.zone, False))
-                i = j + 1
-                continue
-            out.append(_Unit(h, i, i, inf.zone if inf.kind == "father" else None,
-                             inf.kind == "father"))
-            i += 1
-    # or-opt: chains of two and three consecutive free targets move together
+    i = 1
+    while i < len(r) - 1:
+        inf = routes.info[r[i]]
+        if inf.kind == "target" and inf.zone is not None:
+            j = i
+            while j + 1 < len(r) - 1 and routes.block_zone(r[j + 1]) == inf.zone:
+                j += 1
+            out.append(_Unit(h, i, j, inf.zone, False))
+            i = j + 1
+            continue
+        out.append(_Unit(h, i, i, inf.zone if inf.kind == "father" else None,
+                         inf.kind == "father"))
+        i += 1
     chains = []
     for k in range(len(out)):
         for length in (2, 3):
@@ -95,10 +96,10 @@ def _units(routes: Routes) -> list[_Unit]:
             if last >= len(out):
                 break
             part = out[k : last + 1]
-            if all(u.uav == out[k].uav and u.zone is None and u.start == u.end for u in part) \
+            if all(u.zone is None and u.start == u.end for u in part) \
                     and all(b.start == a.end + 1 for a, b in itertools.pairwise(part)):
-                chains.append(_Unit(out[k].uav, out[k].start, out[last].end, None, False))
-    return out + chains
+                chains.append(_Unit(h, out[k].start, out[last].end, None, False))
+    return out, chains
 
 
 Roles = tuple[dict[str, int], dict[str, list[tuple[int, int]]]]
@@ -134,6 +135,8 @@ class _Search:
         self.p = params
         self.d = routes.table.lengths
         self._pairs: NDArray[np.intp] | None = None
+        self._unit_cache: dict[tuple[int, tuple[int, ...]], tuple[list[_Unit], list[_Unit]]] = {}
+        self._prefix: list[FloatArray] = []
 
     # -------------------------------------------------------------- objective
     def _key(self, lengths: FloatArray) -> tuple[float, float]:
@@ -157,67 +160,83 @@ class _Search:
 
     # -------------------------------------------------------------- candidates
     def candidates(self, improving: bool = True, limit: int | None = None
-                   ) -> list[tuple[float, float, _Maker]]:
+                   ) -> Iterator[tuple[float, float, _Maker]]:
+        """Moves as (new longest, new total, maker), best first within each move type and the
+        types taken in turn, at most ``limit`` of them; only improving ones unless told.
+
+        Everything is computed from the routes as they are at the first ``next``; the makers
+        are created as the moves are drawn."""
         r, L = self.r, self.r.lengths
+        cap = limit if limit is not None else self.p.tries_per_iteration * 4
+        self._prefix = [self._route_prefix(rt) for rt in r.routes]
         out: list = []  # (new_max, new_sum, make(k) -> maker) per move type
-        units = _units(r)
-        single = [u for u in units if u.start == u.end or u.zone is not None]
-        chains = [u for u in units if u.start != u.end and u.zone is None]
+        units = self._units()
         gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
-        if single and gaps:
-            out.append(self._relocate(single, gaps))
-        if chains and gaps:
-            out.append(self._relocate(chains, gaps))
         if units:
-            out.append(self._swap(units))
+            arrays = self._unit_arrays(units)
+            allowed = self._allowed_matrix(units)
+            chain = np.array([u.start != u.end and u.zone is None for u in units])
+            if gaps:
+                for sel in (np.flatnonzero(~chain), np.flatnonzero(chain)):
+                    if sel.size:
+                        out.append(self._relocate([units[k] for k in sel.tolist()],
+                                                  [x[sel] for x in arrays], allowed[sel], gaps))
+            out.append(self._swap(units, arrays, allowed))
         out.append(self._two_opt())
         out.append(self._two_opt_star())
         cur = self._key(L)
-        maxs, sums, gens, locs = [], [], [], []
+        # best first within each move type, the types taken in turn, so that one type
+        # whose best moves all break a rule does not hide the others
+        per_type = []
         for g, (new_max, new_sum, _) in enumerate(out):
             if new_max.size == 0:
                 continue
             good = (np.flatnonzero(self._better(new_max, new_sum, cur)) if improving
                     else np.arange(new_max.size))
-            maxs.append(new_max[good])
-            sums.append(new_sum[good])
-            gens.append(np.full(good.size, g))
-            locs.append(good)
-        if not maxs:
-            return []
-        cap = limit if limit is not None else self.p.tries_per_iteration * 4
-        # best first within each move type, the types taken in turn, so that one type
-        # whose best moves all break a rule does not hide the others
-        per_type = []
-        for mx, sm, gn, lc in zip(maxs, sums, gens, locs, strict=True):
+            mx, sm = new_max[good], new_sum[good]
             order = np.lexsort((sm, mx))[:cap]
-            per_type.append([(float(mx[k]), float(sm[k]), int(gn[k]), int(lc[k])) for k in order])
+            per_type.append(list(zip(mx[order].tolist(), sm[order].tolist(),
+                                     itertools.repeat(g), good[order].tolist())))
         merged = []
-        for rank in range(cap):
+        longest = max((len(lst) for lst in per_type), default=0)
+        for rank in range(min(cap, longest)):
             for lst in per_type:
                 if rank < len(lst):
                     merged.append(lst[rank])
             if len(merged) >= cap:
                 break
-        return [(m_, s_, out[g][2](k)) for m_, s_, g, k in merged[:cap]]
+        for m_, s_, g, k in merged[:cap]:
+            yield m_, s_, out[g][2](k)
+
+    def _route_prefix(self, route: list[int]) -> FloatArray:
+        """Cumulative edge length (m) at each point of a route, 0 at its first point."""
+        ra = np.asarray(route)
+        return np.concatenate([[0.0], np.cumsum(self.d[ra[:-1], ra[1:]])])
+
+    def _units(self) -> list[_Unit]:
+        """:func:`_units` of the current routes, each route's part kept while it is unchanged."""
+        r = self.r
+        parts = []
+        for h, route in enumerate(r.routes):
+            key = (h, tuple(route))
+            hit = self._unit_cache.get(key)
+            if hit is None:
+                hit = self._unit_cache[key] = _route_units(r, h, route)
+            parts.append(hit)
+        return [u for one, _ in parts for u in one] + [u for _, ch in parts for u in ch]
 
     def _unit_arrays(self, units: list[_Unit]) -> tuple[NDArray[np.intp], ...]:
         """Per unit: UAV, first and last point, the points before and after, and its own
         length (from per-route prefix sums), all as arrays."""
-        r, d = self.r, self.d
-        pref = []
-        for rt in r.routes:
-            ra = np.asarray(rt)
-            pref.append(np.concatenate([[0.0], np.cumsum(d[ra[:-1], ra[1:]])]))
+        r = self.r
+        pref = self._prefix
+        rts = r.routes
         uh = np.array([u.uav for u in units], dtype=np.intp)
-        st = np.array([u.start for u in units], dtype=np.intp)
-        en = np.array([u.end for u in units], dtype=np.intp)
-        flat = [np.asarray(rt) for rt in r.routes]
-        f = np.array([flat[h][a] for h, a in zip(uh, st, strict=True)], dtype=np.intp)
-        last = np.array([flat[h][b] for h, b in zip(uh, en, strict=True)], dtype=np.intp)
-        prv = np.array([flat[h][a - 1] for h, a in zip(uh, st, strict=True)], dtype=np.intp)
-        nxt = np.array([flat[h][b + 1] for h, b in zip(uh, en, strict=True)], dtype=np.intp)
-        inner = np.array([pref[h][b] - pref[h][a] for h, a, b in zip(uh, st, en, strict=True)])
+        f = np.array([rts[u.uav][u.start] for u in units], dtype=np.intp)
+        last = np.array([rts[u.uav][u.end] for u in units], dtype=np.intp)
+        prv = np.array([rts[u.uav][u.start - 1] for u in units], dtype=np.intp)
+        nxt = np.array([rts[u.uav][u.end + 1] for u in units], dtype=np.intp)
+        inner = np.array([pref[u.uav][u.end] - pref[u.uav][u.start] for u in units])
         return uh, f, last, prv, nxt, inner
 
     def _allowed_matrix(self, units: list[_Unit]) -> NDArray[np.bool_]:
@@ -228,9 +247,10 @@ class _Search:
                 ok[k] = _allowed(self.r, u, roles)
         return ok
 
-    def _relocate(self, units: list[_Unit], gaps: list[tuple[int, int]]):
+    def _relocate(self, units: list[_Unit], arrays: list[NDArray[Any]],
+                  allowed: NDArray[np.bool_], gaps: list[tuple[int, int]]):
         r, d, L = self.r, self.d, self.r.lengths
-        uh, f, last, prv, nxt, inner = self._unit_arrays(units)
+        uh, f, last, prv, nxt, inner = arrays
         gain = d[prv, f] + d[last, nxt] - d[prv, nxt]
         gh = np.array([g[0] for g in gaps])
         gk = np.array([g[1] for g in gaps])
@@ -241,8 +261,7 @@ class _Search:
         rev = d[b0[None, :], last[:, None]] + d[f[:, None], b1[None, :]] - base[None, :]
         flip = rev < fwd - 1e-12
         cost = np.where(flip, rev, fwd)
-        allowed = self._allowed_matrix(units)  # (U, m)
-        ok = allowed[:, gh]
+        ok = allowed[:, gh]  # (U, gaps)
         same = uh[:, None] == gh[None, :]
         start = np.array([u.start for u in units])
         end = np.array([u.end for u in units])
@@ -258,20 +277,21 @@ class _Search:
         new_max = np.maximum(rest, np.maximum(new_a, new_b))
         new_sum = L.sum() - L[uh[ui]] - np.where(uh[ui] == gh[gi], 0.0, L[gh[gi]]) + new_a \
             + np.where(uh[ui] == gh[gi], 0.0, new_b)
+
         def make(k: int) -> _RelocateMaker:
             a, b = int(ui[k]), int(gi[k])
             return _RelocateMaker(units[a], gaps[b], bool(flip[a, b]))
 
         return new_max, new_sum, make
 
-    def _swap(self, units: list[_Unit]):
+    def _swap(self, units: list[_Unit], arrays: tuple[NDArray[Any], ...],
+              allowed: NDArray[np.bool_]):
         d, L = self.d, self.r.lengths
-        uh, f, last, prv, nxt, inner = self._unit_arrays(units)
+        uh, f, last, prv, nxt, inner = arrays
         out_edges = d[prv, f] + d[last, nxt]
         # unit b placed where unit a was
         put = d[prv[:, None], f[None, :]] + d[last[None, :], nxt[:, None]]
         da = put - out_edges[:, None] + inner[None, :] - inner[:, None]
-        allowed = self._allowed_matrix(units)
         ok = (uh[:, None] < uh[None, :]) & allowed[:, uh].T & allowed[:, uh]
         ai, bi = np.nonzero(ok)
         new_a = L[uh[ai]] + da[ai, bi]
@@ -279,6 +299,7 @@ class _Search:
         rest = self._max_except(uh[ai], uh[bi])
         new_max = np.maximum(rest, np.maximum(new_a, new_b))
         new_sum = L.sum() + da[ai, bi] + da[bi, ai]
+
         def make(k: int) -> _SwapMaker:
             return _SwapMaker(units[int(ai[k])], units[int(bi[k])])
 
@@ -286,52 +307,56 @@ class _Search:
 
     def _two_opt(self):
         r, d, L = self.r, self.d, self.r.lengths
-        maxs, sums, makers = [], [], []
+        # every (route, i, j) reversing route[i..j] between two open gaps, route by route
+        hs, iis, jjs, p0, p1, p2, p3 = [], [], [], [], [], [], []
         for h, route in enumerate(r.routes):
-            gaps = np.array(r.open_gaps(route))
-            if gaps.size < 2:
+            gaps = r.open_gaps(route)
+            if len(gaps) < 2:
                 continue
-            rt = np.asarray(route)
-            gi, gj = np.meshgrid(gaps, gaps, indexing="ij")
-            ok = gj > gi + 1
-            i, j = gi[ok], gj[ok] - 1  # reverse route[i..j]
-            delta = d[rt[i - 1], rt[j]] + d[rt[i], rt[j + 1]] - d[rt[i - 1], rt[i]] \
-                - d[rt[j], rt[j + 1]]
-            new = L[h] + delta
-            rest = self._max_except(np.full(new.shape, h), np.full(new.shape, h))
-            maxs.append(np.maximum(rest, new))
-            sums.append(L.sum() + delta)
-            makers.append(np.stack([np.full(i.shape, h), i, j], axis=1))
-        if not maxs:
+            for gi in gaps:
+                for gj in gaps:
+                    if gj > gi + 1:
+                        i, j = gi, gj - 1
+                        hs.append(h)
+                        iis.append(i)
+                        jjs.append(j)
+                        p0.append(route[i - 1])
+                        p1.append(route[i])
+                        p2.append(route[j])
+                        p3.append(route[j + 1])
+        if not hs:
             return np.zeros(0), np.zeros(0), None
-        params = np.concatenate(makers)
+        a, b, c, e = (np.array(x, dtype=np.intp) for x in (p0, p1, p2, p3))
+        delta = d[a, c] + d[b, e] - d[a, b] - d[c, e]
+        h_arr = np.array(hs, dtype=np.intp)
+        new = L[h_arr] + delta
+        rest = self._max_except(h_arr, h_arr)
 
         def make(k: int) -> _TwoOptMaker:
-            h, a, b = (int(x) for x in params[k])
-            return _TwoOptMaker(h, a, b)
+            return _TwoOptMaker(hs[k], iis[k], jjs[k])
 
-        return np.concatenate(maxs), np.concatenate(sums), make
+        return np.maximum(rest, new), L.sum() + delta, make
 
     def _two_opt_star(self):
         r, d, L = self.r, self.d, self.r.lengths
-        owner, gap, pref_before, pref_at, node_before, node_at, last = [], [], [], [], [], [], []
+        owner, gap, pb_, pa_, nb_, na_, last = [], [], [], [], [], [], []
         for h, rt in enumerate(r.routes):
-            ra = np.asarray(rt)
-            pref = np.concatenate([[0.0], np.cumsum(d[ra[:-1], ra[1:]])])
-            g = np.array(r.open_gaps(rt), dtype=np.intp)
-            owner.append(np.full(g.size, h))
-            gap.append(g)
-            pref_before.append(pref[g - 1])
-            pref_at.append(pref[g])
-            node_before.append(ra[g - 1])
-            node_at.append(ra[g])
-            last.append(np.full(g.size, len(rt) - 1))
+            pref = self._prefix[h].tolist()
+            n_last = len(rt) - 1
+            for g in r.open_gaps(rt):
+                owner.append(h)
+                gap.append(g)
+                pb_.append(pref[g - 1])
+                pa_.append(pref[g])
+                nb_.append(rt[g - 1])
+                na_.append(rt[g])
+                last.append(n_last)
         if not gap:
             return np.zeros(0), np.zeros(0), None
-        ow, gp = np.concatenate(owner), np.concatenate(gap)
-        pb, pa = np.concatenate(pref_before), np.concatenate(pref_at)
-        nb, na = np.concatenate(node_before), np.concatenate(node_at)
-        ln = np.concatenate(last)
+        ow, gp = np.array(owner, dtype=np.intp), np.array(gap, dtype=np.intp)
+        pb, pa = np.array(pb_), np.array(pa_)
+        nb, na = np.array(nb_, dtype=np.intp), np.array(na_, dtype=np.intp)
+        ln = np.array(last, dtype=np.intp)
         x, y = np.nonzero(ow[:, None] < ow[None, :])
         a, b = ow[x], ow[y]
         new_a = pb[x] + d[nb[x], na[y]] + (L[b] - pa[y])

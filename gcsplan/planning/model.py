@@ -72,6 +72,36 @@ class Waypoint:
         return self.departure - self.arrival
 
 
+def _sum_terms(terms: list[FloatArray]) -> FloatArray:
+    """``sum(terms)`` added as numpy's x86-64 ``einsum`` kernel adds a row's products.
+
+    Two lanes (even and odd terms); per block of eight terms each lane adds its four last
+    first onto its sum, ``t0 + (t2 + (t4 + (t6 + lane)))``; past the blocks one term per
+    lane at a time; then ``0.0 + (lane0 + lane1)`` (lanes start at 0.0, which turns a -0.0
+    sum into 0.0 as einsum does). ``terms`` are fresh arrays and are overwritten.
+    """
+    n = len(terms)
+    lanes: list[FloatArray | float] = [0.0, 0.0]
+    i = 0
+    while n - i >= 8:
+        for lane in (0, 1):
+            acc = lanes[lane]
+            for k in (3, 2, 1, 0):
+                term = terms[i + 2 * k + lane]
+                acc = np.add(term, acc, out=term)
+            lanes[lane] = acc
+        i += 8
+    while i < n:
+        for lane in (0, 1):
+            if i + lane < n:
+                term = terms[i + lane]
+                acc = lanes[lane]
+                lanes[lane] = np.add(acc, term, out=term)
+        i += 2
+    total = np.add(lanes[0], lanes[1])
+    return np.add(0.0, total, out=total)
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A piecewise polynomial in ENU, one polynomial per segment and axis.
@@ -122,6 +152,12 @@ class Trajectory:
         Vectorised over ``t`` (seconds from mission start); returns shape ``(len(t), 3)``
         (or ``(3,)`` for a scalar). Outside the time span, position is clamped and the
         derivatives are zero.
+
+        Each value is ``sum_p c_p * k_p * tau**(p - derivative)`` (``k_p`` the derivative's
+        falling factorial), with the powers from numpy's ``power`` and the terms added in
+        the order of :func:`_sum_terms`: the values numpy's ``einsum`` gives for the same
+        sum on x86-64, bit for bit, computed column by column (no gathered ``(3, T, p)``
+        block, and no ``power`` call for the exponents 0 and 1).
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
@@ -132,15 +168,23 @@ class Trajectory:
         tc = np.clip(tt, knots[0], knots[-1])
         tau = tc - knots[idx]
         deg = self.degree
-        powers = np.arange(deg + 1)
-        # d^k/dtau^k tau^p = p!/(p-k)! tau^(p-k)
-        factor = np.ones(deg + 1)
-        for j in range(derivative):
-            factor = factor * (powers - j)
-        expo = np.clip(powers - derivative, 0, None)
-        basis = factor[None, :] * tau[:, None] ** expo[None, :]  # (T, deg+1)
-        coef = self.coefficients[:, idx, :]  # (3, T, deg+1)
-        out = np.einsum("atp,tp->ta", coef, basis)
+        # basis[p] = k_p * tau**(p - derivative): a float where the power is 0 (k_p, 0 for
+        # the terms the derivative removes), tau itself where it is 1.
+        basis: list[FloatArray | float] = []
+        for p in range(deg + 1):
+            k = 1.0
+            for j in range(derivative):
+                k *= p - j
+            e = p - derivative
+            if e <= 0:
+                basis.append(k)
+                continue
+            b = tau if e == 1 else np.power(tau, np.full(tau.shape, float(e)))
+            basis.append(b if k == 1.0 else k * b)
+        out = np.empty((tt.shape[0], 3))
+        for a in range(3):
+            columns = self.coefficients[a].T  # (deg + 1, n_seg)
+            out[:, a] = _sum_terms([columns[p].take(idx) * basis[p] for p in range(deg + 1)])
         if derivative > 0:
             outside = (tt < knots[0]) | (tt > knots[-1])
             out[outside] = 0.0

@@ -106,6 +106,7 @@ class EdgeTable:
         self._xy_cache: FloatArray | None = None
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
+        self._fresh: tuple[int, IntArray, EdgeSet] | None = None  # during add_points
         self.add_points(points, zones, via=via)
 
     # ------------------------------------------------------------------ public
@@ -147,9 +148,9 @@ class EdgeTable:
         if n_new == 0:
             return idx
         c = self.vis.n_corners
-        self._point_edges.append(
-            self.vis.point_edges(new[:, :2], c + n_old, self.points[:, :2], c)
-        )
+        fresh, where = self.vis.point_edges_indexed(new[:, :2], c + n_old, self.points[:, :2], c)
+        self._point_edges.append(fresh)
+        self._fresh = (n_old, where, fresh)
         self.points = np.vstack([self.points, new])
         self.zone_of = np.concatenate([self.zone_of, zcode])
         vmask = np.ones(n_new, dtype=bool) if via is None else np.asarray(via, dtype=bool)
@@ -165,6 +166,7 @@ class EdgeTable:
         ii, jj = np.meshgrid(idx, others, indexing="ij")
         keep = jj < ii
         self._solve_pairs(ii[keep].astype(np.intp), jj[keep].astype(np.intp))
+        self._fresh = None
         self._close(idx)
         return idx
 
@@ -175,23 +177,39 @@ class EdgeTable:
         bz = self.vis.blockers.zone[blk]
         return np.asarray(~self._is_zone[blk] | ((bz != zi) & (bz != zj)))
 
-    def _blocked_3d(self, i: IntArray, j: IntArray, a: FloatArray, b: FloatArray) -> BoolArray:
-        seg, blk = self.field.segment_hits(a, b)
+    def _pair_blockers(self, i: IntArray, j: IntArray) -> tuple[IntArray, IntArray]:
+        """(pair, blocker) hits of the straight 2D segments between points ``i`` (new) and
+        ``j``, read from the candidate edges just built for the new points (sorted by pair,
+        then blocker, as :meth:`Blockers.hits` and the field's 2D test give them)."""
+        n_old, where, fresh = self._fresh  # type: ignore[misc]
+        e = where[i - n_old, j]
+        lo = fresh.block_ptr[e]
+        cnt = fresh.block_ptr[e + 1] - lo
+        seg = np.repeat(np.arange(e.shape[0]), cnt)
+        pos = np.arange(seg.shape[0]) - np.repeat(np.cumsum(cnt) - cnt - lo, cnt)
+        return seg, fresh.block_idx[pos]
+
+    def _blocked_3d(self, i: IntArray, j: IntArray, a: FloatArray, b: FloatArray,
+                    hits: tuple[IntArray, IntArray]) -> BoolArray:
+        """Pairs whose 3D segment ``a -> b`` enters a prism that blocks them, given the
+        segments' 2D (segment, field prism) hits."""
+        seg, blk = self.field.entered(a, b, *hits)
         out = np.zeros(i.shape[0], dtype=bool)
         if seg.size:
             out[seg[self._rule_hits(i, j, seg, blk)]] = True
         return out
 
-    def _complement_hit(self, i: IntArray, j: IntArray) -> BoolArray:
-        """Same-zone pairs whose straight 2D segment leaves the (non-convex) zone."""
+    def _complement_hit(self, i: IntArray, j: IntArray, seg: IntArray, blk: IntArray
+                        ) -> BoolArray:
+        """Same-zone pairs whose straight 2D segment leaves the (non-convex) zone, given the
+        pairs' 2D (pair, blocker) hits."""
         out = np.zeros(i.shape[0], dtype=bool)
-        same = (self.zone_of[i] == self.zone_of[j]) & (self.zone_of[i] >= 0)
-        if not np.any(same) or not np.any(self._is_comp):
+        if not np.any(self._is_comp):
             return out
-        k = np.flatnonzero(same)
-        seg, blk = self.vis.blockers.hits(self.points[i[k], :2], self.points[j[k], :2])
-        hit = self._is_comp[blk] & (self.vis.blockers.zone[blk] == self.zone_of[i[k[seg]]])
-        out[k[seg[hit]]] = True
+        zi = self.zone_of[i[seg]]
+        hit = (self._is_comp[blk] & (self.vis.blockers.zone[blk] == zi) & (zi >= 0)
+               & (zi == self.zone_of[j[seg]]))
+        out[seg[hit]] = True
         return out
 
     def _active(self, i: IntArray, j: IntArray, zlo: FloatArray, zhi: FloatArray) -> BoolArray:
@@ -207,7 +225,10 @@ class EdgeTable:
 
     def _solve_pairs(self, i: IntArray, j: IntArray) -> None:
         p = self.points
-        direct_ok = ~self._blocked_3d(i, j, p[i], p[j]) & ~self._complement_hit(i, j)
+        seg, blk = self._pair_blockers(i, j)
+        solid = blk < len(self.field)  # the field's prisms come first among the blockers
+        direct_ok = ~self._blocked_3d(i, j, p[i], p[j], (seg[solid], blk[solid]))
+        direct_ok &= ~self._complement_hit(i, j, seg, blk)
         # the depot is left and reached vertically (take-off and landing): no slanted legs
         dz_all = np.abs(p[i, 2] - p[j, 2])
         vertical_only = ((i == 0) | (j == 0)) & (dz_all > 1e-9)
@@ -234,7 +255,9 @@ class EdgeTable:
                 top = zhi[climb]
                 leg_a = p[low]
                 leg_b = np.c_[p[low, :2], top]
-                leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b)
+                # a vertical leg meets in 2D the footprints its foot is inside
+                foot = self._point_inside()[low, : len(self.field)]
+                leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b, np.nonzero(foot))
                 act = self._active(ci, cj, top, top)
                 lc, gcc, scc = self._graph_lengths(ci, cj, act)
                 cand_c[climb] = np.where(leg_ok, lc + dz[climb], np.inf)
@@ -289,8 +312,11 @@ class EdgeTable:
             o2, r2, s2 = self._graph_lengths(i[live], j[live], active[live])
             out[live], row[live], srcs[live] = o2, r2, s2
             return out, row, srcs
-        _, first, inverse = np.unique(np.packbits(active, axis=1), axis=0, return_index=True,
-                                      return_inverse=True)
+        words = _bit_words(active)
+        if words.shape[1] == 1:  # up to 64 blockers: one integer key per active set
+            _, first, inverse = np.unique(words[:, 0], return_index=True, return_inverse=True)
+        else:
+            _, first, inverse = np.unique(words, axis=0, return_index=True, return_inverse=True)
         inverse = inverse.ravel()
         n_g, n = first.shape[0], len(self)
         # distinct points on each side of each group; the smaller side starts the searches
@@ -301,13 +327,13 @@ class EdgeTable:
         dst = np.where(swap, i, j)
         c = self.vis.n_corners
         n_nodes = c + n
-        w, edge_of, indptr, indices, blk, starts, has = self._graph_structure()
+        w, edge_of, indptr, indices, edge_words = self._graph_structure()
         # which edges each group blocks: any active blocker among the edge's blockers
-        if blk.size:
-            red = np.logical_or.reduceat(active[first][:, blk], starts, axis=1)
-            blocked = red & has[None, :]
-        else:
-            blocked = np.zeros((n_g, w.shape[0]), dtype=bool)
+        # (both as bit sets over the blockers, 64 to a word)
+        group_words = words[first]
+        blocked = np.zeros((n_g, w.shape[0]), dtype=bool)
+        for q in range(edge_words.shape[1]):
+            blocked |= (group_words[:, q, None] & edge_words[None, :, q]) != 0
         # searches are cached per graph (blocked-edge mask) and source until points are
         # added: two active sets often block the same edges, and climb-first and gradient
         # paths share sources (each source's search is independent of the others')
@@ -407,11 +433,11 @@ class EdgeTable:
 
     def _graph_structure(
         self,
-    ) -> tuple[FloatArray, IntArray, NDArray[np.int32], NDArray[np.int32], IntArray, IntArray,
-               BoolArray]:
+    ) -> tuple[FloatArray, IntArray, NDArray[np.int32], NDArray[np.int32],
+               NDArray[np.uint64]]:
         """One CSR structure (both directions) of every candidate edge, whose weights are
-        masked per group, with each edge's blocker list (``blk`` split at ``starts``; ``has``
-        says which edges have any); cached until points are added."""
+        masked per group, with each edge's blockers as a bit set (see :func:`_bit_words`);
+        cached until points are added."""
         key = (len(self), len(self._point_edges))
         if self._structure is not None and self._structure[0] == key:
             return self._structure[1]  # type: ignore[no-any-return,unused-ignore]
@@ -426,11 +452,14 @@ class EdgeTable:
         counts = np.bincount(rows, minlength=n_nodes)
         indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         indices = cols.astype(np.int32)
-        owner = np.repeat(np.arange(n_e), np.diff(ptr))
-        starts = np.searchsorted(owner, np.arange(n_e))
-        has = np.diff(np.append(starts, blk.size)) > 0
-        starts = np.minimum(starts, max(blk.size - 1, 0))
-        value = (w, edge_of, indptr, indices, blk, starts, has)
+        # each edge's blockers as a bit set, 64 blockers to a word
+        n_words = max(1, -(-len(self.vis.blockers) // 64))
+        edge_words = np.zeros((n_e, n_words), dtype=np.uint64)
+        if blk.size:
+            owner = np.repeat(np.arange(n_e), np.diff(ptr))
+            np.bitwise_or.at(edge_words, (owner, blk // 64),
+                             np.left_shift(np.uint64(1), (blk % 64).astype(np.uint64)))
+        value = (w, edge_of, indptr, indices, edge_words)
         self._structure = (key, value)
         return value
 
@@ -516,6 +545,16 @@ class EdgeTable:
             cached = np.vstack([self.vis.corners.reshape(-1, 2), self.points[:, :2]])
             self._xy_cache = cached
         return cached
+
+
+def _bit_words(mask: BoolArray) -> NDArray[np.uint64]:
+    """(rows, blockers) booleans as bit sets: bit ``b % 64`` of word ``b // 64`` per row."""
+    rows, n = mask.shape
+    n_words = max(1, -(-n // 64))
+    padded = np.zeros((rows, n_words * 64), dtype=bool)
+    padded[:, :n] = mask
+    packed = np.packbits(padded, axis=1, bitorder="little")
+    return packed.view("<u8").astype(np.uint64, copy=False)
 
 
 def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:

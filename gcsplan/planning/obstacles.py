@@ -363,6 +363,17 @@ class ObstacleField:
         if len(self.prisms) == 0 or pa.shape[0] == 0:
             return empty, empty
         si, ki = self.index.segment_hits(pa[:, :2], pb[:, :2])
+        return self.entered(pa, pb, si, ki)
+
+    def entered(
+        self, pa: FloatArray, pb: FloatArray, si: NDArray[np.intp], ki: NDArray[np.intp]
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Of the (segment, prism) pairs whose 2D segments meet, those the 3D segment enters.
+
+        ``pa``/``pb`` are (N, 3) ENU m; ``si``/``ki`` are exactly the pairs that
+        ``self.index.segment_hits(pa[:, :2], pb[:, :2])`` returns (callers that already
+        know them skip the 2D test). The result is :meth:`segment_hits`'.
+        """
         if si.size == 0:
             return si, ki
         za, zb = pa[si, 2], pb[si, 2]

@@ -78,7 +78,9 @@ class PolygonEdges:
         # common width: every comparison with a padded edge is False, so a pair's edges
         # are tested as one (pairs, width) block with no per-edge index arrays
         small = count <= _MAX_EDGES
-        self.width = int(count[small].max(initial=0))
+        widest = int(count[small].max(initial=0))
+        # 4 or 8 slots: a row of 4 (8) booleans is read as one uint32 (uint64)
+        self.width = 0 if widest == 0 else 4 if widest <= 4 else 8
         pad = np.full((len(self.polygons), self.width, 4), np.nan)
         if self.width:
             rows = np.flatnonzero(small & (count > 0))
@@ -148,8 +150,15 @@ class PolygonEdges:
         straddle = (cy > ay) != (dy > ay)
         unsure_pip = straddle & (np.abs(o3) <= tol)
         flip = straddle & ((o3 > 0) == (dy > cy))
-        hit = cross.any(axis=1)
-        unsure = (near | unsure_pip).any(axis=1)
-        odd = (np.count_nonzero(flip, axis=1) % 2) == 1
+        # per-pair reductions over the width: each row's booleans as one unsigned word
+        word = np.uint32 if self.width == 4 else np.uint64
+        hit = cross.view(word)[:, 0] != 0
+        unsure = (near | unsure_pip).view(word)[:, 0] != 0
+        par = flip.view(word)[:, 0]
+        if self.width == 8:
+            par = par ^ (par >> np.uint64(32))
+        par = par ^ (par >> word(16))
+        par = par ^ (par >> word(8))
+        odd = (par & word(1)) == 1
         certain_hit = hit | (~unsure & odd)
         return certain_hit, ~hit & unsure

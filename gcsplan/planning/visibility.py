@@ -156,53 +156,64 @@ def _csr(n_edges: int, seg: IntArray, blk: IntArray) -> tuple[IntArray, IntArray
     order = np.lexsort((blk, seg))
     seg, blk = seg[order], blk[order]
     ptr = np.zeros(n_edges + 1, dtype=np.intp)
-    np.add.at(ptr, seg + 1, 1)
-    return np.cumsum(ptr), blk
+    ptr[1:] = np.cumsum(np.bincount(seg, minlength=n_edges))
+    return ptr, blk
 
 
-def _ring_corners(ring: FloatArray, convex: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Corners of a closed ring (no repeated last point), with their neighbours.
+def _ring_corners(rings: list[FloatArray], convex: BoolArray
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """Corners of closed rings (no repeated last points), with their neighbours, in ring order,
+    and which vertices of the concatenated rings they are.
 
-    With ``convex`` the left turns of a ring that has the obstacle on its left;
-    otherwise the right turns (reflex corners of a counter-clockwise zone ring).
+    Where ``convex`` the left turns of a ring that has the obstacle on its left;
+    elsewhere the right turns (reflex corners of a counter-clockwise zone ring).
     """
-    prev = np.roll(ring, 1, axis=0)
-    nxt = np.roll(ring, -1, axis=0)
+    ring = np.concatenate(rings)
+    size = np.array([r.shape[0] for r in rings])
+    start = np.repeat(np.cumsum(size) - size, size)
+    pos = np.arange(ring.shape[0]) - start
+    span = np.repeat(size, size)
+    prev = ring[start + (pos - 1) % span]
+    nxt = ring[start + (pos + 1) % span]
     d1 = ring - prev
     d2 = nxt - ring
     cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
     scale = np.hypot(*d1.T) * np.hypot(*d2.T)
-    keep = cross > 1e-9 * scale if convex else cross < -1e-9 * scale
-    return ring[keep], prev[keep], nxt[keep]
+    keep = np.where(np.repeat(convex, size), cross > 1e-9 * scale, cross < -1e-9 * scale)
+    return ring[keep], prev[keep], nxt[keep], keep
 
 
 def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, FloatArray, FloatArray]:
-    pts, prv, nxt, owners = [], [], [], []
-    for k, p in enumerate(field.prisms):
-        poly: Polygon = p.footprint  # oriented: exterior CCW, holes CW (obstacle on the left)
-        for ring in [poly.exterior, *poly.interiors]:
-            r = np.asarray(ring.coords, dtype=float)[:-1, :2]
-            if r.shape[0] < 3:
-                continue
-            c, a, b = _ring_corners(r, convex=True)
-            pts.append(c)
-            prv.append(a)
-            nxt.append(b)
-            owners.append(k)
-        if blockers.kind[k] == BLOCK_ZONE and np.any(
-            (blockers.kind == BLOCK_COMPLEMENT) & (blockers.zone == blockers.zone[k])
-        ):
-            r = np.asarray(poly.exterior.coords, dtype=float)[:-1, :2]
-            c, a, b = _ring_corners(r, convex=False)
-            pts.append(c)
-            prv.append(a)
-            nxt.append(b)
-            owners.append(k)
-    if not pts:
+    """Convex corners of every footprint (and reflex corners of zones with an outside
+    blocker), in prism order, exterior then holes; corners covered by a solid dropped."""
+    rings: list[FloatArray] = []
+    convex: list[bool] = []
+    owners: list[int] = []
+    polys = [p.footprint for p in field.prisms]  # oriented: exterior CCW, holes CW
+    if polys:
+        all_rings, which = shapely.get_rings(np.array(polys, dtype=object), return_index=True)
+        coords, ring_of = shapely.get_coordinates(all_rings, return_index=True)
+        cut = np.searchsorted(ring_of, np.arange(all_rings.shape[0] + 1))
+        by_prism: list[list[FloatArray]] = [[] for _ in polys]
+        for r, k in enumerate(which.tolist()):
+            by_prism[k].append(coords[cut[r] : cut[r + 1] - 1])  # drop the closing point
+        for k, prism_rings in enumerate(by_prism):
+            for r in prism_rings:
+                if r.shape[0] >= 3:
+                    rings.append(r)
+                    convex.append(True)
+                    owners.append(k)
+            if blockers.kind[k] == BLOCK_ZONE and np.any(
+                (blockers.kind == BLOCK_COMPLEMENT) & (blockers.zone == blockers.zone[k])
+            ):
+                rings.append(prism_rings[0])
+                convex.append(False)
+                owners.append(k)
+    if not rings:
         e = np.zeros((0, 2))
         return e, e, e
-    c, a, b = np.concatenate(pts), np.concatenate(prv), np.concatenate(nxt)
-    owner = np.concatenate([np.full(len(x), k) for k, x in zip(owners, pts, strict=True)])
+    c, a, b, kept = _ring_corners(rings, np.array(convex))
+    owner = np.repeat(np.array(owners), [r.shape[0] for r in rings])[kept]
     # a corner strictly inside a solid that blocks whenever its own prism does is never on
     # a free path: drop it
     pi, ki = blockers.index.points_inside(c)
@@ -262,11 +273,27 @@ class Visibility:
         Edges go to every corner (tangent at the corner), among the new points, and
         to the earlier points ``others`` (nodes ``others_first, ...``) if given.
         """
+        return self.point_edges_indexed(xy, first_node, others, others_first)[0]
+
+    def point_edges_indexed(
+        self, xy: FloatArray, first_node: int, others: FloatArray | None = None,
+        others_first: int = 0,
+    ) -> tuple[EdgeSet, IntArray]:
+        """:meth:`point_edges`, and where each point-to-point edge is in it.
+
+        The index is ``(n_new, n_others + n_new)``: entry ``[p, q]`` is the edge between
+        new point ``p`` and earlier point ``q`` (``q < n_others``) or new point
+        ``q - n_others``; -1 on the diagonal. The edge runs from the new point ``p``
+        to an earlier point, and from the lower to the higher of two new points.
+        """
         n = xy.shape[0]
+        n_o = 0 if others is None else others.shape[0]
+        where = np.full((n, n_o + n), -1, dtype=np.intp)
         parts_u: list[IntArray] = []
         parts_v: list[IntArray] = []
         parts_a: list[FloatArray] = []
         parts_b: list[FloatArray] = []
+        count = 0
         if self.n_corners and n:
             gi, gc = np.meshgrid(np.arange(n), np.arange(self.n_corners), indexing="ij")
             pi, ci = gi.ravel(), gc.ravel()
@@ -277,24 +304,30 @@ class Visibility:
             parts_v.append(ci)
             parts_a.append(xy[pi])
             parts_b.append(self.corners[ci])
+            count += pi.shape[0]
         if n > 1:
             i, j = np.triu_indices(n, k=1)
             parts_u.append(i + first_node)
             parts_v.append(j + first_node)
             parts_a.append(xy[i])
             parts_b.append(xy[j])
-        if others is not None and others.shape[0] and n:
-            gi, gj = np.meshgrid(np.arange(n), np.arange(others.shape[0]), indexing="ij")
+            e = count + np.arange(i.shape[0])
+            where[i, n_o + j] = e
+            where[j, n_o + i] = e
+            count += i.shape[0]
+        if others is not None and n_o and n:
+            gi, gj = np.meshgrid(np.arange(n), np.arange(n_o), indexing="ij")
             i, j = gi.ravel(), gj.ravel()
             parts_u.append(i + first_node)
             parts_v.append(j + others_first)
             parts_a.append(xy[i])
             parts_b.append(others[j])
+            where[i, j] = count + np.arange(i.shape[0])
         if not parts_u:
-            return EdgeSet.empty()
+            return EdgeSet.empty(), where
         return self._edge_set(
             np.concatenate(parts_u),
             np.concatenate(parts_v),
             np.concatenate(parts_a),
             np.concatenate(parts_b),
-        )
+        ), where

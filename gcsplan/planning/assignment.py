@@ -90,21 +90,43 @@ def _best_per_uav(
     routes: Routes, p: int, positions: Mapping[int, Sequence[int]]
 ) -> list[_Candidate]:
     """Cheapest non-crossing insertion of ``p`` per UAV among ``positions``; if a UAV has
-    none that is crossing-free, its entry carries the fewest crossings instead."""
-    cands: list[tuple[int, int, float]] = []
+    none that is crossing-free, its entry carries the fewest crossings instead (ties: the
+    smaller increase, then the earlier position).
+
+    Crossings are counted for each UAV's cheapest insertion first; only UAVs whose cheapest
+    one crosses have their other insertions counted (the result is the same as counting all).
+    """
+    groups: dict[int, list[tuple[float, int]]] = {}
+    unordered: set[int] = set()  # a NaN increase: count every insertion, in position order
     for h, poss in positions.items():
         route = routes.routes[h]
-        for k in sorted(set(poss)):
-            cands.append((h, k, _insertion_increase(routes, route, k, p)))
-    if not cands:
+        opts = [(_insertion_increase(routes, route, k, p), k) for k in sorted(set(poss))]
+        if any(inc != inc for inc, _ in opts):
+            unordered.add(h)
+        elif opts:
+            opts.sort()
+        if opts:
+            groups[h] = opts
+    if not groups:
         return []
-    legs = [(h, [(routes.routes[h][k - 1], p), (p, routes.routes[h][k])]) for h, k, _ in cands]
-    counts = routes.crossing_counts(legs)
+
+    def counts(opts: list[tuple[int, int]]) -> list[int]:
+        legs = [(h, [(routes.routes[h][k - 1], p), (p, routes.routes[h][k])]) for h, k in opts]
+        return [int(n) for n in routes.crossing_counts(legs).tolist()]
+
     best: dict[int, _Candidate] = {}
-    for (h, k, inc), n in zip(cands, counts.tolist(), strict=True):
-        c = best.get(h)
-        if c is None or (n, inc, k) < (c.crossings, c.increase, c.pos):
-            best[h] = _Candidate(h, k, inc, int(n))
+    rest: list[tuple[int, float, int]] = []
+    firsts = counts([(h, opts[0][1]) for h, opts in groups.items()])
+    for (h, opts), n in zip(groups.items(), firsts, strict=True):
+        inc, k = opts[0]
+        best[h] = _Candidate(h, k, inc, n)
+        if n or h in unordered:
+            rest.extend((h, inc2, k2) for inc2, k2 in opts[1:])
+    if rest:
+        for (h, inc, k), n in zip(rest, counts([(h, k) for h, _, k in rest]), strict=True):
+            c = best[h]
+            if (n, inc, k) < (c.crossings, c.increase, c.pos):
+                best[h] = _Candidate(h, k, inc, n)
     return [best[h] for h in positions if h in best]
 
 
@@ -144,8 +166,17 @@ def _choose_uav(
     )
     if not pool:
         return None
-    costs = [eq2_cost(routes.lengths, c.uav, c.increase, alpha) for c in pool]
-    return pool[int(np.argmin(costs))]
+    return pool[int(np.argmin(_eq2_costs(routes.lengths, pool, alpha)))]
+
+
+def _eq2_costs(lengths: FloatArray, pool: Sequence[_Candidate], alpha: float) -> FloatArray:
+    """:func:`eq2_cost` of every candidate at once (one row of path lengths per candidate)."""
+    inc = np.array([c.increase for c in pool])
+    new = np.tile(lengths, (len(pool), 1))
+    new[np.arange(len(pool)), [c.uav for c in pool]] += inc
+    spread = np.std(new, axis=1, ddof=1) if lengths.shape[0] > 1 else np.zeros(len(pool))
+    mean = np.maximum(np.mean(new, axis=1), 1e-9)
+    return np.asarray((spread / alpha + alpha * inc) / mean)
 
 
 def _insert_free_target(routes: Routes, p: int, edge_dist: FloatArray,

@@ -209,6 +209,42 @@ def _long_axis(poly: Polygon) -> FloatArray:
     return e / n if n > 0 else np.array([1.0, 0.0])
 
 
+def _lazy_counts(
+    cands: Sequence[tuple[float, int, int, int, int]],
+    crossings: Callable[[list[tuple[int, int, int]]], object] | None,
+) -> list[int]:
+    """Crossing counts of the options ``(cost, uav, face, position, point)``, -1 where an
+    option need not be counted.
+
+    Per (UAV, face) the best option is the crossing-free one of least cost (then position),
+    else the least cost one: the cheapest option of each pair is counted first, and the
+    others only for pairs whose cheapest one crosses.
+    """
+    if crossings is None or not cands:
+        return [0] * len(cands)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, (_, h, f, _, _) in enumerate(cands):
+        groups.setdefault((h, f), []).append(i)
+    if any(c[0] != c[0] for c in cands):  # a NaN cost: no order to rely on, count all
+        firsts = list(range(len(cands)))
+    else:
+        for idx in groups.values():
+            idx.sort(key=lambda i: (cands[i][0], cands[i][3]))
+        firsts = [idx[0] for idx in groups.values()]
+
+    def count(which: list[int]) -> None:
+        got = crossings([(cands[i][1], cands[i][3], cands[i][4]) for i in which])
+        for i, n in zip(which, np.asarray(got).tolist(), strict=True):
+            out[i] = int(n)
+
+    out = [-1] * len(cands)
+    count(firsts)
+    rest = [i for idx in groups.values() if out[idx[0]] != 0 for i in idx if out[i] < 0]
+    if rest:
+        count(rest)
+    return out
+
+
 def choose_fathers(
     routes: Sequence[Sequence[int]],
     points: FloatArray,
@@ -265,15 +301,13 @@ def choose_fathers(
             cost = np.linalg.norm(wb - x, axis=1) + np.linalg.norm(x - wa, axis=1) - base
             for k in range(g.size):
                 cands.append((float(cost[k]) + son_block_length, h, f, int(g[k]), point))
-    counts = (
-        crossings([(h, pos, point) for _, h, _, pos, point in cands])
-        if crossings is not None and cands
-        else np.zeros(len(cands), dtype=np.intp)
-    )
+    counts = _lazy_counts(cands, crossings)
     best: dict[tuple[int, int], tuple[int, float, int, int, int]] = {}
     busy = list(crowded) if crowded is not None else [False] * len(faces)
-    for (cost, h, f, pos, _), n in zip(cands, np.asarray(counts).tolist(), strict=True):
-        key = (min(int(n), 1) + 2 * int(busy[f]), cost, h, f, pos)
+    for (cost, h, f, pos, _), n in zip(cands, counts, strict=True):
+        if n < 0:
+            continue  # not counted: it cannot beat its (UAV, face)'s best
+        key = (min(n, 1) + 2 * int(busy[f]), cost, h, f, pos)
         if (h, f) not in best or key < best[(h, f)]:
             best[(h, f)] = key
     options = list(best.values())

@@ -408,17 +408,20 @@ class _Search:
     def _new_edges_clear(self, new: dict[int, list[int]]) -> bool:
         """Whether the legs a move adds cross no other route (their new or old segments)."""
         r = self.r
-        sets: list[SegmentSet] = []
-        owners: list[int] = []
+        keys: list[tuple[int, int]] = []
+        key_owner: list[int] = []
         for h, route in new.items():
             old = set(itertools.pairwise(r.routes[h]))
-            for a, b in itertools.pairwise(route):
-                if (a, b) in old:
-                    continue
-                seg = r.leg_segments(a, b)
-                if len(seg):
-                    sets.append(seg)
-                    owners.append(h)
+            for leg in itertools.pairwise(route):
+                if leg not in old:
+                    keys.append(leg)
+                    key_owner.append(h)
+        sets: list[SegmentSet] = []
+        owners: list[int] = []
+        for seg, h in zip(r.leg_segment_sets(keys), key_owner, strict=True):
+            if len(seg):
+                sets.append(seg)
+                owners.append(h)
         if not sets:
             return True
         own = np.repeat(np.asarray(owners, dtype=np.intp), [len(x) for x in sets])

@@ -416,6 +416,30 @@ class Routes:
             s = self._leg_sets[key] = SegmentSet.of_polyline(self.table.path(a, b))
         return s
 
+    def leg_segment_sets(self, keys: Sequence[tuple[int, int]]) -> list[SegmentSet]:
+        """:meth:`leg_segments` of many legs, those not yet known prepared in one batch."""
+        if self._leg_sets_state != len(self.table):
+            self._leg_sets.clear()
+            self._leg_sets_state = len(self.table)
+        known = self._leg_sets
+        fresh = [key for key in dict.fromkeys(keys) if key not in known]
+        if len(fresh) > 1:
+            polys = [self.table.path(a, b) for a, b in fresh]
+            sizes = [p.shape[0] for p in polys]
+            pts = np.concatenate(polys)
+            ends = np.cumsum(sizes)
+            start = np.ones(pts.shape[0], dtype=bool)
+            start[ends - 1] = False  # a polyline's last point starts no segment
+            rows = SegmentSet.of(pts[start], pts[1:][start[:-1]]).rows
+            lo = 0
+            for key, size in zip(fresh, sizes, strict=True):
+                known[key] = SegmentSet(rows[lo : lo + size - 1])
+                lo += size - 1
+        elif fresh:
+            a, b = fresh[0]
+            known[fresh[0]] = SegmentSet.of_polyline(self.table.path(a, b))
+        return [known[key] for key in keys]
+
     def segment_set(self) -> tuple[SegmentSet, NDArray[np.intp]]:
         """Every route's segments in one set, and the UAV owning each segment."""
         if self._seg_set is None:
@@ -500,10 +524,15 @@ class Routes:
     def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
         """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
         properly cross a route other than h's."""
-        sets = [self.leg_segments(*key) for key in keys]
-        per_leg = np.zeros((len(sets), self.m), dtype=np.intp)
-        mine = SegmentSet.concat(sets)
-        lown = np.repeat(np.arange(len(sets)), [len(x) for x in sets])
+        # fresh legs are mostly seen once: one batch of segments, not one set per leg
+        polys = [self.table.path(*key) for key in keys]
+        per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
+        sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
+        pts = np.concatenate(polys)
+        start = np.ones(pts.shape[0], dtype=bool)
+        start[np.cumsum(sizes) - 1] = False  # a polyline's last point starts no segment
+        mine = SegmentSet.of(pts[start], pts[1:][start[:-1]])
+        lown = np.repeat(np.arange(len(polys)), sizes - 1)
         every, rown = self.segment_set()
         ki, mi = crossing_pairs_of(mine, every, self.vertical)
         if ki.size:

@@ -88,6 +88,18 @@ class SeparationParams:
             raise ParameterError(f"reach: expected an integer >= 1, got {self.reach!r}")
 
 
+def _evaluate(tr: Trajectory, t: FloatArray) -> FloatArray:
+    """Positions (T, 3) m at ascending times ``t`` (s): :meth:`Trajectory.evaluate` up to
+    the first time after the landing, whose position (the last point) is repeated after."""
+    stop = int(np.searchsorted(t, tr.end_time, side="right")) + 1
+    if stop >= t.size:
+        return tr.evaluate(t)
+    out = np.empty((t.size, 3))
+    out[:stop] = tr.evaluate(t[:stop])
+    out[stop:] = out[stop - 1]
+    return out
+
+
 @dataclass(frozen=True)
 class Conflict:
     """Two UAVs (indices) closer than allowed on the sampled clock: the run of samples
@@ -127,7 +139,7 @@ class _Fleet:
         f = self.flights[u]
         if f is None:
             return np.broadcast_to(self.parked[u], (t.size, 3)).copy()
-        return f.trajectory.evaluate(t)
+        return _evaluate(f.trajectory, t)
 
     def shortfall(self, u: int, pos: FloatArray, sl: slice) -> float:
         """Summed squared shortfall (m^2 per sample) of UAV ``u`` at ``pos`` over ``sl``."""
@@ -169,7 +181,7 @@ class _Fleet:
         if flight.trajectory.end_time + self.reach > self.t[-1]:
             self._clock()
         else:
-            self.pos[u] = flight.trajectory.evaluate(self.t)
+            self.pos[u] = _evaluate(flight.trajectory, self.t)
 
 
 def _candidates(

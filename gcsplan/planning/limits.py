@@ -22,12 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PlanningError
-from .knots import Knot, Vec3, describe, knot_arrays, solve_knots
-from .minsnap import peak_norms
+from .knots import Knot, Vec3, assemble, check_times, describe, knot_arrays
+from .minsnap import peak_norms, solve_min_snap
 from .model import Trajectory
 from .retime import (
     Design,
     IntervalPlan,
+    arrays,
     build_interval,
     plan_interval,
     route_speed_caps,
@@ -38,14 +39,17 @@ from .retime import (
 if TYPE_CHECKING:  # pragma: no cover
     from .repair import RepairParams
 
-__all__ = ["Retimer", "Solved", "limit_error", "solve"]
+__all__ = ["Retimer", "Solved", "limit_error", "solve", "solve_route"]
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class Solved:
-    """A solved route: its trajectory, the motion legs' polynomials and peaks."""
+    """A solved route: its trajectory, the motion legs' polynomials and peaks.
+
+    ``points`` (K, 3) m, ``arrival`` and ``departure`` (K,) s are the knots' own.
+    """
 
     trajectory: Trajectory
     coef: FloatArray  # (3, K-1, 8) motion legs
@@ -54,14 +58,42 @@ class Solved:
     speed_t: FloatArray  # local time of that peak, s
     accel: FloatArray
     accel_t: FloatArray
+    points: FloatArray | None = None
+    arrival: FloatArray | None = None
+    departure: FloatArray | None = None
+
+
+def solve_route(
+    knots: Sequence[Knot], uav: int
+) -> tuple[Trajectory, FloatArray, FloatArray, tuple[FloatArray, FloatArray, FloatArray]]:
+    """:func:`~gcsplan.planning.knots.solve_knots`, also returning the knots' arrays.
+
+    ``(trajectory, coefficients (3, K-1, 8), leg durations (K-1,), (points, arrival,
+    departure))``; raises the same :class:`PlanningError` on knots out of time order.
+    """
+    p, arr, dep = arrays(knots)
+    if len(knots) < 2 or not (np.all(arr[1:] - dep[:-1] > 0) and np.all(dep >= arr)):
+        check_times(knots, uav)  # raises, naming the UAV and the waypoints
+    tau = arr[1:] - dep[:-1]
+    hold = dep - arr
+    fixed = np.fromiter((k.rest or k.velocity is not None for k in knots), bool, len(knots))
+    deriv = np.zeros((len(knots), 3, 3))
+    moving = [i for i, k in enumerate(knots) if k.velocity is not None and not k.rest]
+    if moving:
+        deriv[moving, 0] = [knots[i].velocity for i in moving]
+        accelerating = [i for i in moving if knots[i].acceleration is not None]
+        if accelerating:
+            deriv[accelerating, 1] = [knots[i].acceleration for i in accelerating]
+    coef = solve_min_snap(tau, p, fixed, deriv)
+    return assemble(p, arr, hold, coef, tau), coef, tau, (p, arr, dep)
 
 
 def solve(knots: Sequence[Knot], uav: int, samples: int) -> Solved:
     """Solve the route and find each leg's largest speed and acceleration."""
-    traj, coef, tau = solve_knots(knots, uav)
+    traj, coef, tau, (p, arr, dep) = solve_route(knots, uav)
     v, vt = peak_norms(coef, tau, 1, samples)
     a, at = peak_norms(coef, tau, 2, samples)
-    return Solved(traj, coef, tau, v, vt, a, at)
+    return Solved(traj, coef, tau, v, vt, a, at, p, arr, dep)
 
 
 def _vec(v: FloatArray) -> Vec3:

@@ -22,6 +22,7 @@ naming the UAV, the place or time, the limit and the value.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -33,6 +34,7 @@ from .knots import Knot, Vec3, check_times, describe, knot_arrays
 from .limits import Retimer, Solved, solve
 from .minsnap import evaluate_at
 from .model import Trajectory, Waypoint
+from .retime import arrays
 
 __all__ = ["DepthFn", "FitResult", "NameFn", "RepairParams", "fit_route"]
 
@@ -78,24 +80,31 @@ class FitResult:
 
 
 # ---------------------------------------------------------------------------- collisions
-def _straight_legs(knots: Sequence[Knot]) -> NDArray[np.bool_]:
-    """Legs flown exactly along their straight line: both ends fixed, velocities along it."""
-    p, _, _ = knot_arrays(knots)
+def _straight_legs(knots: Sequence[Knot], points: FloatArray | None = None) -> NDArray[np.bool_]:
+    """Legs flown exactly along their straight line: both ends fixed, velocities along it.
+
+    ``points`` (K, 3) m are the knots' positions if the caller has them.
+    """
+    p = arrays(knots)[0] if points is None else points
     d = np.diff(p, axis=0)
     n = np.linalg.norm(d, axis=1)
-    rest = np.array([k.rest for k in knots])
-    has_v = np.array([k.velocity is not None and not k.rest for k in knots])
+    count = len(knots)
+    rest = np.fromiter((k.rest for k in knots), bool, count)
+    has_v = np.fromiter((k.velocity is not None and not k.rest for k in knots), bool, count)
     zero = (0.0, 0.0, 0.0)
-    vel = np.array([k.velocity if k.velocity is not None else zero for k in knots])
-    acc = np.array([k.acceleration if k.acceleration is not None else zero for k in knots])
+    vel = np.fromiter(
+        itertools.chain.from_iterable(k.velocity or zero for k in knots), float, 3 * count
+    ).reshape(count, 3)
+    acc = np.fromiter(
+        itertools.chain.from_iterable(k.acceleration or zero for k in knots), float, 3 * count
+    ).reshape(count, 3)
     u = d / np.maximum(n, 1e-300)[:, None]
-
-    def along(v: FloatArray) -> NDArray[np.bool_]:
-        off = np.linalg.norm(np.cross(v, u), axis=1)
-        return off <= 1e-9 * (1.0 + np.linalg.norm(v, axis=1))
-
-    start_ok = rest[:-1] | (has_v[:-1] & along(vel[:-1]) & along(acc[:-1]))
-    end_ok = rest[1:] | (has_v[1:] & along(vel[1:]) & along(acc[1:]))
+    # velocity and acceleration at both ends of every leg against its direction, at once
+    w = np.concatenate([vel[:-1], acc[:-1], vel[1:], acc[1:]])
+    off = np.linalg.norm(np.cross(w, np.concatenate([u, u, u, u])), axis=1)
+    along = (off <= 1e-9 * (1.0 + np.linalg.norm(w, axis=1))).reshape(4, count - 1)
+    start_ok = rest[:-1] | (has_v[:-1] & along[0] & along[1])
+    end_ok = rest[1:] | (has_v[1:] & along[2] & along[3])
     return (n > 0) & start_ok & end_ok
 
 
@@ -108,7 +117,7 @@ def _collisions(
     clear, and are not sampled. Samples deeper than half the tolerance count, so
     that the depth between samples stays within it.
     """
-    legs = np.flatnonzero(~_straight_legs(knots))
+    legs = np.flatnonzero(~_straight_legs(knots, sol.points))
     if legs.size == 0:
         return []
     path = sol.speed[legs] * sol.tau[legs]  # bounds the arc length of each leg
@@ -122,7 +131,7 @@ def _collisions(
     hit = d > 0.5 * params.collision_tolerance
     if not np.any(hit):
         return []
-    _, _, dep = knot_arrays(knots)
+    dep = arrays(knots)[2] if sol.departure is None else sol.departure
     idx = np.flatnonzero(hit)
     breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(leg[idx]) != 0)) + 1
     out = []

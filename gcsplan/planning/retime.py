@@ -17,6 +17,7 @@ at a flown-through synchronisation point).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -26,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
-from .knots import Knot, Vec3, knot_arrays
+from .knots import Knot, Vec3
 from .model import Waypoint
 from .speed_profile import RAMP_MEAN, KnotPlan, Profile, corner_limits, place_knots, profile
 
@@ -34,6 +35,7 @@ __all__ = [
     "MIN_LEG_TIME",
     "Design",
     "IntervalPlan",
+    "arrays",
     "build_interval",
     "plan_interval",
     "required_time",
@@ -113,6 +115,10 @@ class IntervalPlan:
     min_cruise: float
     stops: tuple[int, ...] = ()
     """Positions in ``sub`` of flown-through corners the plan makes stops (faster there)."""
+    arrival: FloatArray | None = None
+    """Arrival times (s) of ``sub`` (computed again when None)."""
+    departure: FloatArray | None = None
+    """Departure times (s) of ``sub``."""
 
     @cached_property
     def knots(self) -> KnotPlan:
@@ -130,6 +136,19 @@ class IntervalPlan:
     def end_speed(self) -> float:
         """Planned speed at the last knot, m/s."""
         return float(self.prof.speed[-1]) * self.sigma
+
+
+def arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`~gcsplan.planning.knots.knot_arrays`, built without temporary lists of tuples.
+
+    Positions (K, 3) m, arrival (K,) s and departure (K,) s of the knots.
+    """
+    ws = [k.waypoint for k in knots]
+    n = len(ws)
+    p = np.fromiter(itertools.chain.from_iterable(w.enu for w in ws), float, 3 * n)
+    arr = np.fromiter((w.arrival for w in ws), float, n)
+    dep = np.fromiter((w.departure for w in ws), float, n)
+    return p.reshape(n, 3), arr, dep
 
 
 def plan_interval(
@@ -158,7 +177,7 @@ def plan_interval(
     """
     keep = [first, *(i for i in range(first + 1, last) if knots[i].origin != "ramp"), last]
     sub = tuple(knots[i] for i in keep)
-    p, arr, dep = knot_arrays(sub)
+    p, arr, dep = arrays(sub)
     hold = dep - arr
     caps = np.array([k.leg_limit for k in sub[:-1]]) * design.speed
     peak_acc = design.accel * max_acceleration
@@ -166,9 +185,9 @@ def plan_interval(
     lo = [knots[first - 1]] if first > 0 else []
     hi = [knots[last + 1]] if last + 1 < len(knots) else []
     ext = [*lo, *sub, *hi]
-    pe = np.array([k.waypoint.enu for k in ext], dtype=float)
+    pe = p if not (lo or hi) else np.concatenate([arrays(lo)[0], p, arrays(hi)[0]])
     ce = np.array([k.leg_limit for k in ext[:-1]]) * design.speed
-    re = np.array([k.rest for k in ext])
+    re = [k.rest for k in ext]
     knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
     cut = slice(len(lo), len(lo) + len(sub))
     knot_caps, turn = knot_caps[cut].copy(), turn[cut]
@@ -179,7 +198,7 @@ def plan_interval(
     acc = RAMP_MEAN * peak_acc
     have = float(arr[-1] - dep[0] - np.sum(hold[1:-1]))
     exact = start_speed is not None or end_speed is not None
-    stops = _faster_stops(sub, length, caps, knot_caps, turn, acc)
+    stops, fastest = _faster_stops(sub, length, caps, knot_caps, turn, acc)
     knot_caps[list(stops)] = 0.0
     turn[list(stops)] = 0.0
 
@@ -191,7 +210,8 @@ def plan_interval(
             kc[-1] = end_speed
         return profile(length, caps * scale, kc, acc, turn)
 
-    prof = make(1.0)
+    # the stop search ends with the profile of exactly these caps when the ends are free
+    prof = fastest if fastest is not None and not exact else make(1.0)
     top = (float(prof.speed[0]), float(prof.speed[-1]))
     need = _duration(prof)
     reached = (start_speed is None or prof.speed[0] >= start_speed * (1 - 1e-9)) and (
@@ -223,6 +243,8 @@ def plan_interval(
         sigma,
         min_cruise,
         stops,
+        arr,
+        dep,
     )
 
 
@@ -233,37 +255,41 @@ def _faster_stops(
     knot_caps: FloatArray,
     turn: FloatArray,
     acc: float,
-) -> tuple[int, ...]:
+) -> tuple[tuple[int, ...], Profile | None]:
     """Sharp corners (inner, flown through, not synchronisation points) where a stop is faster.
 
     A corner flown through slowly spends its whole turning zone at that low speed; a
     stop instead turns on the spot and ramps both straight legs. Greedy, corner by
-    corner, keeping each stop that shortens the profile.
+    corner, keeping each stop that shortens the profile. Returns the stops and the
+    profile with them (None when there was no corner to try).
     """
+    tl, kl, cl = turn.tolist(), knot_caps.tolist(), caps.tolist()
     cand = [
         j
         for j in range(1, len(sub) - 1)
-        if turn[j] > 0
+        if tl[j] > 0
         and not sub[j].rest
         and not sub[j].sync
         and sub[j].velocity is None
-        and knot_caps[j] < 0.5 * min(caps[j - 1], caps[j])
+        and kl[j] < 0.5 * min(cl[j - 1], cl[j])
     ]
     if not cand:
-        return ()
+        return (), None
     kc, tn = knot_caps.copy(), turn.copy()
-    best = _duration(profile(length, caps, kc, acc, tn))
+    kept = profile(length, caps, kc, acc, tn)
+    best = _duration(kept)
     stops = []
     for j in cand:
         old = kc[j], tn[j]
         kc[j], tn[j] = 0.0, 0.0
-        d = _duration(profile(length, caps, kc, acc, tn))
+        trial = profile(length, caps, kc, acc, tn)
+        d = _duration(trial)
         if d < best:
-            best = d
+            best, kept = d, trial
             stops.append(j)
         else:
             kc[j], tn[j] = old
-    return tuple(stops)
+    return tuple(stops), kept
 
 
 def _fill(make: Callable[[float], Profile], total: float) -> Profile:
@@ -308,7 +334,10 @@ def build_interval(
     """
     sub = plan.sub
     kp = plan.knots
-    _, arr, dep = knot_arrays(sub)
+    if plan.arrival is None or plan.departure is None:
+        _, arr, dep = arrays(sub)
+    else:
+        arr, dep = plan.arrival, plan.departure
     hold = dep - arr
     h_incl = np.concatenate([[0.0], np.cumsum(hold[1:])]).tolist()  # holds of knots 1..j
     hold_l = hold.tolist()

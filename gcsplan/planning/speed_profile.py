@@ -25,6 +25,7 @@ Units: metres, seconds; nothing here knows about UAVs or waypoints.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -89,22 +90,26 @@ def corner_limits(
     legs = np.diff(points, axis=0)
     length = np.linalg.norm(legs, axis=1)
     n = length.size
-    u = np.empty(n + 1)
-    u[0], u[-1] = caps[0], caps[-1]
-    u[1:-1] = np.minimum(caps[:-1], caps[1:])
-    turn = np.zeros(n + 1)
+    # plain floats after the two reductions: these polylines are short, and numpy's
+    # per-call cost would dominate
+    c = np.asarray(caps, dtype=float).tolist()
+    r = np.asarray(rest, dtype=bool).tolist()
+    u = [c[0], *(min(a, b) for a, b in itertools.pairwise(c)), c[-1]]
+    turn = [0.0] * (n + 1)
     if n > 1:
-        d_in, d_out = legs[:-1], legs[1:]
-        norm = np.maximum(length[:-1] * length[1:], 1e-300)
-        cos = np.clip(np.einsum("ij,ij->i", d_in, d_out) / norm, -1.0, 1.0)
-        half_sin = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos)))
-        turn[1:-1] = np.where(half_sin > 1e-9, TURN_FACTOR * half_sin / accel, 0.0)
-        room = 0.5 * np.minimum(length[:-1], length[1:])
-        lim = np.sqrt(room / np.where(turn[1:-1] > 0, turn[1:-1], 1.0))
-        u[1:-1] = np.where(turn[1:-1] > 0, np.minimum(u[1:-1], lim), u[1:-1])
-    u = np.where(rest, 0.0, u)
-    turn = np.where(rest, 0.0, turn)
-    return u, turn
+        ln = length.tolist()
+        dots = np.einsum("ij,ij->i", legs[:-1], legs[1:]).tolist()
+        for k, dot in enumerate(dots, start=1):
+            cos = min(max(dot / max(ln[k - 1] * ln[k], 1e-300), -1.0), 1.0)
+            half_sin = math.sqrt(max(0.0, 0.5 * (1.0 - cos)))
+            tc = TURN_FACTOR * half_sin / accel if half_sin > 1e-9 else 0.0
+            if tc > 0:
+                turn[k] = tc
+                u[k] = min(u[k], math.sqrt(0.5 * min(ln[k - 1], ln[k]) / tc))
+    for k in range(n + 1):
+        if r[k]:
+            u[k] = turn[k] = 0.0
+    return np.array(u), np.array(turn)
 
 
 @dataclass(frozen=True)
@@ -179,11 +184,11 @@ def profile(
         none by default.
     """
     # Plain floats: these polylines are short, and numpy's per-call cost would dominate.
-    ln = [float(x) for x in np.asarray(length, dtype=float)]
-    v = [float(x) for x in np.asarray(caps, dtype=float)]
-    cap = [float(x) for x in np.asarray(knot_caps, dtype=float)]
+    ln = np.asarray(length, dtype=float).tolist()
+    v = np.asarray(caps, dtype=float).tolist()
+    cap = np.asarray(knot_caps, dtype=float).tolist()
     n = len(ln)
-    tc = [0.0] * (n + 1) if turn is None else [float(x) for x in np.asarray(turn, dtype=float)]
+    tc = [0.0] * (n + 1) if turn is None else np.asarray(turn, dtype=float).tolist()
     uu = cap[:]
     dd = [
         2.0 * accel * max(0.0, ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2)

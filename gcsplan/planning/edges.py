@@ -104,6 +104,9 @@ class EdgeTable:
         self._cache: dict[tuple[int, int], FloatArray] = {}
         self._searches: tuple[tuple[int, int], dict[bytes, dict[int, int]]] | None = None
         self._xy_cache: FloatArray | None = None
+        self._xy_rows: list[list[float]] | None = None
+        self._rows_cache: list[list[float]] | None = None
+        self._pred_lists: dict[int, list[int]] = {}
         self._inside: BoolArray | None = None
         self._structure: tuple[tuple[int, int], tuple[Any, ...]] | None = None
         self._fresh: tuple[int, IntArray, EdgeSet] | None = None  # during add_points
@@ -496,43 +499,70 @@ class EdgeTable:
 
     # ------------------------------------------------------------------ polylines
     def _build(self, a: int, b: int) -> FloatArray:
+        """The polyline of pair ``a < b`` from its recipe, built in plain floats (it is short)
+        with exactly the arithmetic of the array version: a gradient path's altitude is
+        ``za + (zb - za) * s / s_total`` with ``s`` the running sum of ``np.hypot`` legs."""
         method, g, src = self._recipe[(a, b)]
-        p = self.points
-        if not np.isfinite(self.lengths[a, b]):
+        if not math.isfinite(float(self.lengths[a, b])):
             raise ValueError(f"no path between points {a} and {b}")
         if method == _DIRECT:
-            return p[[a, b]]
+            return self.points[[a, b]]
         if method == _VIA:
             first, second = self.path(a, g), self.path(g, b)
-            return _dedupe(np.vstack([first, second[1:]]))
+            return np.array(_dedupe_rows(first.tolist() + second[1:].tolist()))
         dst = b if src == a else a
         c = self.vis.n_corners
-        row = self._pred_rows[g]
-        nodes = [dst + c]
-        while nodes[-1] != src + c:
-            nxt = int(row[nodes[-1]])
-            if nxt < 0:
+        row = self._pred_list(g)
+        node, stop = dst + c, src + c
+        nodes = [node]
+        while node != stop:
+            node = row[node]
+            if node < 0:
                 raise ValueError(f"broken predecessor chain between {a} and {b}")
-            nodes.append(nxt)
+            nodes.append(node)
         nodes.reverse()
-        xy = self._nodes_xy()[nodes]
-        za, zb = p[src, 2], p[dst, 2]
-        k = xy.shape[0]
+        xy_all = self._nodes_xy_rows()
+        xy = [xy_all[n] for n in nodes]
+        ps, pd = self._point_rows()[src], self._point_rows()[dst]
+        za, zb = ps[2], pd[2]
         if method == _GRADIENT:
-            step = xy[1:] - xy[:-1]
-            s = np.zeros(k)
-            np.cumsum(np.hypot(step[:, 0], step[:, 1]), out=s[1:])
-            frac = s / s[-1] if s[-1] > 0 else np.zeros_like(s)
-            poly = np.empty((k, 3))
-            poly[:, :2] = xy
-            poly[:, 2] = za + (zb - za) * frac
+            step = np.diff(np.array(xy), axis=0)
+            legs = np.hypot(step[:, 0], step[:, 1]).tolist()
+            run = [0.0]
+            for h in legs:
+                run.append(run[-1] + h)
+            total = run[-1]
+            rise = zb - za
+            frac = [r / total for r in run] if total > 0 else [0.0] * len(run)
+            zs = [za + rise * f for f in frac]
+            rows = [[x, y, z] for (x, y), z in zip(xy, zs, strict=True)]
         else:
-            poly = np.empty((k + 2, 3))
-            poly[1:-1, :2] = xy
-            poly[1:-1, 2] = max(za, zb)
-        poly[0], poly[-1] = p[src], p[dst]
-        poly = _dedupe(poly)
+            top = max(za, zb)
+            rows = [ps, *([x, y, top] for x, y in xy), pd]
+        rows[0], rows[-1] = ps, pd
+        poly = np.array(_dedupe_rows(rows))
         return poly if src == a else poly[::-1]
+
+    def _pred_list(self, r: int) -> list[int]:
+        """Predecessor row ``r`` as a list (walked in Python), converted once."""
+        got = self._pred_lists.get(r)
+        if got is None:
+            got = self._pred_lists[r] = self._pred_rows[r].tolist()
+        return got
+
+    def _point_rows(self) -> list[list[float]]:
+        """The mission points as lists of floats, cached per point count."""
+        cached = self._rows_cache
+        if cached is None or len(cached) != len(self):
+            cached = self._rows_cache = self.points.tolist()
+        return cached
+
+    def _nodes_xy_rows(self) -> list[list[float]]:
+        """:meth:`_nodes_xy` as lists of floats, cached per point count."""
+        cached = self._xy_rows
+        if cached is None or len(cached) != self.vis.n_corners + len(self):
+            cached = self._xy_rows = self._nodes_xy().tolist()
+        return cached
 
     def _node_xy(self, node: int) -> FloatArray:
         c = self.vis.n_corners
@@ -557,22 +587,20 @@ def _bit_words(mask: BoolArray) -> NDArray[np.uint64]:
     return packed.view("<u8").astype(np.uint64, copy=False)
 
 
-def _dedupe(poly: FloatArray, tol: float = 1e-9) -> FloatArray:
-    """Drop consecutive duplicate points (zero-length legs)."""
-    if poly.shape[0] < 2:
-        return poly
-    # leg lengths as np.linalg.norm computes them ((dx*dx + dy*dy) + dz*dz, then the root),
-    # in plain floats: polylines are short
-    rows = poly.tolist()
-    moved = [
-        math.sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0) + (z1 - z0) * (z1 - z0)) > tol
-        for (x0, y0, z0), (x1, y1, z1) in itertools.pairwise(rows)
-    ]
-    if all(moved):
-        return poly
-    keep = np.ones(poly.shape[0], dtype=bool)
-    keep[1:] = moved
-    out = poly[keep]
-    if not keep[-1]:
-        out[-1] = poly[-1]
+def _dedupe_rows(rows: list[list[float]], tol: float = 1e-9) -> list[list[float]]:
+    """Drop consecutive duplicate points (zero-length legs) of a polyline given as rows; the
+    last point stays the polyline's end."""
+    if len(rows) < 2:
+        return rows
+    # leg lengths as np.linalg.norm computes them ((dx*dx + dy*dy) + dz*dz, then the root)
+    out = [rows[0]]
+    moved = True
+    for (x0, y0, z0), row in itertools.pairwise(rows):
+        x1, y1, z1 = row
+        moved = math.sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0)
+                          + (z1 - z0) * (z1 - z0)) > tol
+        if moved:
+            out.append(row)
+    if not moved:
+        out[-1] = rows[-1]
     return out

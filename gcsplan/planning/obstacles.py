@@ -99,8 +99,14 @@ def inflate_footprints(
         changed = shapely.get_num_coordinates(simple) != shapely.get_num_coordinates(geoms)
         grow = margin + np.where(changed, _SIMPLIFY, 0.0)
         grown = shapely.buffer(simple, grow, join_style="mitre", mitre_limit=5.0)
-        exact = shapely.buffer(geoms, margin, quad_segs=8)
-        bevelled = shapely.area(shapely.difference(exact, grown)) > 1e-9
+        # only a corner sharper than ~60 degrees can have its mitre cut (the mitre of an
+        # angle t reaches margin / sin(t / 2), under the limit of 5 margins for t >= 23
+        # degrees): footprints without one contain the round buffer, no overlay needed
+        bevelled = np.zeros(geoms.shape[0], dtype=bool)
+        sharp = np.flatnonzero(_has_sharp_vertex(simple))
+        if sharp.size:
+            exact = shapely.buffer(geoms[sharp], margin, quad_segs=8)
+            bevelled[sharp] = shapely.area(shapely.difference(exact, grown[sharp])) > 1e-9
         if bevelled.any():
             # A very sharp corner was bevelled: circumscribe the round buffer instead.
             grown[bevelled] = shapely.buffer(geoms[bevelled], margin / np.cos(np.pi / 16.0),
@@ -111,6 +117,33 @@ def inflate_footprints(
         parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
         out.append([orient(p, 1.0) for p in parts
                     if isinstance(p, Polygon) and not p.is_empty and p.area > 0])
+    return out
+
+
+def _has_sharp_vertex(geoms: NDArray[np.object_], cos_limit: float = 0.49) -> BoolArray:
+    """Per geometry, whether a ring vertex turns by an angle under ~60 degrees (either way),
+    or a ring has a zero-length edge."""
+    out = np.zeros(geoms.shape[0], dtype=bool)
+    parts, part_of = shapely.get_parts(geoms, return_index=True)
+    if parts.size == 0:
+        return out
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    # closed rings: each vertex but the closing one, with its neighbours along the ring
+    last = np.r_[ring_of[1:] != ring_of[:-1], True]
+    keep = ~last
+    size = np.bincount(ring_of[keep], minlength=rings.shape[0])
+    v = xy[keep]
+    start = np.repeat(np.cumsum(size) - size, size)
+    pos = np.arange(v.shape[0]) - start
+    span = np.repeat(size, size)
+    d1 = v - v[start + (pos - 1) % span]
+    d2 = v[start + (pos + 1) % span] - v
+    n1, n2 = np.hypot(d1[:, 0], d1[:, 1]), np.hypot(d2[:, 0], d2[:, 1])
+    back = -(d1[:, 0] * d2[:, 0] + d1[:, 1] * d2[:, 1])  # cos of the corner angle * n1 * n2
+    bad = (n1 * n2 <= 1e-12) | (back > cos_limit * n1 * n2)
+    geom_of_vertex = part_of[ring_part[ring_of[keep]]]
+    out[geom_of_vertex[bad]] = True
     return out
 
 

@@ -443,11 +443,14 @@ class _Search:
     def _crossings_ok(self, new: dict[int, list[int]], strict: bool = False) -> bool:
         r = self.r
         hs = list(new)
-        pairs = self._pair_counts()
+        pairs = self._pair_counts().tolist()
         inside = np.zeros(r.m, dtype=bool)
         inside[hs] = True
-        before = int(pairs[inside][:, ~inside].sum())
-        before += int(np.triu(pairs[np.ix_(inside, inside)], 1).sum())
+        outside = [g for g in range(r.m) if g not in new]
+        moved = sorted(hs)
+        # crossings of the moved routes with the others and among themselves
+        before = sum(pairs[h][g] for h in moved for g in outside)
+        before += sum(pairs[h][g] for i, h in enumerate(moved) for g in moved[i + 1 :])
         quick = before == 0 and not strict
         if quick and not self._new_edges_clear(new):
             return False  # quick refusal: a new leg crosses another route
@@ -466,7 +469,7 @@ class _Search:
             after += int(np.count_nonzero(own[ki] < own[mi]))
 
         out_b, in_b, live = r._route_bearings()
-        others_live = live & ~inside
+        fixed = [(float(out_b[g]), float(in_b[g])) for g in outside if live[g]]
 
         def interleave(rts: dict[int, list[int]]) -> int:
             n = 0
@@ -474,7 +477,7 @@ class _Search:
             for k, mine in enumerate(angles):
                 if mine is None:
                     continue
-                n += int((_interleave_many(mine, out_b, in_b) & others_live).sum())
+                n += sum(1 for other in fixed if _interleave(mine, other))
                 for other in angles[k + 1 :]:
                     if _interleave(mine, other):
                         n += 1
@@ -568,8 +571,10 @@ class _Search:
         lengths = self.r.lengths.copy()
         for h, route in new.items():
             lengths[h] = self.r.route_length(route)
-        cur = self._key(self.r.lengths)
-        return bool(self._better(np.array([lengths.max()]), np.array([lengths.sum()]), cur)[0])
+        cur_max, cur_sum = self._key(self.r.lengths)
+        new_max, new_sum = float(lengths.max()), float(lengths.sum())
+        return new_max < cur_max - _EPS or (abs(new_max - cur_max) <= _EPS
+                                            and new_sum < cur_sum - _EPS)
 
     def _refresh_roles(self) -> None:
         r = self.r

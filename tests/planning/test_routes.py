@@ -1,0 +1,199 @@
+"""Routes: the segment crossing test against exact arithmetic, and caches that follow changes."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from gcsplan.planning.pipeline import stage_assignment, stage_edges
+from gcsplan.planning.routes import (
+    Routes,
+    SegmentSet,
+    crossing_mask,
+    crossing_pairs,
+)
+
+SEEDS = range(12)
+
+
+def _random_segments(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Segments on a coarse grid (shared ends, collinear overlaps) mixed with generic ones."""
+    grid = rng.integers(0, 6, size=(n, 2, 3)).astype(float) * 10.0
+    free = rng.uniform(0.0, 50.0, size=(n, 2, 3))
+    pick = rng.random(n) < 0.5
+    seg = np.where(pick[:, None, None], grid, free)
+    return seg[:, 0], seg[:, 1]
+
+
+def _reference(a0, a1, b0, b1, vertical) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
+    """(sure hits, ambiguous pairs) by exact rational arithmetic: a proper plan crossing more
+    than 1 mm from every end, where the altitudes differ by less than ``vertical``."""
+    hits, unsure = set(), set()
+    for k, m in itertools.product(range(len(a0)), range(len(b0))):
+        p, q = [Fraction(float(c)) for c in a0[k]], [Fraction(float(c)) for c in a1[k]]
+        r, s = [Fraction(float(c)) for c in b0[m]], [Fraction(float(c)) for c in b1[m]]
+        d1 = (q[0] - p[0], q[1] - p[1])
+        d2 = (s[0] - r[0], s[1] - r[1])
+        den = d1[0] * d2[1] - d1[1] * d2[0]
+        la, lb = math.hypot(*map(float, d1)), math.hypot(*map(float, d2))
+        if la == 0 or lb == 0 or abs(float(den)) <= 1e-6 * la * lb:
+            if den != 0:
+                unsure.add((k, m))
+            continue  # parallel (or a point): never a proper crossing
+        w = (r[0] - p[0], r[1] - p[1])
+        t = (w[0] * d2[1] - w[1] * d2[0]) / den
+        u = (w[0] * d1[1] - w[1] * d1[0]) / den
+        za = p[2] + t * (q[2] - p[2])
+        zb = r[2] + u * (s[2] - r[2])
+        margins = [float(t) * la - 1e-3, (1 - float(t)) * la - 1e-3,
+                   float(u) * lb - 1e-3, (1 - float(u)) * lb - 1e-3,
+                   vertical - abs(float(za - zb))]
+        if min(abs(x) for x in margins) < 1e-6:
+            unsure.add((k, m))
+        elif min(margins) > 0:
+            hits.add((k, m))
+    return hits, unsure
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_crossing_pairs_match_exact_reference(seed):
+    """Every pair the exact reference is sure of is classified the same way."""
+    rng = np.random.default_rng(seed)
+    a0, a1 = _random_segments(rng, 25)
+    b0, b1 = _random_segments(rng, 30)
+    vertical = float(rng.uniform(2.0, 20.0))
+    hits, unsure = _reference(a0, a1, b0, b1, vertical)
+    ki, mi = crossing_pairs(a0, a1, b0, b1, vertical)
+    got = set(zip(ki.tolist(), mi.tolist(), strict=True))
+    assert hits, "the instance should have crossings"
+    assert got - unsure == hits - unsure
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_dense_mask_equals_prefiltered_pairs(seed):
+    """crossing_mask (no box prefilter) finds exactly the pairs of crossing_pairs."""
+    rng = np.random.default_rng(100 + seed)
+    a0, a1 = _random_segments(rng, 20)
+    b0, b1 = _random_segments(rng, 15)
+    mask = crossing_mask(a0, a1, b0, b1, 5.0)
+    ki, mi = crossing_pairs(a0, a1, b0, b1, 5.0)
+    dense = np.zeros_like(mask)
+    dense[ki, mi] = True
+    assert np.array_equal(mask, dense)
+
+
+def test_crossing_pairs_symmetric():
+    """Swapping the two sets swaps the pairs (a crossing does not depend on the order)."""
+    rng = np.random.default_rng(7)
+    a0, a1 = _random_segments(rng, 40)
+    ki, mi = crossing_pairs(a0, a1, a0, a1, 4.0)
+    assert ki.size > 0
+    assert set(zip(ki.tolist(), mi.tolist(), strict=True)) == set(
+        zip(mi.tolist(), ki.tolist(), strict=True))
+
+
+def test_segment_set_columns_and_concat():
+    """SegmentSet columns hold the documented quantities; concat equals one set of all."""
+    rng = np.random.default_rng(3)
+    a0, a1 = _random_segments(rng, 12)
+    s = SegmentSet.of(a0, a1)
+    assert np.allclose(s.p0, a0)
+    assert np.allclose(s.d, a1[:, :2] - a0[:, :2])
+    assert np.allclose(s.dz, a1[:, 2] - a0[:, 2])
+    assert np.allclose(s.length, np.linalg.norm(a1[:, :2] - a0[:, :2], axis=1))
+    assert np.all(s.lo <= s.hi)
+    parts = [SegmentSet.of(a0[i:j], a1[i:j]) for i, j in ((0, 5), (5, 5), (5, 12))]
+    assert np.array_equal(SegmentSet.concat(parts).rows, s.rows)
+    assert len(SegmentSet.of_polyline(a0[:1])) == 0
+
+
+def _assigned(city_factory, seed: int) -> Routes:
+    sc = city_factory(seed)
+    _, table, info, zones = stage_edges(sc)
+    return stage_assignment(sc, table, info, zones)
+
+
+def _brute_leg_count(routes: Routes, h: int, legs) -> int:
+    """Leg segments crossing some other route, from explicit polylines (no caches)."""
+    n = 0
+    for a, b in legs:
+        p = routes.table.path(a, b)
+        for k in range(p.shape[0] - 1):
+            for g in range(routes.m):
+                if g == h:
+                    continue
+                q = routes.path_of(routes.routes[g])
+                if crossing_pairs(p[k : k + 1], p[k + 1 : k + 2], q[:-1], q[1:],
+                                  routes.vertical)[0].size:
+                    n += 1
+                    break
+    return n
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_caches_follow_route_changes(seed, city_factory):
+    """After random route edits, cached segments and crossing counts equal fresh ones."""
+    routes = _assigned(city_factory, seed)
+    rng = np.random.default_rng(seed)
+    free = [p for r in routes.routes for p in r[1:-1] if routes.info[p].zone is None]
+    for _ in range(4):
+        h = int(rng.integers(routes.m))
+        inner = [p for p in routes.routes[h][1:-1] if p in free]
+        if len(inner) >= 2:
+            i, j = sorted(rng.choice(len(inner), 2, replace=False).tolist())
+            # swap two free targets of this route (son blocks and fathers stay put)
+            route = list(routes.routes[h])
+            a, b = route.index(inner[i]), route.index(inner[j])
+            route[a], route[b] = route[b], route[a]
+            routes.set_route(h, route)
+        fresh = Routes(routes.table, routes.info, routes.m, routes.vertical,
+                       routes=[list(r) for r in routes.routes])
+        every, owner = routes.segment_set()
+        ref = SegmentSet.concat([SegmentSet.of_polyline(fresh.path_of(r)) for r in fresh.routes])
+        assert np.array_equal(every.rows, ref.rows)
+        assert np.array_equal(owner, np.repeat(np.arange(routes.m),
+                                               [len(fresh.path_of(r)) - 1 for r in fresh.routes]))
+        targets = [p for p in range(1, len(routes.info)) if routes.info[p].kind == "target"]
+        cands = []
+        for _ in range(8):
+            g = int(rng.integers(routes.m))
+            r = routes.routes[g]
+            k = int(rng.integers(2, len(r))) if len(r) > 2 else 1
+            p = int(rng.choice(targets))
+            cands.append((g, [(r[k - 1], p), (p, r[k])]))
+        got = routes.crossing_counts(cands)
+        assert np.array_equal(got, fresh.crossing_counts(cands))
+        for (g, legs), n in zip(cands, got.tolist(), strict=True):
+            if 0 not in (legs[0][0], legs[-1][1]):  # no depot interleaving to add
+                assert n == _brute_leg_count(routes, g, legs)
+
+
+def test_leg_segments_match_paths_and_table_growth(city_factory):
+    """Leg segment sets equal the segments of the table's paths, also after points are added."""
+    routes = _assigned(city_factory, 1)
+    n = len(routes.table)
+    keys = [(a, b) for a in range(0, n, 3) for b in range(1, n, 4) if a != b]
+    keys = [k for k in keys if np.isfinite(routes.table.lengths[k])]
+    for key, s in zip(keys, routes.leg_segment_sets(keys), strict=True):
+        assert np.array_equal(s.rows, SegmentSet.of_polyline(routes.table.path(*key)).rows)
+        assert routes.leg_segments(*key) is s
+    new = routes.table.add_points(np.array([[5.0, 5.0, 20.0]]), partners=[0], via=[False])
+    q = int(new[0])
+    s = routes.leg_segments(0, q)
+    assert np.array_equal(s.rows, SegmentSet.of_polyline(routes.table.path(0, q)).rows)
+
+
+def test_copy_keeps_caches_independent(city_factory):
+    """A copy's route change leaves the original's segments and counts as they were."""
+    routes = _assigned(city_factory, 2)
+    before = routes.segment_set()[0].rows.copy()
+    twin = routes.copy()
+    h = int(np.argmax([len(r) for r in twin.routes]))
+    r = twin.routes[h]
+    twin.set_route(h, [r[0], *r[1:-1][::-1], r[-1]])
+    assert np.array_equal(routes.segment_set()[0].rows, before)
+    assert not np.array_equal(twin.route_segments(h).rows, routes.route_segments(h).rows)

@@ -19,6 +19,8 @@ right after it is opened and before anything is sent (for example
 from __future__ import annotations
 
 import queue
+import select
+import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,6 +29,7 @@ from typing import Any
 from gcsplan.errors import ParameterError, suggest
 
 from ..clock import Clock, ScaledClock, SystemClock
+from . import wire
 from .mav import mavlink, mavutil
 from .results import HeartbeatTimeout
 
@@ -144,6 +147,71 @@ class VehicleInfo:
     mav_type: int
 
 
+#: The fast codec speaks MAVLink 2 of the common dialect: only when pymavlink does too.
+_FAST_CODEC = mavutil.mavlink is mavlink and float(mavlink.WIRE_PROTOCOL_VERSION) == 2.0
+
+
+def _is_udpout(f: Any) -> bool:
+    """Whether ``f`` is pymavlink's UDP link to one fixed address (``udpout``)."""
+    return isinstance(f, mavutil.mavudp) and not f.udp_server and not f.broadcast
+
+
+def _reader(f: Any) -> tuple[Callable[[float], bool], Callable[[], bytes]]:
+    """``(wait, read)`` for the receive loop of pymavlink connection ``f``.
+
+    ``wait(seconds)`` blocks until there is something to read, at most ``seconds`` (real
+    time); ``read()`` returns what there is (b"" if nothing). A UDP socket stays the same for
+    the connection's life, so it is polled directly; a TCP one may be replaced (tcpin accepts
+    a new client), so pymavlink's select() looks up the current one. From ``udpout`` we read
+    the socket directly; ``udpin`` goes through pymavlink, which remembers who sent what (it
+    answers them).
+    """
+    if not isinstance(f, mavutil.mavudp):
+        return f.select, f.recv
+    fd = f.port.fileno()
+    if hasattr(select, "poll"):
+        poller = select.poll()
+        poller.register(fd, select.POLLIN | select.POLLERR)
+
+        def wait(seconds: float) -> bool:
+            return bool(poller.poll(seconds * 1000.0))
+
+    else:  # no poll() on this platform
+
+        def wait(seconds: float) -> bool:
+            return bool(select.select([fd], [], [], seconds)[0])
+
+    if not _is_udpout(f):
+        return wait, f.recv
+    recv = f.port.recv
+
+    def read() -> bytes:
+        try:
+            return recv(65535)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            return b""  # ICMP port unreachable (no one there yet) is not an error here
+
+    return wait, read
+
+
+def _writer(f: Any) -> Callable[[bytes], None]:
+    """``write(frame)`` for pymavlink connection ``f``: the socket itself for ``udpout``
+    (its address resolved once), pymavlink's ``write`` for everything else."""
+    if not _is_udpout(f):
+        return f.write
+    host, port = f.destination_addr
+    address = (socket.gethostbyname(host), port)
+    sendto = f.port.sendto
+
+    def write(frame: bytes) -> None:
+        try:
+            sendto(frame, address)
+        except OSError:
+            pass  # as pymavlink: a datagram that cannot go out now is lost, like on the air
+
+    return write
+
+
 def real_seconds(clock: Clock, seconds: float) -> float:
     """Real seconds to block for ``seconds`` of ``clock`` time before looking at the clock again.
 
@@ -211,11 +279,14 @@ class MavConnection:
             ) from None
         if signing is not None:
             signing(self._file)
+        self._write = _writer(self._file)
         self._send_lock = threading.Lock()
         self._state = threading.Condition()
         self._vehicles: dict[int, VehicleInfo] = {}
         self._links: dict[int, list[VehicleLink]] = {}
         self._taps: list[queue.SimpleQueue[Any]] = []
+        #: Answers to send the moment a given frame arrives (see VehicleLink.exchange).
+        self._answers: dict[bytes, _Answer] = {}
         self.sent = 0
         self.received = 0
         self.bad = 0
@@ -250,9 +321,24 @@ class MavConnection:
     # -- sending ------------------------------------------------------------------------------
 
     def send(self, msg: Any) -> None:
-        """Pack and send one MAVLink message (thread-safe)."""
+        """Pack and send one MAVLink message (thread-safe).
+
+        Mission-protocol messages go out through the fast codec of :mod:`.wire` while we do
+        not sign; everything else, and everything once signing is on, through pymavlink. Both
+        share pymavlink's sequence number, so the frames stay numbered in order.
+        """
         with self._send_lock:
-            self._file.mav.send(msg)
+            mav = self._file.mav
+            if _FAST_CODEC and not mav.signing.sign_outgoing and mav.send_callback is None:
+                frame = wire.encode(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+                if frame is not None:
+                    self._write(frame)
+                    mav.seq = (mav.seq + 1) % 256
+                    mav.total_packets_sent += 1
+                    mav.total_bytes_sent += len(frame)
+                    self.sent += 1
+                    return
+            mav.send(msg)
             self.sent += 1
 
     def _send_heartbeat(self) -> None:
@@ -272,41 +358,121 @@ class MavConnection:
     def _loop(self) -> None:
         rate = self.params.heartbeat_rate
         period = 1.0 / rate if rate > 0 else None
-        next_beat = self.clock.monotonic()
-        while not self._stop.is_set():
-            if period is not None and self.clock.monotonic() >= next_beat:
-                try:
-                    self._send_heartbeat()
-                except OSError:
-                    pass
-                next_beat = self.clock.monotonic() + period
+        clock = self.clock
+        next_beat = clock.monotonic()
+        stop = self._stop
+        wait_readable, read = _reader(self._file)
+        parse, dispatch = self._parse, self._dispatch
+        while not stop.is_set():
+            wait = 0.05
+            if period is not None:
+                now = clock.monotonic()
+                if now >= next_beat:
+                    try:
+                        self._send_heartbeat()
+                    except OSError:
+                        pass
+                    next_beat = now + period
+                wait = min(wait, max(real_seconds(clock, next_beat - now), 0.001))
+            # Wait first, then read once: one wake-up and one read per datagram (a read that
+            # finds nothing would cost a failed system call and an exception each time).
+            # Raw bytes and our parser, not recv_msg(): its per-message bookkeeping is not
+            # needed here and costs as much as the parsing.
             try:
-                # Raw bytes and the parser, not recv_msg(): its per-message bookkeeping is not
-                # needed here and costs as much as the parsing. Signatures are still checked.
-                data = self._file.recv()
+                if not wait_readable(wait):
+                    continue
+                data = read()
             except (OSError, ValueError):
-                if self._stop.is_set():
+                if stop.is_set():
                     return
-                data = b""
+                continue
             if not data:
-                wait = 0.05
-                if period is not None:
-                    wait = min(
-                        wait,
-                        max(real_seconds(self.clock, next_beat - self.clock.monotonic()), 0.001),
-                    )
-                try:
-                    self._file.select(wait)
-                except (OSError, ValueError):
-                    return
                 continue
-            try:
-                msgs = self._file.mav.parse_buffer(data) or ()
-            except Exception:  # a malformed frame the parser could not skip
-                self.bad += 1
-                continue
-            for msg in msgs:
-                self._dispatch(msg)
+            if self._answers:
+                expected = self._answer_expected(data)
+                if expected is not None:  # answered already; the request itself is known
+                    dispatch(expected)
+                    continue
+            for msg in parse(data):
+                dispatch(msg)
+
+    def _expect(self, link: VehicleLink, pair: tuple[Any, Any] | None) -> None:
+        """Make ``pair = (request, answer)`` the one answer prepared for ``link``: when the
+        vehicle's frame of ``request`` arrives, ``answer`` goes out before anything else is
+        done with it. None withdraws it. Only while nothing is signed (the match is on the
+        bytes of an unsigned frame)."""
+        for key in [k for k, a in self._answers.items() if a.link is link]:
+            self._answers.pop(key, None)
+        if pair is None or not _FAST_CODEC or self.signing:
+            return
+        request, answer = pair
+        key = wire.message_key(request, link.target_system, link.target_component)
+        packed = wire.pack(answer)
+        if key is None or packed is None:
+            return
+        fmt = wire.FORMATS[key[2] | key[3] << 8 | key[4] << 16]
+        self._answers[key] = _Answer(link, request, fmt, answer, *packed)
+
+    def _answer_expected(self, data: bytes) -> Any | None:
+        """If ``data`` is the intact frame a prepared answer waits for, send the answer and
+        return the request (the prepared message, now with the frame's header), else None."""
+        key = wire.frame_key(data)
+        if key is None:
+            return None
+        answer = self._answers.get(key)
+        if answer is None or not wire.intact(data, answer.request_format):
+            return None
+        if self._answers.pop(key, None) is not answer:
+            return None  # withdrawn meanwhile by the exchange
+        with self._send_lock:
+            mav = self._file.mav
+            if (
+                mav.signing.sign_outgoing
+                or mav.signing.secret_key is not None
+                or mav.send_callback is not None
+            ):
+                return None  # signing came on: the request takes the ordinary way
+            frame = wire.encode_frame(
+                answer.format, answer.payload, mav.seq, mav.srcSystem, mav.srcComponent
+            )
+            self._write(frame)
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(frame)
+            self.sent += 1
+        answer.link._answered = answer.message
+        # The frame's bytes are the request's (the key matched), all but its own header.
+        request = answer.request
+        request._header = mavlink.MAVLink_header(
+            answer.request_format.msgid, 0, data[3], data[1], data[4], data[5], data[6]
+        )
+        request._msgbuf = bytearray(data)
+        request._payload = data[10:-2]
+        request._crc = data[-2] | data[-1] << 8
+        return request
+
+    def _parse(self, data: bytes) -> list[Any]:
+        """The messages in received bytes: mission-protocol frames by the fast codec while
+        nothing is signed and pymavlink's parser holds no partial frame, the rest by pymavlink
+        (which checks signatures and knows the whole dialect)."""
+        mav = self._file.mav
+        msgs: list[Any] = []
+        start = 0
+        if (
+            _FAST_CODEC
+            and mav.signing.secret_key is None
+            and mav.callback is None
+            and mav.buf_len() == 0
+        ):
+            msgs, start = wire.decode_frames(data)
+            if start == len(data):
+                return msgs
+            data = data[start:]
+        try:
+            msgs.extend(mav.parse_buffer(data) or ())
+        except Exception:  # a malformed frame the parser could not skip
+            self.bad += 1
+        return msgs
 
     def _dispatch(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -411,6 +577,28 @@ class MavConnection:
         return q
 
 
+class _Answer:
+    """An answer prepared for a vehicle's next frame (MavConnection._expect)."""
+
+    __slots__ = ("format", "link", "message", "payload", "request", "request_format")
+
+    def __init__(
+        self,
+        link: VehicleLink,
+        request: Any,
+        request_format: wire.WireFormat,
+        message: Any,
+        fmt: wire.WireFormat,
+        payload: bytes,
+    ) -> None:
+        self.link = link
+        self.request = request
+        self.request_format = request_format
+        self.message = message
+        self.format = fmt
+        self.payload = payload
+
+
 class VehicleLink:
     """The messages of one vehicle on a :class:`MavConnection`, and a way to answer it.
 
@@ -435,6 +623,8 @@ class VehicleLink:
         self.transfer_lock = threading.Lock()
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._handler: Callable[[Any], None] | None = None
+        #: The answer already sent to the message being delivered (see exchange()).
+        self._answered: Any = None
         connection._subscribe(self)
 
     def _deliver(self, msg: Any) -> None:
@@ -451,30 +641,47 @@ class VehicleLink:
         Messages are fed to the machine on the receive thread as they arrive, and answers go out
         from there, so an item round trip costs no thread switch on our side; this thread only
         wakes for the machine's timeouts (on the connection's clock) and for the end.
+
+        A machine with ``expected(own_ids) -> (request, answer) | None`` (an upload: the next
+        item request and its item) gets its answer sent the moment that request arrives, by
+        the receive thread, before the request is decoded and handed to the machine; the
+        machine then returns the same answer object, which is not sent twice. The vehicle
+        waits only for the bytes to be recognised, and the rest of our work overlaps with its
+        own. Everything else (another request, a NACK, a timeout) takes the ordinary way.
         """
         clock = self.clock
         lock = threading.Lock()
         ended = threading.Event()
         failure: list[BaseException] = []
+        connection = self.connection
+        own = (connection.params.source_system, connection.params.source_component)
+        predict = getattr(machine, "expected", None)
 
-        def sends(out: list[Any]) -> None:
+        def sends(out: list[Any], answered: Any = None) -> None:
             for m in out:
-                self.send(m)
+                if m is answered:
+                    answered = None  # already sent by the receive thread
+                    continue
+                connection.send(m)
             if machine.done:
                 ended.set()
+            if predict is not None:
+                connection._expect(self, None if machine.done else predict(own))
 
         def on_message(msg: Any) -> None:
+            answered, self._answered = self._answered, None
             with lock:
                 if machine.done or failure:
                     return
                 try:
-                    sends(machine.on_message(msg, clock.monotonic()))
+                    sends(machine.on_message(msg, clock.monotonic()), answered)
                 except BaseException as exc:  # a bug must reach the caller, not kill the thread
                     failure.append(exc)
                     ended.set()
 
         self.drain()
         with lock:
+            self._answered = None
             self._handler = on_message
             sends(machine.start(clock.monotonic()))
         try:
@@ -487,7 +694,10 @@ class VehicleLink:
                         continue
                 ended.wait(real_seconds(clock, max(wait, 0.0)))
         finally:
-            self._handler = None
+            with lock:
+                self._handler = None
+                connection._expect(self, None)
+                self._answered = None
         if failure:
             raise failure[0]
         if machine.error is not None:

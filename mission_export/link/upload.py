@@ -149,6 +149,7 @@ class UploadMachine:
         self._nack: int | None = None  # a NACK that stands unless the vehicle goes on
         self._highest = -1  # highest seq requested so far
         self._attempts = 0  # sends of the message we are waiting an answer to
+        self._messages: dict[int, Any] = {}
 
     # -- messages -----------------------------------------------------------------------------
 
@@ -158,7 +159,26 @@ class UploadMachine:
         )
 
     def _item(self, seq: int) -> Any:
-        return item_message(self.items[seq], *self.target)
+        # One message object per item: a repeat answer, and the answer announced by
+        # expected(), are the same object.
+        msg = self._messages.get(seq)
+        if msg is None:
+            msg = self._messages[seq] = item_message(self.items[seq], *self.target)
+        return msg
+
+    def expected(self, own: tuple[int, int]) -> tuple[Any, Any] | None:
+        """The request the vehicle should send next and this machine's answer to it, or None.
+
+        A link may send the answer as soon as that request arrives, before it hands the
+        request to :meth:`on_message` (which then returns the same answer object, for the link
+        to leave out): the vehicle waits less for each item. ``own`` are our system and
+        component ids, the targets of the vehicle's request.
+        """
+        seq = self._highest + 1
+        if self.done or not 0 <= seq < len(self.items):
+            return None
+        request = mavlink.MAVLink_mission_request_int_message(*own, seq, self.mission_type)
+        return request, self._item(seq)
 
     def _cancel(self, result: int) -> Any:
         return mavlink.MAVLink_mission_ack_message(*self.target, result, self.mission_type)

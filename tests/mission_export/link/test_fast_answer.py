@@ -1,0 +1,148 @@
+"""Uploads over loopback UDP to a scripted vehicle: every request is answered exactly once,
+with the right item, whether the receive thread answers it at once or the machine does."""
+
+from __future__ import annotations
+
+import socket
+import threading
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mission_export.items import MavCmd, MissionItem
+from mission_export.link.connection import ConnectionParams, MavConnection
+from mission_export.link.mav import mavlink
+from mission_export.link.transfer import MissionClient, TransferParams
+from mission_export.link.upload import item_message
+
+KEY = bytes(range(32))
+
+
+class ScriptedVehicle:
+    """A bare UDP socket that speaks the vehicle side of an upload from a script (pymavlink
+    packs and parses; no mission logic of ours)."""
+
+    def __init__(self, signed: bool = False) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(5.0)
+        self.port = self.sock.getsockname()[1]
+        self.mav = mavlink.MAVLink(None, 1, 1)
+        if signed:
+            self.mav.signing.secret_key = KEY
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = 3
+        self.peer: tuple[str, int] | None = None
+        self.frames: list[bytes] = []
+
+    def send(self, msg: Any) -> None:
+        assert self.peer is not None
+        self.sock.sendto(bytes(msg.pack(self.mav)), self.peer)
+
+    def recv(self, kind: str) -> Any:
+        """The next message of type ``kind`` from the ground (others are skipped)."""
+        while True:
+            data, self.peer = self.sock.recvfrom(4096)
+            for msg in self.mav.parse_buffer(data) or ():
+                if msg.get_type() == kind:
+                    self.frames.append(data)
+                    return msg
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def mission(n: int, seed: int) -> list[MissionItem]:
+    rng = np.random.default_rng(seed)
+    return [
+        MissionItem.at(
+            i,
+            MavCmd.NAV_WAYPOINT,
+            47.0 + rng.uniform(-0.01, 0.01),
+            8.0 + rng.uniform(-0.01, 0.01),
+            float(rng.uniform(5, 80)),
+            param1=float(rng.integers(0, 3)),
+        )
+        for i in range(n)
+    ]
+
+
+def run_upload(
+    vehicle: ScriptedVehicle, items: list[MissionItem], repeat: set[int], signing: Any = None
+) -> tuple[dict[int, int], Any]:
+    """Upload ``items``; the vehicle requests each item once, those in ``repeat`` twice in a
+    row (it "missed" the first answer). Returns how many times each item arrived, and the
+    client's result."""
+    params = ConnectionParams(heartbeat_rate=0)
+    out: dict[str, Any] = {}
+    with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params, signing=signing) as conn:
+        client = MissionClient(conn.vehicle(1, 1), TransferParams(timeout=2.0, attempts=1))
+        thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
+        thread.start()
+        count = vehicle.recv("MISSION_COUNT")
+        assert count.count == len(items)
+        got: dict[int, int] = {}
+        for seq in range(len(items)):
+            for _ in range(2 if seq in repeat else 1):
+                vehicle.send(mavlink.MAVLink_mission_request_int_message(255, 190, seq, 0))
+                item = vehicle.recv("MISSION_ITEM_INT")
+                assert item.seq == seq
+                assert fields(item) == expected_fields(items[seq])
+                got[seq] = got.get(seq, 0) + 1
+        vehicle.send(mavlink.MAVLink_mission_ack_message(255, 190, 0, 0))
+        thread.join(timeout=10)
+        # Nothing more may come: a request answered twice would show up here.
+        vehicle.sock.settimeout(0.3)
+        extra = []
+        try:
+            while True:
+                extra.append(vehicle.sock.recv(4096))
+        except TimeoutError:
+            pass
+        assert not [f for f in extra if f[0] == 0xFD and f[7] == 73], "an item was sent twice"
+    return got, out.get("result")
+
+
+def fields(msg: Any) -> dict[str, Any]:
+    return {name: getattr(msg, name) for name in msg.get_fieldnames()}
+
+
+def expected_fields(item: MissionItem) -> dict[str, Any]:
+    """pymavlink's decoding of the item message we mean to send (float32 on the wire)."""
+    (msg,) = mavlink.MAVLink(None, 1, 1).parse_buffer(
+        item_message(item, 1, 1).pack(mavlink.MAVLink(None, 255, 190))
+    )
+    return fields(msg)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_each_request_answered_once_with_its_item(seed: int) -> None:
+    """In order, each request gets its item once; a repeated request gets it again (once)."""
+    rng = np.random.default_rng(seed)
+    items = mission(40, seed)
+    repeat = {int(s) for s in rng.choice(40, 5, replace=False)}
+    vehicle = ScriptedVehicle()
+    try:
+        got, result = run_upload(vehicle, items, repeat)
+    finally:
+        vehicle.close()
+    assert got == {s: 2 if s in repeat else 1 for s in range(40)}
+    assert result is not None and result.acked and result.count == 40
+
+
+def test_signed_link_answers_every_item_signed() -> None:
+    """With signing on, every item still arrives once per request, and every frame we send is
+    signed (the unsigned fast path stays off)."""
+    from mission_export.link.signing import SigningParams, connection_signing
+
+    items = mission(12, 7)
+    vehicle = ScriptedVehicle(signed=True)
+    try:
+        hook = connection_signing(SigningParams(key=KEY, link_id=1))
+        got, result = run_upload(vehicle, items, {3}, signing=hook)
+    finally:
+        vehicle.close()
+    assert got == {s: 2 if s == 3 else 1 for s in range(12)}
+    assert result is not None and result.acked
+    assert vehicle.frames and all(f[0] == 0xFD and f[2] & 0x01 for f in vehicle.frames)

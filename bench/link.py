@@ -9,6 +9,12 @@
    Both sides use their default timeouts. The server is MAVSDK in this process.
    "ours" is the protocol upload alone (what MAVSDK's client does); "ours + verify" adds the
    read-back and comparison that ``gcsplan upload`` always does.
+   Every upload gets a vehicle of its own, started before the clock starts: a MAVSDK vehicle
+   answers every ground station it has ever heard from with the same system id, so one that
+   lives across uploads makes each later client pay for all earlier ones (and ours, run twice
+   per round, twice as much). The clients take turns in a rotating order, so that neither
+   always follows the other; on a shared machine the per-round ratio is the figure to read.
+   ``--loss 0`` skips the lossy rows, ``--fleet 0`` the fleet table.
 2. ``--fleet`` simulated autopilots (one process, real time) each get a ``--fleet-items`` mission
    and a fence; the whole fleet is uploaded and verified in parallel, clean and lossy.
 
@@ -208,34 +214,62 @@ def row(name: str, link: str, runs: list[tuple[float, bool]]) -> str:
     )
 
 
-def bench_mavsdk(n: int, runs: int, loss: float) -> None:
-    print(f"\nUpload of a {n}-item mission to MAVSDK MissionRawServer (wall seconds)\n")
-    print("| client         | link       | ok  |   median |      min |      max |")
-    print("|----------------|------------|-----|----------|----------|----------|")
-    items = mission(n)
+CLIENTS = ("ours", "MAVSDK", "ours + verify")
+
+
+def one_upload(name: str, items: list[MissionItem], loss: float, seed: int) -> tuple[float, bool]:
+    """One timed upload by client ``name`` to a vehicle of its own (clean or through a proxy)."""
     vehicle = MavsdkServerVehicle()
     try:
-        for link_name, p in (("clean", 0.0), (f"{loss:.0%} loss", loss)):
-            results: dict[str, list[tuple[float, bool]]] = {
-                "ours": [],
-                "ours + verify": [],
-                "MAVSDK": [],
-            }
-            for run in range(runs):
-                for name in results:
-                    with contextlib.ExitStack() as stack:
-                        url = f"udpout:127.0.0.1:{vehicle.port}"  # clean: straight to the server
-                        if p > 0:
-                            url = stack.enter_context(ProxyProcess(vehicle.port, p, run)).url
-                        if name == "MAVSDK":
-                            results[name].append(mavsdk_upload(url, items))
-                        else:
-                            results[name].append(ours_upload(url, items, name != "ours"))
-                    time.sleep(0.6)  # let the server's transfer state time out before the next
-            for name, r in results.items():
-                print(row(name, link_name, r))
+        with contextlib.ExitStack() as stack:
+            url = f"udpout:127.0.0.1:{vehicle.port}"  # clean: straight to the server
+            if loss > 0:
+                url = stack.enter_context(ProxyProcess(vehicle.port, loss, seed)).url
+            if name == "MAVSDK":
+                return mavsdk_upload(url, items)
+            return ours_upload(url, items, name != "ours")
     finally:
         vehicle.close()
+
+
+def bench_mavsdk(n: int, runs: int, loss: float) -> None:
+    print(f"\nUpload of a {n}-item mission to MAVSDK MissionRawServer (wall seconds)\n")
+    items = mission(n)
+    links = [("clean", 0.0)] + ([(f"{loss:.0%} loss", loss)] if loss > 0 else [])
+    tables: list[str] = []
+    rounds: list[str] = []
+    for link_name, p in links:
+        results: dict[str, list[tuple[float, bool]]] = {name: [] for name in CLIENTS}
+        ratios: list[float] = []
+        for run in range(runs):
+            order = CLIENTS[run % len(CLIENTS) :] + CLIENTS[: run % len(CLIENTS)]
+            for name in order:
+                results[name].append(one_upload(name, items, p, run))
+            ours, theirs = results["ours"][-1], results["MAVSDK"][-1]
+            ratios.append(ours[0] / theirs[0])
+            rounds.append(
+                f"| {link_name:<10} | {run + 1:>5} | {ours[0]:8.3f} | {theirs[0]:8.3f} "
+                f"| {ratios[-1]:6.2f} | {results['ours + verify'][-1][0]:8.3f} |"
+            )
+        tables.extend(row(name, link_name, r) for name, r in results.items())
+        both = all(ok for _, ok in results["ours"]) and all(ok for _, ok in results["MAVSDK"])
+        verdict = "met" if statistics.median(ratios) <= 1.0 else "not met"
+        if not both:
+            verdict += " (a run failed; see below)"
+        tables.append(
+            f"| ours / MAVSDK  | {link_name:<10} |     | {statistics.median(ratios):8.2f} "
+            f"| {min(ratios):8.2f} | {max(ratios):8.2f} |  <- median of per-round ratios: "
+            f"target ours no slower {verdict}"
+        )
+    print("| client         | link       | ok  |   median |      min |      max |")
+    print("|----------------|------------|-----|----------|----------|----------|")
+    for line in tables:
+        print(line)
+    print("\nRound by round (seconds; ratio = ours / MAVSDK, same round)\n")
+    print("| link       | round |     ours |   MAVSDK |  ratio | ours + verify |")
+    print("|------------|-------|----------|----------|--------|---------------|")
+    for line in rounds:
+        print(line)
 
 
 def bench_fleet(count: int, n: int, loss: float) -> None:
@@ -275,7 +309,8 @@ def main() -> None:
         f"Python {platform.python_version()}, MAVSDK {mavsdk.__version__}"
     )
     bench_mavsdk(args.items, args.runs, args.loss)
-    bench_fleet(args.fleet, args.fleet_items, args.loss)
+    if args.fleet > 0:
+        bench_fleet(args.fleet, args.fleet_items, args.loss)
     for line in FAILURES:
         print(f"failed run: {line}")
 

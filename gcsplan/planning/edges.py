@@ -88,7 +88,7 @@ class EdgeTable:
             dict.fromkeys(z for z in field.zone_ids if z is not None)
         )
         self._zone_index = {z: i for i, z in enumerate(self.zone_ids)}
-        self.vis = Visibility(field, self.zone_ids)
+        self.vis = Visibility.of(field, self.zone_ids)
         b = self.vis.blockers
         self._solid_or_zone = b.kind != BLOCK_COMPLEMENT
         self._is_zone = b.kind == BLOCK_ZONE
@@ -445,7 +445,10 @@ class EdgeTable:
         if self._structure is not None and self._structure[0] == key:
             return self._structure[1]  # type: ignore[no-any-return,unused-ignore]
         n_nodes = self.vis.n_corners + len(self)
-        u, v, w, ptr, blk = self._all_edges()
+        sets = [self.vis.corner_edges, *self._point_edges]
+        u = np.concatenate([e.u for e in sets])
+        v = np.concatenate([e.v for e in sets])
+        w = np.maximum(np.concatenate([e.length for e in sets]), 1e-12)
         n_e = u.shape[0]
         rows = np.concatenate([u, v])
         cols = np.concatenate([v, u])
@@ -455,37 +458,25 @@ class EdgeTable:
         counts = np.bincount(rows, minlength=n_nodes)
         indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         indices = cols.astype(np.int32)
-        # each edge's blockers as a bit set, 64 blockers to a word
+        # each edge's blockers as a bit set, 64 blockers to a word (kept per edge set)
         n_words = max(1, -(-len(self.vis.blockers) // 64))
-        edge_words = np.zeros((n_e, n_words), dtype=np.uint64)
-        if blk.size:
-            owner = np.repeat(np.arange(n_e), np.diff(ptr))
-            np.bitwise_or.at(edge_words, (owner, blk // 64),
-                             np.left_shift(np.uint64(1), (blk % 64).astype(np.uint64)))
+        edge_words = np.concatenate([e.blocker_words(n_words) for e in sets])
         value = (w, edge_of, indptr, indices, edge_words)
         self._structure = (key, value)
         return value
-
-    def _all_edges(self) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray]:
-        """Every candidate edge (corner and point edges) with one CSR blocker list."""
-        sets = [self.vis.corner_edges, *self._point_edges]
-        u = np.concatenate([e.u for e in sets])
-        v = np.concatenate([e.v for e in sets])
-        w = np.maximum(np.concatenate([e.length for e in sets]), 1e-12)
-        counts = np.concatenate([np.diff(e.block_ptr) for e in sets])
-        ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
-        blk = np.concatenate([e.block_idx for e in sets])
-        return u, v, w, ptr, blk
 
     def _close(self, new: IntArray) -> None:
         """Metric closure through points outside zones that may be passed through (``via``),
         for pairs involving a new point."""
         n = len(self)
         d = self.lengths
+        same = (self.zone_of[:, None] == self.zone_of[None, :]) & (self.zone_of[:, None] >= 0)
+        if 2 * new.shape[0] < n:
+            self._close_few(new, same)
+            return
         allowed = np.zeros((n, n), dtype=bool)
         allowed[new, :] = True
         allowed[:, new] = True
-        same = (self.zone_of[:, None] == self.zone_of[None, :]) & (self.zone_of[:, None] >= 0)
         allowed &= ~same
         for k in np.flatnonzero((self.zone_of < 0) & self.via):
             cand = d[:, k, None] + d[None, k, :]
@@ -496,6 +487,32 @@ class EdgeTable:
             for a, b in zip(*np.nonzero(np.triu(better, 1)), strict=True):
                 self._recipe[(int(a), int(b))] = (_VIA, int(k), -1)
                 self._cache.pop((int(a), int(b)), None)
+
+    def _close_few(self, new: IntArray, same: BoolArray) -> None:
+        """:meth:`_close` for a few new points: the same updates, computed only in the rows
+        and columns of the new points (the only entries it may change)."""
+        d = self.lengths
+        allowed_r, allowed_c = ~same[new, :], ~same[:, new]
+        for k in np.flatnonzero((self.zone_of < 0) & self.via).tolist():
+            cand_r = d[new, k][:, None] + d[k, :][None, :]
+            cand_c = d[:, k][:, None] + d[k, new][None, :]
+            better_r = allowed_r & (cand_r < d[new, :] - 1e-9)
+            better_c = allowed_c & (cand_c < d[:, new] - 1e-9)
+            if not (better_r.any() or better_c.any()):
+                continue
+            ri, cj = np.nonzero(better_r)
+            ci, rj = np.nonzero(better_c)
+            rows = d[new, :]
+            rows[better_r] = cand_r[better_r]
+            d[new, :] = rows
+            cols = d[:, new]
+            cols[better_c] = cand_c[better_c]
+            d[:, new] = cols
+            pairs = {(a, b) for a, b in zip(new[ri].tolist(), cj.tolist(), strict=True) if a < b}
+            pairs |= {(a, b) for a, b in zip(ci.tolist(), new[rj].tolist(), strict=True) if a < b}
+            for a, b in pairs:
+                self._recipe[(a, b)] = (_VIA, k, -1)
+                self._cache.pop((a, b), None)
 
     # ------------------------------------------------------------------ polylines
     def _build(self, a: int, b: int) -> FloatArray:

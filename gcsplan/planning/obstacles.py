@@ -298,6 +298,9 @@ class ObstacleField:
         self.tree = shapely.STRtree(self.footprints)
         shapely.prepare(self.footprints)
         self.index = SegmentIndex(list(self.shrunk))
+        # structures other modules derive from the field alone (the visibility graph of
+        # its corners), built once per field: the field never changes
+        self.derived: dict[object, object] = {}
 
     # ------------------------------------------------------------------ construction
     @classmethod

@@ -55,22 +55,18 @@ class PolygonEdges:
 
     def __init__(self, polygons: Sequence[object]) -> None:
         self.polygons = np.array(list(polygons), dtype=object)
-        starts: list[FloatArray] = []
-        ends: list[FloatArray] = []
         count = np.zeros(len(self.polygons), dtype=np.intp)
-        for k, g in enumerate(self.polygons):
-            if g is None or shapely.is_empty(g):
-                continue
-            for part in shapely.get_parts(g):
-                for ring in shapely.get_rings(part):
-                    c = shapely.get_coordinates(ring)
-                    if c.shape[0] < 2:
-                        continue
-                    starts.append(c[:-1])
-                    ends.append(c[1:])
-                    count[k] += c.shape[0] - 1
-        self.e0 = np.vstack(starts) if starts else np.zeros((0, 2))
-        self.e1 = np.vstack(ends) if ends else np.zeros((0, 2))
+        self.e0 = self.e1 = np.zeros((0, 2))
+        # every ring of every part, in order, in three GEOS calls; a ring's edges join
+        # consecutive coordinates (``None`` and empty geometries have no parts)
+        parts, part_of = shapely.get_parts(self.polygons, return_index=True)
+        if parts.size:
+            rings, ring_part = shapely.get_rings(parts, return_index=True)
+            xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+            if xy.shape[0] > 1:
+                same = ring_of[1:] == ring_of[:-1]
+                self.e0, self.e1 = xy[:-1][same], xy[1:][same]
+                np.add.at(count, part_of[ring_part[ring_of[1:][same]]], 1)
         self.count = count
         self.scale = float(max(np.abs(self.e0).max(initial=0.0), np.abs(self.e1).max(initial=0.0)))
         self.first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.intp)

@@ -142,6 +142,23 @@ class EdgeSet:
         z = np.zeros(0, dtype=np.intp)
         return cls(z, z, np.zeros(0), np.zeros(1, dtype=np.intp), z)
 
+    def blocker_words(self, n_words: int) -> NDArray[np.uint64]:
+        """(edges, n_words) bit sets of each edge's blockers: bit ``b % 64`` of word
+        ``b // 64`` is set when blocker ``b`` blocks the edge (computed once per width)."""
+        cached = self.__dict__.get("_words")
+        if cached is not None and cached.shape[1] == n_words:
+            return cached  # type: ignore[no-any-return]
+        n_e = self.u.shape[0]
+        out = np.zeros((n_e, n_words), dtype=np.uint64)
+        if self.block_idx.size:
+            owner = np.repeat(np.arange(n_e), np.diff(self.block_ptr))
+            key = owner * n_words + self.block_idx // 64  # sorted: blockers sorted per edge
+            bit = np.left_shift(np.uint64(1), (self.block_idx % 64).astype(np.uint64))
+            first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+            out.reshape(-1)[key[first]] = np.bitwise_or.reduceat(bit, first)
+        self.__dict__["_words"] = out
+        return out
+
     def usable(self, active: BoolArray) -> BoolArray:
         """Edges none of whose blockers is active."""
         if self.u.shape[0] == 0:
@@ -243,6 +260,16 @@ class Visibility:
     Graph node ``k < n_corners`` is a corner; mission points are numbered after
     them by the caller. :meth:`point_edges` adds the candidate edges of new points.
     """
+
+    @classmethod
+    def of(cls, field: ObstacleField, zone_ids: tuple[str, ...]) -> Visibility:
+        """The visibility structure of ``field`` and ``zone_ids``, built on first use and
+        kept on the field (in ``field.derived``) for every later edge table."""
+        key = ("visibility", zone_ids)
+        got = field.derived.get(key)
+        if not isinstance(got, Visibility):
+            got = field.derived[key] = cls(field, zone_ids)
+        return got
 
     def __init__(self, field: ObstacleField, zone_ids: tuple[str, ...]) -> None:
         self.blockers = Blockers.from_field(field, zone_ids)

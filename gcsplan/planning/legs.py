@@ -61,6 +61,24 @@ class RawWaypoint:
 Leg = list[RawWaypoint]
 
 
+def _within(a: Sequence[float], b: Sequence[float], limit: float, inclusive: bool = False
+            ) -> bool:
+    """``np.linalg.norm(np.subtract(a, b)) < limit`` (``<=`` if ``inclusive``), deciding on
+    plain floats where the answer is clear by far more than rounding (numpy is asked only
+    near the limit)."""
+    q = 0.0
+    for x, y in zip(a, b, strict=True):
+        d = float(x) - float(y)
+        q += d * d
+    lim2 = limit * limit
+    if q > lim2 * (1.0 + 1e-9):
+        return False
+    if q < lim2 * (1.0 - 1e-9):
+        return True
+    dist = float(np.linalg.norm(np.subtract(a, b)))
+    return dist <= limit if inclusive else dist < limit
+
+
 def _point_waypoint(routes: Routes, p: int, service: Mapping[int, float],
                     modes: Mapping[int, str]) -> RawWaypoint:
     inf = routes.info[p]
@@ -82,7 +100,7 @@ def _merge(wps: list[RawWaypoint]) -> list[RawWaypoint]:
             "father": 4, "target": 5}
     out: list[RawWaypoint] = []
     for w in wps:
-        if out and np.linalg.norm(np.subtract(out[-1].pos, w.pos)) < _MERGE:
+        if out and _within(out[-1].pos, w.pos, _MERGE):
             a = out[-1]
             keep = a if rank[a.kind] >= rank[w.kind] else w
             out[-1] = replace(
@@ -99,9 +117,18 @@ def _merge(wps: list[RawWaypoint]) -> list[RawWaypoint]:
 
 
 def _intervals(p0: FloatArray, p1: FloatArray, poly: Polygon, lo: float, hi: float,
-               use_z: bool) -> list[tuple[float, float]]:
-    """Parameter intervals of segment p0->p1 inside the prism (or its 2D footprint)."""
-    seg = LineString([tuple(p0[:2]), tuple(p1[:2])]) if np.linalg.norm(p1[:2] - p0[:2]) > 1e-12 \
+               use_z: bool, bounds: tuple[float, float, float, float] | None = None
+               ) -> list[tuple[float, float]]:
+    """Parameter intervals of segment p0->p1 inside the prism (or its 2D footprint).
+
+    ``bounds`` (the footprint's, if the caller has them) skip the geometry for a
+    segment whose box does not reach the footprint's: it has no interval.
+    """
+    x0, y0, x1, y1 = poly.bounds if bounds is None else bounds
+    if (max(p0[0], p1[0]) < x0 or min(p0[0], p1[0]) > x1
+            or max(p0[1], p1[1]) < y0 or min(p0[1], p1[1]) > y1):
+        return []
+    seg = LineString([tuple(p0[:2]), tuple(p1[:2])]) if not _within(p1[:2], p0[:2], 1e-12, True) \
         else None
     if seg is None:
         if not poly.contains(shapely.Point(p0[0], p0[1])):
@@ -136,7 +163,7 @@ def _cut(
     a, b = np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos)
     p = a + t * (b - a)
     for j in (k, k + 1):
-        if np.linalg.norm(np.asarray(wps[j].pos) - p) < 1e-6:
+        if _within(wps[j].pos, p, 1e-6):
             w = wps[j]
             if w.kind == "corner":
                 wps[j] = replace(new, pos=w.pos)
@@ -159,9 +186,10 @@ def _zone_crossings(wps: list[RawWaypoint], first: int, last: int, poly: Polygon
                     hi: float, use_z: bool) -> list[tuple[int, float, float]]:
     """(segment, t_in, t_out) spans inside the prism for segments first..last-1."""
     out = []
+    bounds = poly.bounds
     for k in range(first, last):
         for s, e in _intervals(np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos), poly, lo, hi,
-                               use_z):
+                               use_z, bounds):
             out.append((k, s, e))
     return out
 
@@ -316,7 +344,7 @@ def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[flo
     """
     a = np.asarray(air, dtype=float)
     out = [c.copy() for c in inner]
-    if out and np.linalg.norm(out[0][:2] - depot[:2]) < 1e-9:
+    if out and _within(out[0][:2], depot[:2], 1e-9):
         out[0] = np.array([a[0], a[1], out[0][2]])
     chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
     p0, p1 = np.array(chain[:-1]), np.array(chain[1:])
@@ -327,7 +355,7 @@ def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[flo
 
 def _climb(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float]) -> float:
     """Altitude of the vertical leg leaving the depot on this path (the slot's own otherwise)."""
-    if inner and np.linalg.norm(inner[0][:2] - depot[:2]) < 1e-9:
+    if inner and _within(inner[0][:2], depot[:2], 1e-9):
         return float(inner[0][2])
     return float(air[2])
 

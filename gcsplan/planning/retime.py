@@ -29,7 +29,16 @@ from scipy.optimize import brentq
 
 from .knots import Knot, Vec3
 from .model import Waypoint
-from .speed_profile import RAMP_MEAN, KnotPlan, Profile, corner_limits, place_knots, profile
+from .speed_profile import (
+    RAMP_MEAN,
+    KnotPlan,
+    Profile,
+    corner_limits,
+    corner_speeds,
+    place_knots,
+    profile,
+    profile_of_floats,
+)
 
 __all__ = [
     "MIN_LEG_TIME",
@@ -316,7 +325,7 @@ def _fill(make: Callable[[float], Profile], total: float) -> Profile:
 
 
 def _duration(prof: Profile) -> float:
-    return float(np.sum(np.maximum(prof.leg_times, MIN_LEG_TIME)))
+    return prof.padded_duration(MIN_LEG_TIME)
 
 
 def _vec(v: FloatArray) -> Vec3:
@@ -415,13 +424,9 @@ def required_time(
     to its leg's limit), each leg within ``speed_limits`` (K-1,) m/s, accelerating by
     S-curve ramps that peak at ``max_acceleration`` m/s^2.
     """
-    p = np.asarray(points, dtype=float)
-    r = np.asarray(rest, dtype=bool)
-    caps = np.asarray(speed_limits, dtype=float)
-    knot_caps, turn = corner_limits(p, r, caps, max_acceleration)
-    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    prof = profile(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
-    return _duration(prof)
+    caps = np.asarray(speed_limits, dtype=float).tolist()
+    length, knot_caps, turn = corner_speeds(points, rest, caps, max_acceleration)
+    return _duration(profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn))
 
 
 def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int, float]:

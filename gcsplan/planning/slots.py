@@ -51,9 +51,22 @@ def slot_positions(
     n = xy.shape[0]
     ground = np.c_[xy, np.zeros(n)]
     air = np.c_[xy, np.full(n, d[2])]
-    ok = ~field.inside(ground)
-    ok &= field.segments_clear(ground, air)
-    ok &= field.segments_clear(air, np.repeat(d[None, :], n, axis=0))
+    # Nearest lattice points first: the obstacle tests stop once enough slots are found
+    # (the tests are per point, so the slots found are the same as testing them all).
+    need = count + extra
+    ok = np.zeros(n, dtype=bool)
+    done = 0
+    for stop in (min(n, max(64, 4 * need)), n):
+        if stop <= done:
+            continue
+        g, a = ground[done:stop], air[done:stop]
+        good = ~field.inside(g)
+        good &= field.segments_clear(g, a)
+        good &= field.segments_clear(a, np.repeat(d[None, :], stop - done, axis=0))
+        ok[done:stop] = good
+        done = stop
+        if np.count_nonzero(ok) >= need:
+            break
     found = xy[ok]
     if found.shape[0] < count:
         raise PlanningError(

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -39,8 +39,11 @@ __all__ = [
     "KnotPlan",
     "Profile",
     "corner_limits",
+    "corner_speeds",
+    "numpy_sum",
     "place_knots",
     "profile",
+    "profile_of_floats",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -87,17 +90,26 @@ def corner_limits(
     knot_caps, turn : ndarray, shape (n + 1,)
         Speed caps (m/s) and zone coefficients (s^2/m, 0 where the path runs straight).
     """
-    legs = np.diff(points, axis=0)
+    _, u, turn = corner_speeds(points, rest, caps, accel)
+    return np.array(u), np.array(turn)
+
+
+def corner_speeds(
+    points: ArrayLike, rest: ArrayLike, caps: ArrayLike, accel: float
+) -> tuple[list[float], list[float], list[float]]:
+    """:func:`corner_limits` as plain floats, with the leg lengths: ``(length, knot_caps,
+    turn)`` (m, m/s, s^2/m)."""
+    legs = np.diff(np.asarray(points, dtype=float), axis=0)
     length = np.linalg.norm(legs, axis=1)
     n = length.size
     # plain floats after the two reductions: these polylines are short, and numpy's
     # per-call cost would dominate
+    ln = length.tolist()
     c = np.asarray(caps, dtype=float).tolist()
     r = np.asarray(rest, dtype=bool).tolist()
     u = [c[0], *(min(a, b) for a, b in itertools.pairwise(c)), c[-1]]
     turn = [0.0] * (n + 1)
     if n > 1:
-        ln = length.tolist()
         dots = np.einsum("ij,ij->i", legs[:-1], legs[1:]).tolist()
         for k, dot in enumerate(dots, start=1):
             cos = min(max(dot / max(ln[k - 1] * ln[k], 1e-300), -1.0), 1.0)
@@ -109,7 +121,7 @@ def corner_limits(
     for k in range(n + 1):
         if r[k]:
             u[k] = turn[k] = 0.0
-    return np.array(u), np.array(turn)
+    return ln, u, turn
 
 
 @dataclass(frozen=True)
@@ -135,6 +147,9 @@ class Profile:
     t_cruise: FloatArray
     t_out: FloatArray
     accel: float
+    times: tuple[float, ...] | None = field(default=None, compare=False, repr=False)
+    """Duration of each leg (s) as plain floats, when the maker computed them (the same
+    values as :attr:`leg_times`)."""
 
     @property
     def t_zone(self) -> FloatArray:
@@ -145,8 +160,17 @@ class Profile:
     @cached_property
     def leg_times(self) -> FloatArray:
         """Duration of each leg, s."""
+        if self.times is not None:
+            return np.array(self.times, dtype=float)
         tz = self.t_zone
         return tz[:-1] + self.t_in + self.t_cruise + self.t_out + tz[1:]
+
+    def padded_duration(self, floor: float) -> float:
+        """Duration (s) with every leg lasting at least ``floor`` s: exactly
+        ``np.sum(np.maximum(leg_times, floor))``."""
+        if self.times is None:
+            return float(np.sum(np.maximum(self.leg_times, floor)))
+        return numpy_sum([max(t, floor) for t in self.times])
 
     @property
     def duration(self) -> float:
@@ -185,10 +209,20 @@ def profile(
     """
     # Plain floats: these polylines are short, and numpy's per-call cost would dominate.
     ln = np.asarray(length, dtype=float).tolist()
-    v = np.asarray(caps, dtype=float).tolist()
-    cap = np.asarray(knot_caps, dtype=float).tolist()
+    return profile_of_floats(
+        ln,
+        np.asarray(caps, dtype=float).tolist(),
+        np.asarray(knot_caps, dtype=float).tolist(),
+        accel,
+        [0.0] * (len(ln) + 1) if turn is None else np.asarray(turn, dtype=float).tolist(),
+    )
+
+
+def profile_of_floats(
+    ln: list[float], v: list[float], cap: list[float], accel: float, tc: list[float]
+) -> Profile:
+    """:func:`profile` of lengths, caps, knot caps and turning coefficients given as lists."""
     n = len(ln)
-    tc = [0.0] * (n + 1) if turn is None else np.asarray(turn, dtype=float).tolist()
     uu = cap[:]
     dd = [
         2.0 * accel * max(0.0, ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2)
@@ -199,7 +233,9 @@ def profile(
     for k in range(n - 1, -1, -1):  # ... and still slow down in time for knot k + 1
         uu[k] = min(uu[k], math.sqrt(uu[k + 1] ** 2 + dd[k]))
     zn = [t * x * x for t, x in zip(tc, uu, strict=True)]  # no larger than with the caps
+    tz = [z / (x if x > 0 else 1.0) if z > 0 else 0.0 for z, x in zip(zn, uu, strict=True)]
     legs = []
+    times = []
     for i in range(n):
         u0, u1 = uu[i], uu[i + 1]
         ramp = max(0.0, ln[i] - zn[i] - zn[i + 1])
@@ -209,13 +245,43 @@ def profile(
         d_a = abs(c * c - u0 * u0) / (2.0 * accel)
         d_b = abs(c * c - u1 * u1) / (2.0 * accel)
         d_c = max(0.0, ramp - d_a - d_b)
-        legs.append(
-            (c, d_a, d_c, d_b, abs(c - u0) / accel, d_c / c if c > 0 else 0.0, abs(c - u1) / accel)
-        )
+        t_a, t_c, t_b = abs(c - u0) / accel, d_c / c if c > 0 else 0.0, abs(c - u1) / accel
+        legs.append((c, d_a, d_c, d_b, t_a, t_c, t_b))
+        times.append(tz[i] + t_a + t_c + t_b + tz[i + 1])  # the order of Profile.leg_times
     cols = np.array(legs, dtype=float).reshape(n, 7).T
     cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out = cols
     u, zone = np.array(uu), np.array(zn)
-    return Profile(u, zone, cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out, accel)
+    return Profile(
+        u, zone, cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out, accel, tuple(times)
+    )
+
+
+def numpy_sum(values: list[float]) -> float:
+    """``float(np.sum(values))`` on plain floats, in numpy's own order.
+
+    numpy sums a float64 array pairwise: blocks of up to 128 values with eight
+    interleaved partial sums, halves (rounded to multiples of eight) above that.
+    Repeating that order gives the same bits without the cost of an array.
+    """
+    n = len(values)
+    if n < 8:
+        total = 0.0
+        for x in values:
+            total += x
+        return total
+    if n <= 128:
+        r = values[:8]
+        end = n - n % 8
+        for i in range(8, end, 8):
+            for j in range(8):
+                r[j] += values[i + j]
+        total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        for x in values[end:]:
+            total += x
+        return total
+    half = n // 2
+    half -= half % 8
+    return numpy_sum(values[:half]) + numpy_sum(values[half:])
 
 
 @dataclass(frozen=True)

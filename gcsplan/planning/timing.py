@@ -215,10 +215,10 @@ class _Clock:
         if self.accel is None or i1 <= i0:
             return 0.0
         w = self.wps[i0 : i1 + 1]
-        pts = np.array([x.pos for x in w], dtype=float)
-        rest = np.array([x.stop or x.hold > 0 or x.kind == "slot" for x in w], dtype=bool)
-        rest[[0, -1]] = True  # every synchronisation point is a stop
-        fastest = required_time(pts, rest, np.full(len(w) - 1, speed), self.accel)
+        pts = np.fromiter(itertools.chain.from_iterable(x.pos for x in w), float, 3 * len(w))
+        rest = [x.stop or x.hold > 0 or x.kind == "slot" for x in w]
+        rest[0] = rest[-1] = True  # every synchronisation point is a stop
+        fastest = required_time(pts.reshape(-1, 3), rest, [speed] * (len(w) - 1), self.accel)
         return self.margin * float(fastest)
 
     def flight(self, i0: int, i1: int, speed: float, cruise: float) -> float:

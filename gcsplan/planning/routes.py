@@ -163,14 +163,14 @@ def crossing_pairs_of(a: SegmentSet, b: SegmentSet, vertical: float
     A, B = a.rows, b.rows
     if A.shape[0] == 0 or B.shape[0] == 0:
         return _EMPTY, _EMPTY
+    # boxes overlapping in x (two broadcast comparisons), then in y on those pairs only
     ov = A[:, _LOX, None] <= B[None, :, _HIX]
     ov &= B[None, :, _LOX] <= A[:, _HIX, None]
-    ov &= A[:, _LOY, None] <= B[None, :, _HIY]
-    ov &= B[None, :, _LOY] <= A[:, _HIY, None]
     ki, mi = np.nonzero(ov)
     if ki.size == 0:
         return _EMPTY, _EMPTY
-    P, Q = A[ki].T, B[mi].T  # one row per quantity, one column per box-overlapping pair
+    P, Q = A[ki].T, B[mi].T  # one row per quantity, one column per pair
+    box = (P[_LOY] <= Q[_HIY]) & (Q[_LOY] <= P[_HIY])
     w0, w1 = Q[_X0] - P[_X0], Q[_Y0] - P[_Y0]
     denom = P[_DX] * Q[_DY] - P[_DY] * Q[_DX]
     ok = np.abs(denom) > 1e-9 * P[_LEN] * Q[_LEN] + 1e-12
@@ -178,7 +178,7 @@ def crossing_pairs_of(a: SegmentSet, b: SegmentSet, vertical: float
     t = (w0 * Q[_DY] - w1 * Q[_DX]) / safe
     u = (w0 * P[_DY] - w1 * P[_DX]) / safe
     et, eu = P[_MARGIN], Q[_MARGIN]
-    hit = ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
+    hit = box & ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
     if not hit.any():
         return _EMPTY, _EMPTY
     za = P[_Z0] + t * P[_DZ]
@@ -464,9 +464,8 @@ class Routes:
     def crossing_counts(self, cands: Sequence[tuple[int, Sequence[tuple[int, int]]]]
                         ) -> NDArray[np.intp]:
         """:meth:`crossings` for many candidates ``(uav, legs)`` at once."""
-        out = np.zeros(len(cands), dtype=np.intp)
         if not cands:
-            return out
+            return np.zeros(0, dtype=np.intp)
         # every distinct leg is tested once, against every route at once; its counts per UAV
         # are kept until a route changes or points are added to the table
         state = len(self.table)
@@ -474,33 +473,20 @@ class Routes:
             self._leg_counts.clear()
             self._leg_state = state
         known = self._leg_counts
-        leg_id: dict[tuple[int, int], int] = {}
-        keys: list[tuple[int, int]] = []
-        ent_c: list[int] = []  # one entry per (candidate, leg)
-        ent_l: list[int] = []
-        for c, (_, legs) in enumerate(cands):
+        fresh: dict[tuple[int, int], None] = {}
+        for _, legs in cands:
             for a, b in legs:
                 key = (a, b) if a <= b else (b, a)
-                k = leg_id.get(key)
-                if k is None:
-                    k = leg_id[key] = len(keys)
-                    keys.append(key)
-                ent_c.append(c)
-                ent_l.append(k)
-        fresh = [key for key in keys if key not in known]
+                if key not in known:
+                    fresh[key] = None
         if fresh:
-            for key, row in zip(fresh, self._leg_crossings(fresh), strict=True):
+            keys = list(fresh)
+            for key, row in zip(keys, self._leg_crossings(keys).tolist(), strict=True):
                 known[key] = row
-        if keys:
-            per_leg = np.stack([known[key] for key in keys])
-            cc = np.asarray(ent_c, dtype=np.intp)
-            uav_of = np.array([h for h, _ in cands], dtype=np.intp)
-            out += np.bincount(cc, weights=per_leg[np.asarray(ent_l), uav_of[cc]],
-                               minlength=len(cands)).astype(np.intp)
+        out = [sum(known[(a, b) if a <= b else (b, a)][h] for a, b in legs) for h, legs in cands]
         touch = [c for c, (_, legs) in enumerate(cands)
                  if legs and (legs[0][0] == 0 or legs[-1][1] == 0)]
         if touch:
-            out_b, in_b, live = self._route_bearings()
             rows, mine_o, mine_i = [], [], []
             for c in touch:
                 h, legs = cands[c]
@@ -513,34 +499,51 @@ class Routes:
                 rows.append(c)
                 mine_o.append(mine[0])
                 mine_i.append(mine[1])
-            if rows:
+            if rows and len(rows) * self.m <= 64:  # few: plain floats beat array calls
+                others = self._route_bearing_list()
+                for c, o, i in zip(rows, mine_o, mine_i, strict=True):
+                    h = cands[c][0]
+                    out[c] += sum(1 for g, other in others if g != h and _interleave((o, i), other))
+            elif rows:
+                out_b, in_b, live = self._route_bearings()
                 hit = _interleave_rows(np.array(mine_o), np.array(mine_i), out_b, in_b) & live
-                rc = np.asarray(rows, dtype=np.intp)
-                uav = np.array([cands[c][0] for c in rows], dtype=np.intp)
-                hit[np.arange(rc.size), uav] = False
-                out[rc] += hit.sum(axis=1)
-        return out
+                uav = [cands[c][0] for c in rows]
+                hit[np.arange(len(rows)), uav] = False
+                for c, n in zip(rows, hit.sum(axis=1).tolist(), strict=True):
+                    out[c] += n
+        return np.array(out, dtype=np.intp)
+
+    def _route_bearing_list(self) -> list[tuple[int, tuple[float, float]]]:
+        """(UAV, (out, in) bearings) of every route that has depot bearings."""
+        out_b, in_b, live = self._route_bearings()
+        return [(g, (float(out_b[g]), float(in_b[g]))) for g in np.flatnonzero(live).tolist()]
 
     def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
         """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
         properly cross a route other than h's."""
         # fresh legs are mostly seen once: one batch of segments, not one set per leg
         polys = [self.table.path(*key) for key in keys]
-        per_leg = np.zeros((len(polys), self.m), dtype=np.intp)
-        sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
+        per_leg = [[0] * self.m for _ in polys]
+        sizes = [p.shape[0] for p in polys]
         pts = np.concatenate(polys)
+        ends = np.cumsum(sizes)
         start = np.ones(pts.shape[0], dtype=bool)
-        start[np.cumsum(sizes) - 1] = False  # a polyline's last point starts no segment
+        start[ends - 1] = False  # a polyline's last point starts no segment
         mine = SegmentSet.of(pts[start], pts[1:][start[:-1]])
-        lown = np.repeat(np.arange(len(polys)), sizes - 1)
         every, rown = self.segment_set()
         ki, mi = crossing_pairs_of(mine, every, self.vertical)
         if ki.size:
-            hits = np.zeros((len(mine), self.m), dtype=bool)  # segment crosses route g
-            hits[ki, rown[mi]] = True
-            other = (hits.sum(axis=1)[:, None] - hits) > 0
-            np.add.at(per_leg, lown, other)
-        return per_leg
+            # which routes each crossing segment crosses; it counts for every UAV but those
+            crossed: dict[int, set[int]] = {}
+            for k, g in zip(ki.tolist(), rown[mi].tolist(), strict=True):
+                crossed.setdefault(k, set()).add(g)
+            seg_leg = np.repeat(np.arange(len(polys)), np.asarray(sizes) - 1).tolist()
+            for k, gs in crossed.items():
+                row = per_leg[seg_leg[k]]
+                for h in range(self.m):
+                    if len(gs) > 1 or h not in gs:
+                        row[h] += 1
+        return np.array(per_leg, dtype=np.intp).reshape(len(polys), self.m)
 
     def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Out and in bearings (rad) of every route at the depot, and which routes have them."""

@@ -301,6 +301,11 @@ class ObstacleField:
         # structures other modules derive from the field alone (the visibility graph of
         # its corners), built once per field: the field never changes
         self.derived: dict[object, object] = {}
+        # the prisms a zone's son may enter (zones with targets), by zone id
+        self._son_prisms: dict[str, list[int]] = {}
+        for k, p in enumerate(self.prisms):
+            if p.kind == "zone" and p.has_targets:
+                self._son_prisms.setdefault(p.zone or "", []).append(k)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -336,9 +341,9 @@ class ObstacleField:
         """Which prisms block ``uav``: all obstacles, and every zone it is not the son of."""
         mask = np.ones(len(self.prisms), dtype=bool)
         if uav is not None and sons:
-            for k, p in enumerate(self.prisms):
-                if p.kind == "zone" and p.has_targets and sons.get(p.zone or "") == uav:
-                    mask[k] = False
+            for zone, son in sons.items():
+                if son == uav:
+                    mask[self._son_prisms.get(zone, [])] = False
         return mask
 
     # ------------------------------------------------------------------ point queries
@@ -360,10 +365,26 @@ class ObstacleField:
     ) -> BoolArray:
         """True where a point (N, 3) ENU m is strictly inside a prism that blocks ``uav``."""
         pts = _as_points(points)
-        pi, ki = self._point_hits(pts)
         act = self.active(uav, sons)
         out = np.zeros(pts.shape[0], dtype=bool)
-        out[pi[act[ki]]] = True
+        n, k = pts.shape[0], len(self.prisms)
+        if n == 0 or k == 0:
+            return out
+        if n * k > _DENSE_PAIRS:
+            pi, ki = self._point_hits(pts)
+            out[pi[act[ki]]] = True
+            return out
+        # candidates: active prisms whose altitude band holds the point and whose (closed)
+        # bounding box holds it, then the exact GEOS test: what _point_hits finds, in fewer
+        # GEOS calls
+        x, y, z = pts[:, 0:1], pts[:, 1:2], pts[:, 2:3]
+        box = self.index.bounds
+        cand = (z > self.floors + TOL) & (z < self.ceilings - TOL) & act
+        cand &= (x >= box[:, 0]) & (x <= box[:, 2]) & (y >= box[:, 1]) & (y <= box[:, 3])
+        pi, ki = np.nonzero(cand)
+        if pi.size:
+            hit = shapely.intersects_xy(self.shrunk[ki], pts[pi, 0], pts[pi, 1])
+            out[pi[hit]] = True
         return out
 
     def which(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
+from shapely.affinity import rotate
 from shapely.geometry import Polygon, box
 
 from gcsplan.planning.obstacles import ObstacleField, inflate_footprint
@@ -158,3 +159,52 @@ def test_from_summary_equals_from_scenario(scenario_factory):
             f1.segments_clear(pts[:-1], pts[1:], uav, sons),
             f2.segments_clear(pts[:-1], pts[1:], uav, sons),
         )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_inside_fast_path_equals_the_indexed_path(seed, scenario_factory, monkeypatch):
+    """inside() gives the same answer by its dense candidate test as through the STRtree
+    query, for every UAV and son assignment, near boundaries and on them."""
+    import gcsplan.planning.obstacles as obstacles
+
+    field = ObstacleField.from_scenario(_scenario(scenario_factory))
+    rng = np.random.default_rng(seed)
+    corners = np.vstack([shapely.get_coordinates(p.footprint) for p in field.prisms])
+    pts = np.c_[rng.uniform(-80, 100, (3000, 2)), rng.uniform(0, 40, 3000)]
+    pts[:500, :2] = corners[rng.integers(0, len(corners), 500)]  # on the boundaries
+    pts[500:800, 2] = rng.choice([c.ceiling for c in field.prisms], 300)  # at the ceilings
+    cases = [(None, None), (1, {"z0": 1}), (2, {"z0": 1}), (1, {"z0": 2})]
+    dense = [field.inside(pts, uav, sons) for uav, sons in cases]
+    monkeypatch.setattr(obstacles, "_DENSE_PAIRS", 0)
+    for (uav, sons), got in zip(cases, dense, strict=True):
+        pi, ki = field._point_hits(pts)
+        ref = np.zeros(len(pts), dtype=bool)
+        ref[pi[field.active(uav, sons)[ki]]] = True
+        assert np.array_equal(got, ref)
+        assert np.array_equal(field.inside(pts, uav, sons), ref)
+    assert dense[0].any() and not dense[0].all()
+
+
+def test_inflation_without_sharp_corners_skips_nothing_it_needs(monkeypatch):
+    """Footprints with no corner under 60 degrees inflate exactly as with the round-buffer
+    check forced on every footprint, and the check still runs where a corner is sharp."""
+    import gcsplan.planning.obstacles as obstacles
+
+    rng = np.random.default_rng(11)
+    polys = []
+    for _ in range(60):
+        x, y = rng.uniform(-300, 300, 2)
+        k = int(rng.integers(3, 10))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        g = Polygon(np.c_[x + 20 * np.cos(ang), y + 15 * np.sin(ang)])
+        polys.append(g if g.is_valid else box(x, y, x + 12, y + 7))
+        polys.append(rotate(box(x, y, x + rng.uniform(2, 40), y + 9), k * 17.0))
+    flags = obstacles._has_sharp_vertex(np.array(polys, dtype=object))
+    assert flags.any() and not flags.all()
+    assert not obstacles._has_sharp_vertex(np.array([box(0, 0, 5, 2)], dtype=object))[0]
+    quick = obstacles.inflate_footprints(polys, 3.0)
+    monkeypatch.setattr(obstacles, "_has_sharp_vertex", lambda g: np.ones(len(g), dtype=bool))
+    forced = obstacles.inflate_footprints(polys, 3.0)
+    for q, f in zip(quick, forced, strict=True):
+        assert len(q) == len(f)
+        assert all(shapely.equals_exact(a, b, 0.0) for a, b in zip(q, f, strict=True))

@@ -88,3 +88,27 @@ def test_empty_polygon_never_met() -> None:
     a = np.array([[-1.0, 0.5], [-1.0, 0.5]])
     b = np.array([[2.0, 0.5], [2.0, 0.5]])
     assert edges.meets(a, b, np.array([0, 1])).tolist() == [False, True]
+
+
+@pytest.mark.parametrize("sides", [(4,), (5, 6, 7, 8), (3, 4, 8)])
+def test_meets_equals_geos_for_each_block_width(sides: tuple[int, ...]) -> None:
+    """Rectangles alone (4-edge blocks) and polygons of up to 8 edges (8-edge blocks) give
+    exactly shapely.intersects, touching and collinear configurations included."""
+    rng = np.random.default_rng(sum(sides))
+    polys = []
+    for _ in range(12):
+        k = int(rng.choice(sides))
+        x, y = rng.uniform(-100, 100, 2)
+        square = np.arange(4) * np.pi / 2
+        ang = square if k == 4 else np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = rng.uniform(5, 25)
+        g = shapely.Polygon(np.c_[x + rad * np.cos(ang), y + rad * np.sin(ang)])
+        if not g.is_valid or g.area < 1.0:
+            g = shapely.box(x, y, x + 10, y + 10)
+        polys.append(rotate(g, rng.uniform(0, 90)))
+    a, b = _segments(rng, polys, 2000)
+    k = rng.integers(0, len(polys), a.shape[0])
+    edges = PolygonEdges(polys)
+    assert edges.width == (4 if max(sides) == 4 else 8)
+    ref = shapely.intersects(edges.polygons[k], shapely.linestrings(np.stack([a, b], axis=1)))
+    assert np.array_equal(edges.meets(a, b, k), ref)

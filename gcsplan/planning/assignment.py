@@ -19,6 +19,7 @@ of every route, and only then accepts the fewest crossings.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -290,12 +291,13 @@ def _crowded_faces(routes: Routes, spec: ZoneSpec, son: int) -> list[bool]:
     idx = [i for i, w in enumerate(r) if routes.block_zone(w) == spec.id]
     poly = routes.path_of(r[idx[0] - 1 : idx[-1] + 2])
     limit = 2.0 * routes.vertical
-    out = []
-    for groups in spec.face_points:
-        pts = routes.table.points[list(groups[-1])]
-        d = _point_polyline_distances(pts, [poly]) if poly.shape[0] > 1 else np.full((1, 1), 1e9)
-        out.append(bool(d.min() < limit))
-    return out
+    if poly.shape[0] <= 1 or not spec.face_points:
+        return [bool(1e9 < limit)] * len(spec.face_points)
+    # every face's points in one distance call, then the nearest per face
+    idx = [list(groups[-1]) for groups in spec.face_points]
+    d = _point_polyline_distances(routes.table.points[[p for g in idx for p in g]], [poly])[:, 0]
+    ends = np.cumsum([len(g) for g in idx])
+    return [bool(d[e - len(g) : e].min() < limit) for g, e in zip(idx, ends.tolist(), strict=True)]
 
 
 def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:
@@ -303,9 +305,15 @@ def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:
     seqs = []
     for g, r in enumerate(routes.routes):
         if g == h:
-            seqs.append([*routes.zone_events(r[:pos]), zone, *routes.zone_events(r[pos:])])
+            seqs.append((*routes.zone_events(r[:pos]), zone, *routes.zone_events(r[pos:])))
         else:
-            seqs.append(routes.zone_events(r))
+            seqs.append(tuple(routes.zone_events(r)))
+    return _order_acyclic(tuple(seqs))
+
+
+@functools.lru_cache(maxsize=4096)
+def _order_acyclic(seqs: tuple[tuple[str, ...], ...]) -> bool:
+    """:func:`zone_order_acyclic`, remembered: many insertion positions give the same visits."""
     return zone_order_acyclic(seqs)
 
 

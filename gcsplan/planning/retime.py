@@ -20,7 +20,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -333,6 +333,24 @@ def _vec(v: FloatArray) -> Vec3:
     return (x, y, z)
 
 
+_PLAIN = tuple(f.name for f in fields(Waypoint)) == (
+    "kind", "enu", "arrival", "departure", "id", "stop", "zone"
+) and tuple(f.name for f in fields(Knot)) == (
+    "waypoint", "rest", "sync", "leg_limit", "leg_zone", "velocity", "origin", "acceleration"
+)
+"""Whether waypoints and knots have the fields :func:`_retimed` copies one by one."""
+
+
+def _retimed(k: Knot, arrival: float, departure: float) -> Knot:
+    """``k`` with new waypoint times (built directly: ``dataclasses.replace`` costs several
+    times as much, and this runs for every knot of every re-timed interval)."""
+    w = k.waypoint
+    if not _PLAIN:
+        return replace(k, waypoint=replace(w, arrival=arrival, departure=departure))
+    w = Waypoint(w.kind, w.enu, arrival, departure, w.id, w.stop, w.zone)
+    return Knot(w, k.rest, k.sync, k.leg_limit, k.leg_zone, k.velocity, k.origin, k.acceleration)
+
+
 def build_interval(
     plan: IntervalPlan, start_velocity: Vec3 | None = None, end_velocity: Vec3 | None = None
 ) -> list[Knot]:
@@ -382,8 +400,7 @@ def build_interval(
             out.append(kj if kj.rest else replace(kj, velocity=end_velocity, acceleration=None))
             continue
         arrival = t0 + knot_times[j] + h_incl[j - 1]
-        w = replace(kj.waypoint, arrival=arrival, departure=arrival + hold_l[j])
-        kj = replace(kj, waypoint=w)
+        kj = _retimed(kj, arrival, arrival + hold_l[j])
         if kj.velocity is not None and not kj.rest and j < last:
             # A pinned collision vertex keeps its straight leg and takes the profile's speed.
             d = np.subtract(sub[j + 1].waypoint.enu, sub[j - 1].waypoint.enu)

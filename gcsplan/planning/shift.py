@@ -24,8 +24,9 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from .knots import Knot, assemble, knot_arrays
+from .knots import Knot, assemble
 from .model import Trajectory
+from .retime import arrays
 
 __all__ = ["Flight", "TimeBounds", "retime", "retime_trajectory", "time_bounds"]
 
@@ -62,6 +63,7 @@ def time_bounds(
     service: Mapping[str, float],
     zones: Mapping[str, tuple[float, float]],
     hovers: frozenset[str],
+    times: tuple[FloatArray, FloatArray] | None = None,
 ) -> TimeBounds:
     """The times each knot of one UAV may take when its route is shifted.
 
@@ -71,9 +73,10 @@ def time_bounds(
     and departure), exits (arrival), a side father's departure (the exit); a side
     father's point is reached by the entry (it may wait there longer); a target is
     held at least its service time; any other stop is free; a knot flown through
-    moves with its legs.
+    moves with its legs. ``times`` are the knots' arrival and departure (s) if the
+    caller has them.
     """
-    _, arr, dep = knot_arrays(knots)
+    arr, dep = arrays(knots)[1:] if times is None else times
     n = len(knots)
     inf = np.inf
     arr_lo, arr_hi = np.full(n, -inf), np.full(n, inf)
@@ -112,16 +115,25 @@ class Flight:
     accel: FloatArray
     bounds: TimeBounds
 
+    def known(
+        self, trajectory: Trajectory, points: FloatArray, arrival: FloatArray,
+        departure: FloatArray,
+    ) -> Flight:
+        """This flight with its trajectory and knot arrays already known (they are what
+        :attr:`trajectory`, :attr:`points` and :attr:`times` would compute)."""
+        self.__dict__.update(trajectory=trajectory, points=points, times=(arrival, departure))
+        return self
+
     @cached_property
     def trajectory(self) -> Trajectory:
         """The piecewise polynomial of the whole route, holds included."""
-        p, arr, dep = knot_arrays(self.knots)
+        p, arr, dep = arrays(self.knots)
         return assemble(p, arr, dep - arr, self.coef, self.tau)
 
     @cached_property
     def times(self) -> tuple[FloatArray, FloatArray]:
         """Arrival and departure of every knot, s."""
-        _, arr, dep = knot_arrays(self.knots)
+        _, arr, dep = arrays(self.knots)
         return arr, dep
 
     @cached_property
@@ -132,7 +144,7 @@ class Flight:
     @cached_property
     def points(self) -> FloatArray:
         """Knot positions (K, 3), ENU m."""
-        return knot_arrays(self.knots)[0]
+        return arrays(self.knots)[0]
 
     @cached_property
     def limits(self) -> FloatArray:
@@ -225,7 +237,7 @@ def retime(
     coef = flight.coef.copy()
     coef[:, legs, :] /= lam ** np.arange(coef.shape[2])[None, None, :]
     knots = list(flight.knots)
-    _, arr, dep = knot_arrays(flight.knots)
+    arr, dep = flight.times
     moved = np.flatnonzero((new_arr != arr) | (new_dep != dep))
     for k in sorted({*range(i, j + 1), *moved.tolist()}):
         kn = knots[k]

@@ -279,9 +279,17 @@ def build_trajectories(
             return time_bounds(ks, service, zone_times, hovers)
 
         sol = fit.solved
-        flights.append(
-            Flight(u.id, fit.knots, sol.coef, sol.tau, sol.speed, sol.accel, bounds(fit.knots))
-        )
+        if sol.points is None or sol.arrival is None or sol.departure is None:
+            flight = Flight(
+                u.id, fit.knots, sol.coef, sol.tau, sol.speed, sol.accel, bounds(fit.knots)
+            )
+        else:  # the solve has the knots' arrays and the trajectory already
+            times = (sol.arrival, sol.departure)
+            flight = Flight(
+                u.id, fit.knots, sol.coef, sol.tau, sol.speed, sol.accel,
+                time_bounds(fit.knots, service, zone_times, hovers, times),
+            ).known(sol.trajectory, sol.points, *times)
+        flights.append(flight)
         lifters.append(
             Lifter(
                 u.id,

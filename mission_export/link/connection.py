@@ -14,13 +14,16 @@ URLs are pymavlink's (``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``tcp:HOST:PORT
 MAVLink 2 signing plugs in with the ``signing`` hook, called with the pymavlink connection
 right after it is opened and before anything is sent (for example
 ``lambda f: f.setup_signing(key, link_id=1)``).
+
+Speed: while nothing is signed, mission-protocol frames are encoded and decoded by
+:mod:`.wire` instead of pymavlink, ``udpout`` sockets are read and written directly, and an
+upload's item requests are answered from answers prepared ahead (:mod:`.answers`). Signed links
+and every other message go through pymavlink as before.
 """
 
 from __future__ import annotations
 
 import queue
-import select
-import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,9 +32,11 @@ from typing import Any
 from gcsplan.errors import ParameterError, suggest
 
 from ..clock import Clock, ScaledClock, SystemClock
-from . import wire
+from . import answers, wire
 from .mav import mavlink, mavutil
 from .results import HeartbeatTimeout
+from .sockets import reader as _reader
+from .sockets import writer as _writer
 
 __all__ = [
     "SCHEMES",
@@ -147,69 +152,11 @@ class VehicleInfo:
     mav_type: int
 
 
+#: Longest quiet wait of the receive loop while answered requests wait for their machine, s.
+_FLUSH_WAIT = 0.002
+
 #: The fast codec speaks MAVLink 2 of the common dialect: only when pymavlink does too.
 _FAST_CODEC = mavutil.mavlink is mavlink and float(mavlink.WIRE_PROTOCOL_VERSION) == 2.0
-
-
-def _is_udpout(f: Any) -> bool:
-    """Whether ``f`` is pymavlink's UDP link to one fixed address (``udpout``)."""
-    return isinstance(f, mavutil.mavudp) and not f.udp_server and not f.broadcast
-
-
-def _reader(f: Any) -> tuple[Callable[[float], bool], Callable[[], bytes]]:
-    """``(wait, read)`` for the receive loop of pymavlink connection ``f``.
-
-    ``wait(seconds)`` blocks until there is something to read, at most ``seconds`` (real
-    time); ``read()`` returns what there is (b"" if nothing). A UDP socket stays the same for
-    the connection's life, so it is polled directly; a TCP one may be replaced (tcpin accepts
-    a new client), so pymavlink's select() looks up the current one. From ``udpout`` we read
-    the socket directly; ``udpin`` goes through pymavlink, which remembers who sent what (it
-    answers them).
-    """
-    if not isinstance(f, mavutil.mavudp):
-        return f.select, f.recv
-    fd = f.port.fileno()
-    if hasattr(select, "poll"):
-        poller = select.poll()
-        poller.register(fd, select.POLLIN | select.POLLERR)
-
-        def wait(seconds: float) -> bool:
-            return bool(poller.poll(seconds * 1000.0))
-
-    else:  # no poll() on this platform
-
-        def wait(seconds: float) -> bool:
-            return bool(select.select([fd], [], [], seconds)[0])
-
-    if not _is_udpout(f):
-        return wait, f.recv
-    recv = f.port.recv
-
-    def read() -> bytes:
-        try:
-            return recv(65535)
-        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-            return b""  # ICMP port unreachable (no one there yet) is not an error here
-
-    return wait, read
-
-
-def _writer(f: Any) -> Callable[[bytes], None]:
-    """``write(frame)`` for pymavlink connection ``f``: the socket itself for ``udpout``
-    (its address resolved once), pymavlink's ``write`` for everything else."""
-    if not _is_udpout(f):
-        return f.write
-    host, port = f.destination_addr
-    address = (socket.gethostbyname(host), port)
-    sendto = f.port.sendto
-
-    def write(frame: bytes) -> None:
-        try:
-            sendto(frame, address)
-        except OSError:
-            pass  # as pymavlink: a datagram that cannot go out now is lost, like on the air
-
-    return write
 
 
 def real_seconds(clock: Clock, seconds: float) -> float:
@@ -286,7 +233,9 @@ class MavConnection:
         self._links: dict[int, list[VehicleLink]] = {}
         self._taps: list[queue.SimpleQueue[Any]] = []
         #: Answers to send the moment a given frame arrives (see VehicleLink.exchange).
-        self._answers: dict[bytes, _Answer] = {}
+        self._answers: dict[bytes, answers.AnswerAhead] = {}
+        #: Links with answered requests their machine has not seen yet (receive thread only).
+        self._behind: list[answers.AnswerAhead] = []
         self.sent = 0
         self.received = 0
         self.bad = 0
@@ -378,8 +327,12 @@ class MavConnection:
             # finds nothing would cost a failed system call and an exception each time).
             # Raw bytes and our parser, not recv_msg(): its per-message bookkeeping is not
             # needed here and costs as much as the parsing.
+            if self._behind:
+                wait = min(wait, _FLUSH_WAIT)
             try:
                 if not wait_readable(wait):
+                    if self._behind:  # quiet: the machines catch up with what was answered
+                        self._flush_all()
                     continue
                 data = read()
             except (OSError, ValueError):
@@ -389,67 +342,66 @@ class MavConnection:
             if not data:
                 continue
             if self._answers:
-                expected = self._answer_expected(data)
-                if expected is not None:  # answered already; the request itself is known
-                    dispatch(expected)
+                ahead = self._answer_expected(data)
+                if ahead is not None:
+                    if len(ahead.pending) >= answers.BATCH:
+                        self._flush(ahead)
                     continue
+            if self._behind:
+                self._flush_all()  # everything answered before this datagram goes first
             for msg in parse(data):
                 dispatch(msg)
 
-    def _expect(self, link: VehicleLink, pair: tuple[Any, Any] | None) -> None:
-        """Make ``pair = (request, answer)`` the one answer prepared for ``link``: when the
-        vehicle's frame of ``request`` arrives, ``answer`` goes out before anything else is
-        done with it. None withdraws it. Only while nothing is signed (the match is on the
-        bytes of an unsigned frame)."""
-        for key in [k for k, a in self._answers.items() if a.link is link]:
-            self._answers.pop(key, None)
-        if pair is None or not _FAST_CODEC or self.signing:
-            return
-        request, answer = pair
-        key = wire.message_key(request, link.target_system, link.target_component)
-        packed = wire.pack(answer)
-        if key is None or packed is None:
-            return
-        fmt = wire.FORMATS[key[2] | key[3] << 8 | key[4] << 16]
-        self._answers[key] = _Answer(link, request, fmt, answer, *packed)
-
-    def _answer_expected(self, data: bytes) -> Any | None:
+    def _answer_expected(self, data: bytes) -> answers.AnswerAhead | None:
         """If ``data`` is the intact frame a prepared answer waits for, send the answer and
-        return the request (the prepared message, now with the frame's header), else None."""
+        return its :class:`~.answers.AnswerAhead` (which queued the request), else None."""
         key = wire.frame_key(data)
         if key is None:
             return None
-        answer = self._answers.get(key)
-        if answer is None or not wire.intact(data, answer.request_format):
+        ahead = self._answers.get(key)
+        if ahead is None:
             return None
-        if self._answers.pop(key, None) is not answer:
-            return None  # withdrawn meanwhile by the exchange
+        mav = self._file.mav
+        if mav.signing.sign_outgoing or mav.signing.secret_key is not None:
+            return None  # signing came on: the request takes the ordinary way
+        entry = ahead.take(data, key)
+        if entry is None:
+            return None
         with self._send_lock:
-            mav = self._file.mav
-            if (
-                mav.signing.sign_outgoing
-                or mav.signing.secret_key is not None
-                or mav.send_callback is not None
-            ):
-                return None  # signing came on: the request takes the ordinary way
             frame = wire.encode_frame(
-                answer.format, answer.payload, mav.seq, mav.srcSystem, mav.srcComponent
+                entry.answer_format, entry.payload, mav.seq, mav.srcSystem, mav.srcComponent
             )
             self._write(frame)
             mav.seq = (mav.seq + 1) % 256
             mav.total_packets_sent += 1
             mav.total_bytes_sent += len(frame)
             self.sent += 1
-        answer.link._answered = answer.message
-        # The frame's bytes are the request's (the key matched), all but its own header.
-        request = answer.request
-        request._header = mavlink.MAVLink_header(
-            answer.request_format.msgid, 0, data[3], data[1], data[4], data[5], data[6]
-        )
-        request._msgbuf = bytearray(data)
-        request._payload = data[10:-2]
-        request._crc = data[-2] | data[-1] << 8
-        return request
+        if ahead not in self._behind:
+            self._behind.append(ahead)
+        return ahead
+
+    def _flush(self, ahead: answers.AnswerAhead) -> None:
+        """Hand the requests ``ahead`` answered to their machine, in order (receive thread)."""
+        pending, ahead.pending = ahead.pending, []
+        if ahead in self._behind:
+            self._behind.remove(ahead)
+        link = ahead.link
+        for data, entry in pending:
+            # The frame's bytes are the request's (the key matched), all but its own header.
+            request = entry.request
+            request._header = mavlink.MAVLink_header(
+                entry.request_format.msgid, 0, data[3], data[1], data[4], data[5], data[6]
+            )
+            request._msgbuf = bytearray(data)
+            request._payload = data[10:-2]
+            request._crc = data[-2] | data[-1] << 8
+            link._answered = entry.answer
+            self._dispatch(request)
+        link._answered = None
+
+    def _flush_all(self) -> None:
+        for ahead in list(self._behind):
+            self._flush(ahead)
 
     def _parse(self, data: bytes) -> list[Any]:
         """The messages in received bytes: mission-protocol frames by the fast codec while
@@ -577,28 +529,6 @@ class MavConnection:
         return q
 
 
-class _Answer:
-    """An answer prepared for a vehicle's next frame (MavConnection._expect)."""
-
-    __slots__ = ("format", "link", "message", "payload", "request", "request_format")
-
-    def __init__(
-        self,
-        link: VehicleLink,
-        request: Any,
-        request_format: wire.WireFormat,
-        message: Any,
-        fmt: wire.WireFormat,
-        payload: bytes,
-    ) -> None:
-        self.link = link
-        self.request = request
-        self.request_format = request_format
-        self.message = message
-        self.format = fmt
-        self.payload = payload
-
-
 class VehicleLink:
     """The messages of one vehicle on a :class:`MavConnection`, and a way to answer it.
 
@@ -642,12 +572,12 @@ class VehicleLink:
         from there, so an item round trip costs no thread switch on our side; this thread only
         wakes for the machine's timeouts (on the connection's clock) and for the end.
 
-        A machine with ``expected(own_ids) -> (request, answer) | None`` (an upload: the next
-        item request and its item) gets its answer sent the moment that request arrives, by
-        the receive thread, before the request is decoded and handed to the machine; the
-        machine then returns the same answer object, which is not sent twice. The vehicle
-        waits only for the bytes to be recognised, and the rest of our work overlaps with its
-        own. Everything else (another request, a NACK, a timeout) takes the ordinary way.
+        A machine with ``expected(own, start)`` and ``next_seq`` (an upload) has the answers
+        to its in-order requests prepared ahead (:mod:`.answers`): the receive thread sends
+        one the moment the exact frame of its request arrives, and hands the requests to the
+        machine a batch at a time (before any other message, and when the link goes quiet);
+        the machine's own answer, the same object, is not sent twice. Its timeouts wait while
+        such requests are on their way to it. Only while nothing is signed.
         """
         clock = self.clock
         lock = threading.Lock()
@@ -655,7 +585,15 @@ class VehicleLink:
         failure: list[BaseException] = []
         connection = self.connection
         own = (connection.params.source_system, connection.params.source_component)
-        predict = getattr(machine, "expected", None)
+        ahead = None
+        if (
+            getattr(machine, "expected", None) is not None
+            and _FAST_CODEC
+            and not connection.signing
+        ):
+            ahead = answers.AnswerAhead(
+                self, (self.target_system, self.target_component), connection._answers
+            )
 
         def sends(out: list[Any], answered: Any = None) -> None:
             for m in out:
@@ -665,8 +603,8 @@ class VehicleLink:
                 connection.send(m)
             if machine.done:
                 ended.set()
-            if predict is not None:
-                connection._expect(self, None if machine.done else predict(own))
+            if ahead is not None:
+                ahead.arm(machine, own)
 
         def on_message(msg: Any) -> None:
             answered, self._answered = self._answered, None
@@ -690,13 +628,19 @@ class VehicleLink:
                     now = clock.monotonic()
                     wait = machine.deadline - now
                     if wait <= 0 and not machine.done:
-                        sends(machine.on_timeout(now))
-                        continue
+                        if ahead is not None and ahead.pending:
+                            # Answered requests not seen by the machine yet would have moved
+                            # its deadline: let the receive thread hand them over first.
+                            wait = _FLUSH_WAIT
+                        else:
+                            sends(machine.on_timeout(now))
+                            continue
                 ended.wait(real_seconds(clock, max(wait, 0.0)))
         finally:
             with lock:
                 self._handler = None
-                connection._expect(self, None)
+                if ahead is not None:
+                    ahead.withdraw()
                 self._answered = None
         if failure:
             raise failure[0]

@@ -40,7 +40,7 @@ Why it behaves as it does:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from ..items import MissionItem
@@ -166,19 +166,33 @@ class UploadMachine:
             msg = self._messages[seq] = item_message(self.items[seq], *self.target)
         return msg
 
-    def expected(self, own: tuple[int, int]) -> tuple[Any, Any] | None:
-        """The request the vehicle should send next and this machine's answer to it, or None.
-
-        A link may send the answer as soon as that request arrives, before it hands the
-        request to :meth:`on_message` (which then returns the same answer object, for the link
-        to leave out): the vehicle waits less for each item. ``own`` are our system and
-        component ids, the targets of the vehicle's request.
-        """
+    @property
+    def next_seq(self) -> int | None:
+        """The item the vehicle should request next (the one after the highest requested so
+        far), or None when the exchange is over or every item was requested."""
         seq = self._highest + 1
-        if self.done or not 0 <= seq < len(self.items):
-            return None
-        request = mavlink.MAVLink_mission_request_int_message(*own, seq, self.mission_type)
-        return request, self._item(seq)
+        return None if self.done or seq >= len(self.items) else seq
+
+    def expected(
+        self, own: tuple[int, int], start: int | None = None
+    ) -> Iterator[tuple[int, Any, Any]]:
+        """The requests of the rest of an in-order upload and this machine's answers to them:
+        ``(seq, request, answer)`` from ``start`` (default :attr:`next_seq`) on, made as they
+        are pulled.
+
+        A link may send an answer as soon as its request arrives, before the machine sees the
+        request (:mod:`.answers`); the machine, once it does, returns the same answer object,
+        for the link to leave out. The machine answers the request for the item after the
+        highest requested with that item whatever else happened, so an answer prepared for
+        the in-order case is always the one it would send. ``own`` are our system and
+        component ids, the targets of the vehicle's requests.
+        """
+        if self.next_seq is None:
+            return
+        start = self.next_seq if start is None else max(start, self.next_seq)
+        request = mavlink.MAVLink_mission_request_int_message
+        for seq in range(start, len(self.items)):
+            yield seq, request(*own, seq, self.mission_type), self._item(seq)
 
     def _cancel(self, result: int) -> Any:
         return mavlink.MAVLink_mission_ack_message(*self.target, result, self.mission_type)

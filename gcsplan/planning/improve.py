@@ -433,7 +433,7 @@ class _Search:
         parts, part_owner = [SegmentSet(every.rows[keep])], [owner[keep]]
         if len(new) > 1:
             for h, route in new.items():
-                seg = SegmentSet.of_polyline(r.path_of(route))
+                seg = r.segments_of(route)
                 parts.append(seg)
                 part_owner.append(np.full(len(seg), h, dtype=np.intp))
         ki, mi = crossing_pairs_of(SegmentSet.concat(sets), SegmentSet.concat(parts),
@@ -459,7 +459,7 @@ class _Search:
             # segment of the moved routes is an old one or a new leg, so none crosses now
             after = 0
         else:
-            sets = [SegmentSet.of_polyline(r.path_of(new[h])) for h in hs]
+            sets = [r.segments_of(new[h]) for h in hs]
             own = np.repeat(np.arange(len(hs)), [len(x) for x in sets])
             mine = SegmentSet.concat(sets)
             every, owner = r.segment_set()

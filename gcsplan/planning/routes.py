@@ -440,6 +440,16 @@ class Routes:
             known[fresh[0]] = SegmentSet.of_polyline(self.table.path(a, b))
         return [known[key] for key in keys]
 
+    def segments_of(self, route: Sequence[int]) -> SegmentSet:
+        """The segments of :meth:`path_of` ``(route)``, assembled from the legs' kept sets."""
+        keys = list(itertools.pairwise(route))
+        sets = self.leg_segment_sets(keys)
+        if any(len(s) == 0 and a != b for s, (a, b) in zip(sets, keys, strict=True)):
+            # a path shrunk to one point (two points closer than the duplicate tolerance):
+            # the polyline joins its neighbours differently, so build it as path_of does
+            return SegmentSet.of_polyline(self.path_of(route))
+        return SegmentSet.concat(sets)
+
     def segment_set(self) -> tuple[SegmentSet, NDArray[np.intp]]:
         """Every route's segments in one set, and the UAV owning each segment."""
         if self._seg_set is None:

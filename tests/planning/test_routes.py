@@ -197,3 +197,35 @@ def test_copy_keeps_caches_independent(city_factory):
     twin.set_route(h, [r[0], *r[1:-1][::-1], r[-1]])
     assert np.array_equal(routes.segment_set()[0].rows, before)
     assert not np.array_equal(twin.route_segments(h).rows, routes.route_segments(h).rows)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_segments_of_equals_polyline_segments(seed, city_factory):
+    """Segments assembled from kept leg sets equal those of the whole polyline, bit for bit."""
+    routes = _assigned(city_factory, seed)
+    rng = np.random.default_rng(seed)
+    points = [p for p in range(1, len(routes.info)) if routes.info[p].kind == "target"]
+    for _ in range(10):
+        inner = rng.permutation(points)[: int(rng.integers(0, 6))].tolist()
+        route = [0, *inner, 0]
+        want = SegmentSet.of_polyline(routes.path_of(route))
+        assert np.array_equal(routes.segments_of(route).rows, want.rows)
+
+
+def test_point_polyline_distances_rows_independent():
+    """Distances from many points equal each point's alone and a brute-force projection."""
+    from gcsplan.planning.routes import _point_polyline_distances
+
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        poly = rng.uniform(-100, 100, (int(rng.integers(2, 7)), 3))
+        pts = rng.uniform(-100, 100, (int(rng.integers(1, 9)), 3))
+        many = _point_polyline_distances(pts, [poly])[:, 0]
+        for i, x in enumerate(pts):
+            assert _point_polyline_distances(pts[i : i + 1], [poly])[0, 0] == many[i]
+            best = min(
+                float(np.linalg.norm(x - (a + np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)),
+                                                      0, 1) * (b - a))))
+                for a, b in itertools.pairwise(poly)
+            )
+            assert many[i] == pytest.approx(best, abs=1e-9)

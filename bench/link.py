@@ -209,7 +209,7 @@ def row(name: str, link: str, runs: list[tuple[float, bool]]) -> str:
     times = [t for t, _ in runs]
     good = sum(ok for _, ok in runs)
     return (
-        f"| {name:<14} | {link:<10} | {good}/{len(runs)} | {statistics.median(times):8.3f} "
+        f"| {name:<14} | {link:<10} | {f'{good}/{len(runs)}':>5} | {statistics.median(times):8.3f} "
         f"| {min(times):8.3f} | {max(times):8.3f} |"
     )
 
@@ -257,12 +257,12 @@ def bench_mavsdk(n: int, runs: int, loss: float) -> None:
         if not both:
             verdict += " (a run failed; see below)"
         tables.append(
-            f"| ours / MAVSDK  | {link_name:<10} |     | {statistics.median(ratios):8.2f} "
+            f"| ours / MAVSDK  | {link_name:<10} |       | {statistics.median(ratios):8.2f} "
             f"| {min(ratios):8.2f} | {max(ratios):8.2f} |  <- median of per-round ratios: "
             f"target ours no slower {verdict}"
         )
-    print("| client         | link       | ok  |   median |      min |      max |")
-    print("|----------------|------------|-----|----------|----------|----------|")
+    print("| client         | link       |    ok |   median |      min |      max |")
+    print("|----------------|------------|-------|----------|----------|----------|")
     for line in tables:
         print(line)
     print("\nRound by round (seconds; ratio = ours / MAVSDK, same round)\n")

@@ -28,6 +28,13 @@ Zone rules (Sections 2, 3): a zone is an obstacle for a pair unless ``i`` or
 zone is an obstacle (the son stays inside). Corner points of a path become
 pass-through waypoints. New points (fathers, Section 4.2(c)) are added with
 :meth:`EdgeTable.add_points`, which reuses the corner graph.
+
+Cost: the corner graph is built once per :class:`ObstacleField` (:meth:`Visibility.of`);
+each batch of points adds its candidate edges, whose footprint tests also decide
+the straight segments between the points. All graph searches of a batch run in one
+Dijkstra call (one source per distinct point on the smaller side of each set of
+pairs with the same active blockers); their predecessor rows are stored by number
+and polylines are built from them on first request, then kept.
 """
 
 from __future__ import annotations
@@ -259,8 +266,9 @@ class EdgeTable:
                 leg_a = p[low]
                 leg_b = np.c_[p[low, :2], top]
                 # a vertical leg meets in 2D the footprints its foot is inside
-                foot = self._point_inside()[low, : len(self.field)]
-                leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b, np.nonzero(foot))
+                foot_p, foot_k = np.nonzero(self._point_inside()[low, : len(self.field)])
+                leg_ok = ~self._blocked_3d(ci, cj, leg_a, leg_b,
+                                           (foot_p.astype(np.intp), foot_k.astype(np.intp)))
                 act = self._active(ci, cj, top, top)
                 lc, gcc, scc = self._graph_lengths(ci, cj, act)
                 cand_c[climb] = np.where(leg_ok, lc + dz[climb], np.inf)

@@ -145,9 +145,9 @@ class EdgeSet:
     def blocker_words(self, n_words: int) -> NDArray[np.uint64]:
         """(edges, n_words) bit sets of each edge's blockers: bit ``b % 64`` of word
         ``b // 64`` is set when blocker ``b`` blocks the edge (computed once per width)."""
-        cached = self.__dict__.get("_words")
+        cached: NDArray[np.uint64] | None = self.__dict__.get("_words")
         if cached is not None and cached.shape[1] == n_words:
-            return cached  # type: ignore[no-any-return]
+            return cached
         n_e = self.u.shape[0]
         out = np.zeros((n_e, n_words), dtype=np.uint64)
         if self.block_idx.size:
@@ -215,9 +215,9 @@ def _corners(blockers: Blockers, field: ObstacleField) -> tuple[FloatArray, Floa
         for r, k in enumerate(which.tolist()):
             by_prism[k].append(coords[cut[r] : cut[r + 1] - 1])  # drop the closing point
         for k, prism_rings in enumerate(by_prism):
-            for r in prism_rings:
-                if r.shape[0] >= 3:
-                    rings.append(r)
+            for ring in prism_rings:
+                if ring.shape[0] >= 3:
+                    rings.append(ring)
                     convex.append(True)
                     owners.append(k)
             if blockers.kind[k] == BLOCK_ZONE and np.any(

@@ -628,7 +628,7 @@ class VehicleLink:
                     now = clock.monotonic()
                     wait = machine.deadline - now
                     if wait <= 0 and not machine.done:
-                        if ahead is not None and ahead.pending:
+                        if ahead is not None and ahead.pending and connection._thread.is_alive():
                             # Answered requests not seen by the machine yet would have moved
                             # its deadline: let the receive thread hand them over first.
                             wait = _FLUSH_WAIT

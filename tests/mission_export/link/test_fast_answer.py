@@ -146,3 +146,37 @@ def test_signed_link_answers_every_item_signed() -> None:
     assert got == {s: 2 if s == 3 else 1 for s in range(12)}
     assert result is not None and result.acked
     assert vehicle.frames and all(f[0] == 0xFD and f[2] & 0x01 for f in vehicle.frames)
+
+
+def test_vehicle_that_goes_silent_mid_upload_times_out_naming_the_item() -> None:
+    """Requests answered ahead do not hold off the timeout: a vehicle that stops asking after
+    item 9 ends the upload with a timeout waiting for item 10."""
+    from mission_export.link.results import TransferTimeout
+
+    items = mission(40, 3)
+    vehicle = ScriptedVehicle()
+    out: dict[str, Any] = {}
+    try:
+        params = ConnectionParams(heartbeat_rate=0)
+        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
+            client = MissionClient(
+                conn.vehicle(1, 1), TransferParams(timeout=0.2, retries=1, attempts=1)
+            )
+
+            def upload() -> None:
+                try:
+                    client.upload(items)
+                except TransferTimeout as exc:
+                    out["error"] = exc
+
+            thread = threading.Thread(target=upload)
+            thread.start()
+            vehicle.recv("MISSION_COUNT")
+            for seq in range(10):
+                vehicle.send(mavlink.MAVLink_mission_request_int_message(255, 190, seq, 0))
+                assert vehicle.recv("MISSION_ITEM_INT").seq == seq
+            thread.join(timeout=10)
+            assert not thread.is_alive()
+    finally:
+        vehicle.close()
+    assert "item 10" in str(out.get("error"))

@@ -431,14 +431,19 @@ class EdgeTable:
                 r += 1
 
     def _point_inside(self) -> BoolArray:
-        """(points, blockers): which blockers contain each mission point in 2D (cached)."""
+        """(points, blockers): which blockers contain each mission point in 2D (cached; points
+        are only ever appended, so only the rows of new points are computed)."""
         n = len(self)
         cached = self._inside
-        if cached is None or cached.shape[0] != n:
+        done = 0 if cached is None else cached.shape[0]
+        if cached is None or done != n:
             b = self.vis.blockers
             mat = np.zeros((n, len(b)), dtype=bool)
-            pi, ki = b.hits(self.points[:, :2], self.points[:, :2])
-            mat[pi, ki] = True
+            if done:
+                mat[:done] = cached
+            xy = self.points[done:, :2]
+            pi, ki = b.hits(xy, xy)
+            mat[pi + done, ki] = True
             self._inside = cached = mat
         return cached
 

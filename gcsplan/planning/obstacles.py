@@ -235,13 +235,16 @@ class SegmentIndex:
             return empty, empty
         keep = _meets_box(p0[si], q1[si], self.bounds[ki])
         si, ki = si[keep], ki[keep]
-        hit = np.empty(si.size, dtype=bool)
         pt = short[si]
-        if pt.any():
-            hit[pt] = shapely.intersects_xy(self.polygons[ki[pt]], p0[si[pt], 0], p0[si[pt], 1])
-        ln = ~pt
-        if ln.any():
-            hit[ln] = self.edges.meets(p0[si[ln]], q1[si[ln]], ki[ln])
+        if not pt.any():  # the usual case: no zero-length segment
+            hit = self.edges.meets(p0[si], q1[si], ki)
+        else:
+            hit = np.empty(si.size, dtype=bool)
+            hit[pt] = shapely.intersects_xy(self.polygons[ki[pt]], p0[si[pt], 0],
+                                            p0[si[pt], 1])
+            ln = ~pt
+            if ln.any():
+                hit[ln] = self.edges.meets(p0[si[ln]], q1[si[ln]], ki[ln])
         return si[hit].astype(np.intp), ki[hit].astype(np.intp)
 
     def _box_candidates(

@@ -100,12 +100,16 @@ class PolygonEdges:
         if n == 0:
             return out
         # polygons with many edges: GEOS' indexed test of a prepared polygon is cheaper
-        small = np.flatnonzero(self.count[k] <= _MAX_EDGES)
-        unsure = np.ones(n, dtype=bool)
-        if small.size:
-            hit, doubt = self._decide(a[small], b[small], k[small])
-            out[small[hit]] = True
-            unsure[small[~doubt]] = False
+        is_small = self.count[k] <= _MAX_EDGES
+        if is_small.all():  # the usual case: no gathering
+            out, unsure = self._decide(a, b, k)
+        else:
+            small = np.flatnonzero(is_small)
+            unsure = np.ones(n, dtype=bool)
+            if small.size:
+                hit, doubt = self._decide(a[small], b[small], k[small])
+                out[small[hit]] = True
+                unsure[small[~doubt]] = False
         if unsure.any():
             u = np.flatnonzero(unsure)
             lines = shapely.linestrings(np.stack([a[u], b[u]], axis=1))

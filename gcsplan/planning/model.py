@@ -72,6 +72,10 @@ class Waypoint:
         return self.departure - self.arrival
 
 
+#: Times from which :meth:`Trajectory.evaluate` sums column by column.
+_COLUMNS_FROM = 2048
+
+
 def _sum_terms(terms: list[FloatArray]) -> FloatArray:
     """``sum(terms)`` added as numpy's x86-64 ``einsum`` kernel adds a row's products.
 
@@ -154,10 +158,10 @@ class Trajectory:
         derivatives are zero.
 
         Each value is ``sum_p c_p * k_p * tau**(p - derivative)`` (``k_p`` the derivative's
-        falling factorial), with the powers from numpy's ``power`` and the terms added in
-        the order of :func:`_sum_terms`: the values numpy's ``einsum`` gives for the same
-        sum on x86-64, bit for bit, computed column by column (no gathered ``(3, T, p)``
-        block, and no ``power`` call for the exponents 0 and 1).
+        falling factorial, the powers from numpy's ``power``), summed by one ``einsum`` for
+        a few times and column by column for many (:func:`_sum_terms`: no gathered
+        ``(3, T, p)`` block, no ``power`` call for the exponents 0 and 1, the terms added in
+        einsum's order, so both give the same bits on x86-64).
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
@@ -167,6 +171,24 @@ class Trajectory:
         idx = np.clip(np.searchsorted(knots, tt, side="right") - 1, 0, n_seg - 1)
         tc = np.clip(tt, knots[0], knots[-1])
         tau = tc - knots[idx]
+        deg = self.degree
+        if tt.shape[0] < _COLUMNS_FROM:  # few times: one einsum costs less than many calls
+            powers = np.arange(deg + 1)
+            factor = np.ones(deg + 1)
+            for j in range(derivative):
+                factor = factor * (powers - j)
+            expo = np.clip(powers - derivative, 0, None)
+            basis_t = factor[None, :] * tau[:, None] ** expo[None, :]  # (T, deg+1)
+            out = np.einsum("atp,tp->ta", self.coefficients[:, idx, :], basis_t)
+        else:
+            out = self._columns(idx, tau, derivative)
+        if derivative > 0:
+            outside = (tt < knots[0]) | (tt > knots[-1])
+            out[outside] = 0.0
+        return out[0] if scalar else out
+
+    def _columns(self, idx: np.ndarray, tau: FloatArray, derivative: int) -> FloatArray:
+        """The sums of :meth:`evaluate` column by column (see there), shape ``(T, 3)``."""
         deg = self.degree
         # basis[p] = k_p * tau**(p - derivative): a float where the power is 0 (k_p, 0 for
         # the terms the derivative removes), tau itself where it is 1.
@@ -181,14 +203,11 @@ class Trajectory:
                 continue
             b = tau if e == 1 else np.power(tau, np.full(tau.shape, float(e)))
             basis.append(b if k == 1.0 else k * b)
-        out = np.empty((tt.shape[0], 3))
+        out = np.empty((tau.shape[0], 3))
         for a in range(3):
             columns = self.coefficients[a].T  # (deg + 1, n_seg)
             out[:, a] = _sum_terms([columns[p].take(idx) * basis[p] for p in range(deg + 1)])
-        if derivative > 0:
-            outside = (tt < knots[0]) | (tt > knots[-1])
-            out[outside] = 0.0
-        return out[0] if scalar else out
+        return out
 
     def sample(self, dt: float) -> tuple[FloatArray, FloatArray]:
         """Times every ``dt`` seconds over the span (last point included) and positions there."""

@@ -64,7 +64,7 @@ class _Builder:
     ) -> int:
         seq = len(self.items)
         self.items.append(
-            MissionItem(
+            MissionItem.of(
                 seq,
                 frame,
                 command,

@@ -66,7 +66,7 @@ def fence_polygons(plan: FleetPlan, uav: UavPlan) -> tuple[FencePolygon, ...]:
     ]
     candidates += [(z.id, "zone", z.footprint) for z in s.zones if sons.get(z.id) != uav.id]
     xy = None
-    if uav.trajectory is not None:
+    if uav.trajectory is not None and candidates:  # (no polygon: no samples needed)
         tr = uav.trajectory
         n = max(2, int(np.ceil((tr.end_time - tr.start_time) / _SAMPLE_DT)) + 1)
         xy = tr.evaluate(np.linspace(tr.start_time, tr.end_time, n))[:, :2]

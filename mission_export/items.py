@@ -188,6 +188,51 @@ class MissionItem:
         """Whether x/y/z are a position for this command."""
         return self.command in POSITION_COMMANDS
 
+    @classmethod
+    def of(
+        cls,
+        seq: int,
+        frame: int,
+        command: int,
+        current: int,
+        autocontinue: int,
+        param1: float,
+        param2: float,
+        param3: float,
+        param4: float,
+        x: int,
+        y: int,
+        z: float,
+    ) -> MissionItem:
+        """The item ``MissionItem(seq, frame, ..., z)`` (mission_type MISSION), made faster.
+
+        For code that makes thousands of items from values it has already checked: the
+        fields are stored as given, without the frozen dataclass's per-field ``__setattr__``
+        calls (about three times cheaper). The result equals, hashes and prints as the
+        item the constructor makes.
+        """
+        item = _new(cls)
+        _set(
+            item,
+            "__dict__",
+            {
+                "seq": seq,
+                "frame": frame,
+                "command": command,
+                "current": current,
+                "autocontinue": autocontinue,
+                "param1": param1,
+                "param2": param2,
+                "param3": param3,
+                "param4": param4,
+                "x": x,
+                "y": y,
+                "z": z,
+                "mission_type": _MISSION,
+            },
+        )
+        return item
+
     def on_wire(self) -> MissionItem:
         """The item as MISSION_ITEM_INT carries it: params 1-4 and z rounded to float32.
 
@@ -204,6 +249,9 @@ class MissionItem:
         )
 
 
+_new = object.__new__
+_set = object.__setattr__
+_MISSION = MissionType.MISSION
 _FLOAT32 = struct.Struct("<f")
 
 

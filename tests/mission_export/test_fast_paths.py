@@ -15,6 +15,7 @@ from gcsplan.planning.model import Trajectory
 from mission_export.items import MavCmd, MavFrame, MissionItem, wire_float, wire_floats
 from mission_export.jsontext import RawJson, dumps, encode_value
 from mission_export.legs import linspaces
+from mission_export.numtext import formatted, json_floats
 from mission_export.qgc_plan import plan_document, plan_text
 from mission_export.sampling import SamplingParams, fleet_missions
 from mission_export.speed_model import (
@@ -171,18 +172,24 @@ def test_trajectory_evaluate_is_the_einsum_form(seed):
     rng = np.random.default_rng(seed)
     for degree in (0, 3, 5, 7, 9):
         tr = _random_trajectory(rng, degree)
-        t = np.r_[rng.uniform(tr.start_time - 5, tr.end_time + 5, 3000), tr.knots]
-        for d in range(5):
-            got, ref = tr.evaluate(t, d), _einsum_evaluate(tr, t, d)
-            assert got.shape == ref.shape == (len(t), 3)
-            if platform.machine() in ("x86_64", "AMD64"):
-                assert np.array_equal(got, ref)
-                assert np.array_equal(np.signbit(got), np.signbit(ref))
-            else:  # another einsum kernel may add the terms in another order
-                assert np.allclose(got, ref, rtol=1e-12, atol=1e-300)
-            mid = 0.5 * (tr.start_time + tr.end_time)
-            assert np.array_equal(tr.evaluate(mid, d), _einsum_evaluate(tr, mid, d)[0])
-            assert tr.evaluate(mid, d).shape == (3,)
+        for size in (40, 3000):  # one einsum for a few times, columns for many
+            t = np.r_[rng.uniform(tr.start_time - 5, tr.end_time + 5, size), tr.knots]
+            _check_evaluate(tr, t)
+
+
+def _check_evaluate(tr, t):
+    """evaluate(t, d) against the einsum form for every derivative."""
+    for d in range(5):
+        got, ref = tr.evaluate(t, d), _einsum_evaluate(tr, t, d)
+        assert got.shape == ref.shape == (len(t), 3)
+        if platform.machine() in ("x86_64", "AMD64"):
+            assert np.array_equal(got, ref)
+            assert np.array_equal(np.signbit(got), np.signbit(ref))
+        else:  # another einsum kernel may add the terms in another order
+            assert np.allclose(got, ref, rtol=1e-12, atol=1e-300)
+        mid = 0.5 * (tr.start_time + tr.end_time)
+        assert np.array_equal(tr.evaluate(mid, d), _einsum_evaluate(tr, mid, d)[0])
+        assert tr.evaluate(mid, d).shape == (3,)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -191,12 +198,12 @@ def test_trajectory_evaluate_sums_terms_in_its_documented_order(seed):
     rng = np.random.default_rng(100 + seed)
     for degree in (5, 7, 9):
         tr = _random_trajectory(rng, degree)
-        t = rng.uniform(tr.start_time, tr.end_time, 200)
+        t = rng.uniform(tr.start_time, tr.end_time, 2500)  # (enough for the column sums)
         idx = np.clip(np.searchsorted(tr.knots, t, side="right") - 1, 0, len(tr.segment_times) - 1)
         tau = t - tr.knots[idx]
         for d in (0, 1, 2):
             got = tr.evaluate(t, d)
-            for i in range(len(t)):
+            for i in range(0, len(t), 13):
                 terms = []
                 for p in range(degree + 1):
                     k = math.prod(p - j for j in range(d))
@@ -216,3 +223,43 @@ def test_trajectory_evaluate_sums_terms_in_its_documented_order(seed):
                     for q in range(j, degree + 1):
                         lanes[(q - j) % 2] = lanes[(q - j) % 2] + terms[q][a]
                     assert got[i, a] == 0.0 + (lanes[0] + lanes[1])
+
+
+def _with_repeats(rng: np.random.Generator, n: int) -> list[object]:
+    """Edge floats, many of them repeated (and zeros of both signs in every order)."""
+    vals = _edge_floats(rng, n)
+    vals += [vals[i] for i in rng.integers(0, len(vals), n)] + [-0.0, 0.0, -0.0]
+    order = rng.permutation(len(vals))
+    return [vals[i] for i in order]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_json_floats_is_per_value_repr(seed):
+    """json_floats gives float.__repr__ per value, the fallback for NaN and non-floats."""
+    rng = np.random.default_rng(seed)
+    vals = _with_repeats(rng, 3000)
+    fallback = encode_value if seed % 2 else (lambda v: "null" if v != v else encode_value(v))
+    finite = [v for v in vals if v == v]
+    assert json_floats(finite, fallback) == [float.__repr__(v) for v in finite]
+    if seed % 2:  # NaN is refused as json refuses it
+        with pytest.raises(ValueError):
+            json_floats(vals, fallback)
+    else:
+        assert json_floats(vals, fallback) == [fallback(v) for v in vals]
+    mixed = [*finite[:50], 3, True, np.float64(2.5), None]
+    assert json_floats(mixed, encode_value) == [encode_value(v) for v in mixed]
+    assert json_floats([], encode_value) == []
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("spec", [".9g", ".8f"])
+def test_formatted_is_per_value_format(seed, spec):
+    """formatted gives format(v, spec) per value and the NaN text for NaN of either sign."""
+    rng = np.random.default_rng(seed)
+    vals = [*_with_repeats(rng, 3000), -math.nan]
+    ref = ["NaN" if math.isnan(v) else format(v, spec) for v in vals]
+    assert formatted(vals, spec, "NaN") == ref
+    mixed = [*vals[:40], 7, -3, np.float32(0.1)]
+    assert formatted(mixed, spec, "NaN") == [
+        "NaN" if math.isnan(v) else format(v, spec) for v in mixed
+    ]

@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import Polygon
 
 from ..errors import PlanningError
 from .model import WaypointKind
@@ -117,43 +117,59 @@ def _merge(wps: list[RawWaypoint]) -> list[RawWaypoint]:
 
 
 def _intervals(p0: FloatArray, p1: FloatArray, poly: Polygon, lo: float, hi: float,
-               use_z: bool, bounds: tuple[float, float, float, float] | None = None
-               ) -> list[tuple[float, float]]:
-    """Parameter intervals of segment p0->p1 inside the prism (or its 2D footprint).
+               use_z: bool) -> list[tuple[float, float]]:
+    """Parameter intervals of segment p0->p1 inside the prism (or its 2D footprint)."""
+    return _segment_spans(np.asarray(p0, dtype=float)[None], np.asarray(p1, dtype=float)[None],
+                          poly, lo, hi, use_z)[0]
 
-    ``bounds`` (the footprint's, if the caller has them) skip the geometry for a
-    segment whose box does not reach the footprint's: it has no interval.
+
+def _segment_spans(p0: FloatArray, p1: FloatArray, poly: Polygon, lo: float, hi: float,
+                   use_z: bool) -> list[list[tuple[float, float]]]:
+    """:func:`_intervals` of every segment ``p0[k] -> p1[k]`` (shapes (M, 3)), in one pass.
+
+    Segments whose box misses the footprint's have no interval; the others meet the
+    footprint in one vectorised intersection (the same geometry operations as one
+    segment at a time).
     """
-    x0, y0, x1, y1 = poly.bounds if bounds is None else bounds
-    if (max(p0[0], p1[0]) < x0 or min(p0[0], p1[0]) > x1
-            or max(p0[1], p1[1]) < y0 or min(p0[1], p1[1]) > y1):
-        return []
-    seg = LineString([tuple(p0[:2]), tuple(p1[:2])]) if not _within(p1[:2], p0[:2], 1e-12, True) \
-        else None
-    if seg is None:
-        if not poly.contains(shapely.Point(p0[0], p0[1])):
-            return []
-        spans = [(0.0, 1.0)]
-    else:
-        inter = seg.intersection(poly)
-        spans = []
-        length = seg.length
-        for g in getattr(inter, "geoms", [inter]):
-            if g.is_empty or g.length <= 1e-9:
-                continue
-            c = np.asarray(g.coords)
-            t = [seg.project(shapely.Point(*xy)) / length for xy in (c[0], c[-1])]
-            spans.append((min(t), max(t)))
-    if use_z:
-        dz = p1[2] - p0[2]
-        if abs(dz) < 1e-12:
-            if not (lo < p0[2] < hi):
-                return []
+    m = p0.shape[0]
+    out: list[list[tuple[float, float]]] = [[] for _ in range(m)]
+    x0, y0, x1, y1 = poly.bounds
+    near = ~((np.maximum(p0[:, 0], p1[:, 0]) < x0) | (np.minimum(p0[:, 0], p1[:, 0]) > x1)
+             | (np.maximum(p0[:, 1], p1[:, 1]) < y0) | (np.minimum(p0[:, 1], p1[:, 1]) > y1))
+    spans: dict[int, list[tuple[float, float]]] = {}
+    lines: list[int] = []
+    for k in np.flatnonzero(near).tolist():
+        if _within(p1[k, :2], p0[k, :2], 1e-12, True):  # no 2D extent: inside or not
+            spans[k] = [(0.0, 1.0)] if poly.contains(shapely.Point(p0[k, 0], p0[k, 1])) else []
         else:
-            a, b = (lo - p0[2]) / dz, (hi - p0[2]) / dz
-            za, zb = max(0.0, min(a, b)), min(1.0, max(a, b))
-            spans = [(max(s, za), min(e, zb)) for s, e in spans]
-    return sorted((s, e) for s, e in spans if e - s > 1e-9)
+            lines.append(k)
+            spans[k] = []
+    if lines:
+        segs = shapely.linestrings(np.stack([p0[lines, :2], p1[lines, :2]], axis=1))
+        seg_len = shapely.length(segs)
+        parts, which = shapely.get_parts(shapely.intersection(segs, poly), return_index=True)
+        ok = ~shapely.is_empty(parts)
+        ok[ok] = shapely.length(parts[ok]) > 1e-9
+        parts, which = parts[ok], which[ok]
+        if parts.size:
+            on, length = segs[which], seg_len[which]
+            a = shapely.line_locate_point(on, shapely.get_point(parts, 0)) / length
+            b = shapely.line_locate_point(on, shapely.get_point(parts, -1)) / length
+            for j, ta, tb in zip(which.tolist(), a.tolist(), b.tolist(), strict=True):
+                spans[lines[j]].append((min(ta, tb), max(ta, tb)))
+    for k, sp in spans.items():
+        if use_z:
+            z0 = float(p0[k, 2])
+            dz = float(p1[k, 2]) - z0
+            if abs(dz) < 1e-12:
+                if not (lo < z0 < hi):
+                    continue
+            else:
+                ta, tb = (lo - z0) / dz, (hi - z0) / dz
+                za, zb = max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
+                sp = [(max(s0, za), min(e0, zb)) for s0, e0 in sp]
+        out[k] = sorted((s0, e0) for s0, e0 in sp if e0 - s0 > 1e-9)
+    return out
 
 
 def _cut(
@@ -185,13 +201,11 @@ def _cut(
 def _zone_crossings(wps: list[RawWaypoint], first: int, last: int, poly: Polygon, lo: float,
                     hi: float, use_z: bool) -> list[tuple[int, float, float]]:
     """(segment, t_in, t_out) spans inside the prism for segments first..last-1."""
-    out = []
-    bounds = poly.bounds
-    for k in range(first, last):
-        for s, e in _intervals(np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos), poly, lo, hi,
-                               use_z, bounds):
-            out.append((k, s, e))
-    return out
+    if last <= first:
+        return []
+    pts = np.array([w.pos for w in wps[first : last + 1]], dtype=float)
+    spans = _segment_spans(pts[:-1], pts[1:], poly, lo, hi, use_z)
+    return [(first + k, s, e) for k, sp in enumerate(spans) for s, e in sp]
 
 
 def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
@@ -286,17 +300,26 @@ def expand_route(
     wps: list[RawWaypoint] = [RawWaypoint("slot", ground, None, True),
                               RawWaypoint("slot", air, None, True)]
     n_edges = len(route) - 1
+    # The depot legs (first and last edge) as flown from the slot, checked in one query.
+    ends = [0] if n_edges == 1 else [0, n_edges - 1]
+    paths = {e: routes.table.path(route[e], route[e + 1]) for e in ends}
+    shifted = _shift_from_depot(
+        [[np.asarray(c) for c in paths[0][1:-1]]]
+        + ([[np.asarray(c) for c in paths[n_edges - 1][1:-1]][::-1]] if n_edges > 1 else []),
+        d, air,
+        [np.asarray(paths[0][-1])] + ([np.asarray(paths[n_edges - 1][0])] if n_edges > 1 else []),
+        field, uav, sons,
+    )
     for e in range(n_edges):
         a, b = route[e], route[e + 1]
-        poly = routes.table.path(a, b)
+        poly = paths[e] if e in paths else routes.table.path(a, b)
         inner = [np.asarray(c) for c in poly[1:-1]]
         if e == 0:
-            shifted = _shift_from_depot(inner, d, air, np.asarray(poly[-1]), field, uav, sons)
             inner = _slot_path(routes, air, b, _climb(inner, d, air), field, uav, sons) \
-                if shifted is None else shifted
+                if shifted[0] is None else shifted[0]
         elif e == n_edges - 1:
             rev = inner[::-1]
-            back = _shift_from_depot(rev, d, air, np.asarray(poly[0]), field, uav, sons)
+            back = shifted[1]
             inner = (_slot_path(routes, air, a, _climb(rev, d, air), field, uav, sons)[::-1]
                      if back is None else back[::-1])
         for c in inner:
@@ -334,23 +357,35 @@ def _vertical_ends(wps: list[RawWaypoint]) -> list[RawWaypoint]:
     return wps
 
 
-def _shift_from_depot(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float],
-                      nxt: FloatArray, field: ObstacleField, uav: int,
-                      sons: Mapping[str, int]) -> list[FloatArray] | None:
-    """Corners of a depot leg (ordered from the depot) as flown from the slot.
+def _shift_from_depot(inners: list[list[FloatArray]], depot: FloatArray,
+                      air: tuple[float, float, float], nxts: list[FloatArray],
+                      field: ObstacleField, uav: int,
+                      sons: Mapping[str, int]) -> list[list[FloatArray] | None]:
+    """Corners of depot legs (each ordered from the depot) as flown from the slot.
 
-    A climb above the depot moves above the slot; None if the shifted legs are not
-    clear (the caller then plans the leg from the slot itself).
+    ``inners[k]`` are the corners of leg ``k``, ``nxts[k]`` the point after them. A climb
+    above the depot moves above the slot; None for a leg whose shifted segments are not
+    clear (the caller then plans the leg from the slot itself). One segment query for
+    all the legs.
     """
     a = np.asarray(air, dtype=float)
-    out = [c.copy() for c in inner]
-    if out and _within(out[0][:2], depot[:2], 1e-9):
-        out[0] = np.array([a[0], a[1], out[0][2]])
-    chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
-    p0, p1 = np.array(chain[:-1]), np.array(chain[1:])
-    if bool(field.segments_clear(p0, p1, uav, sons).all()):
-        return out
-    return None
+    outs, p0s, p1s, counts = [], [], [], []
+    for inner, nxt in zip(inners, nxts, strict=True):
+        out = [c.copy() for c in inner]
+        if out and _within(out[0][:2], depot[:2], 1e-9):
+            out[0] = np.array([a[0], a[1], out[0][2]])
+        chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
+        outs.append(out)
+        p0s += chain[:-1]
+        p1s += chain[1:]
+        counts.append(len(chain) - 1)
+    clear = field.segments_clear(np.array(p0s), np.array(p1s), uav, sons)
+    result: list[list[FloatArray] | None] = []
+    start = 0
+    for out, n in zip(outs, counts, strict=True):
+        result.append(out if bool(clear[start : start + n].all()) else None)
+        start += n
+    return result
 
 
 def _climb(inner: list[FloatArray], depot: FloatArray, air: tuple[float, float, float]) -> float:

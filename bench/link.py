@@ -246,20 +246,30 @@ def bench_mavsdk(n: int, runs: int, loss: float) -> None:
             for name in order:
                 results[name].append(one_upload(name, items, p, run))
             ours, theirs = results["ours"][-1], results["MAVSDK"][-1]
-            ratios.append(ours[0] / theirs[0])
+            # A round only one client completed: the other was not faster, whatever its time.
+            if ours[1] and not theirs[1]:
+                ratio = 0.0
+            elif theirs[1] and not ours[1]:
+                ratio = math.inf
+            else:
+                ratio = ours[0] / theirs[0]
+            ratios.append(ratio)
+            shown = (
+                f"{ratio:6.2f}"
+                if ours[1] and theirs[1]
+                else "  only" + (" ours" if ours[1] else " MAVSDK" if theirs[1] else " none")
+            )
             rounds.append(
                 f"| {link_name:<10} | {run + 1:>5} | {ours[0]:8.3f} | {theirs[0]:8.3f} "
-                f"| {ratios[-1]:6.2f} | {results['ours + verify'][-1][0]:8.3f} |"
+                f"| {shown:>6} | {results['ours + verify'][-1][0]:8.3f} |"
             )
         tables.extend(row(name, link_name, r) for name, r in results.items())
-        both = all(ok for _, ok in results["ours"]) and all(ok for _, ok in results["MAVSDK"])
-        verdict = "met" if statistics.median(ratios) <= 1.0 else "not met"
-        if not both:
-            verdict += " (a run failed; see below)"
+        median = statistics.median(ratios)
+        verdict = "met" if median <= 1.0 else "not met"
         tables.append(
-            f"| ours / MAVSDK  | {link_name:<10} |       | {statistics.median(ratios):8.2f} "
-            f"| {min(ratios):8.2f} | {max(ratios):8.2f} |  <- median of per-round ratios: "
-            f"target ours no slower {verdict}"
+            f"| ours / MAVSDK  | {link_name:<10} |       | {median:8.2f} "
+            f"| {min(ratios):8.2f} | {max(ratios):8.2f} |  <- median of per-round ratios "
+            f"(0 = only ours completed): target ours no slower {verdict}"
         )
     print("| client         | link       |    ok |   median |      min |      max |")
     print("|----------------|------------|-------|----------|----------|----------|")

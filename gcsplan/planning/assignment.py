@@ -294,10 +294,10 @@ def _crowded_faces(routes: Routes, spec: ZoneSpec, son: int) -> list[bool]:
     if poly.shape[0] <= 1 or not spec.face_points:
         return [bool(1e9 < limit)] * len(spec.face_points)
     # every face's points in one distance call, then the nearest per face
-    idx = [list(groups[-1]) for groups in spec.face_points]
-    d = _point_polyline_distances(routes.table.points[[p for g in idx for p in g]], [poly])[:, 0]
-    ends = np.cumsum([len(g) for g in idx])
-    return [bool(d[e - len(g) : e].min() < limit) for g, e in zip(idx, ends.tolist(), strict=True)]
+    faces = [list(groups[-1]) for groups in spec.face_points]
+    d = _point_polyline_distances(routes.table.points[[p for g in faces for p in g]], [poly])[:, 0]
+    ends = np.cumsum([len(g) for g in faces]).tolist()
+    return [bool(d[e - len(g) : e].min() < limit) for g, e in zip(faces, ends, strict=True)]
 
 
 def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:

@@ -542,7 +542,9 @@ class EdgeTable:
             return np.array(_dedupe_rows(first.tolist() + second[1:].tolist()))
         dst = b if src == a else a
         c = self.vis.n_corners
-        row = self._pred_list(g)
+        row = self._pred_lists.get(g)
+        if row is None:
+            row = self._pred_lists[g] = self._pred_rows[g].tolist()
         node, stop = dst + c, src + c
         nodes = [node]
         while node != stop:
@@ -551,9 +553,14 @@ class EdgeTable:
                 raise ValueError(f"broken predecessor chain between {a} and {b}")
             nodes.append(node)
         nodes.reverse()
-        xy_all = self._nodes_xy_rows()
+        xy_all = self._xy_rows
+        if xy_all is None or len(xy_all) != c + len(self):
+            xy_all = self._xy_rows = self._nodes_xy().tolist()
+        pts = self._rows_cache
+        if pts is None or len(pts) != len(self):
+            pts = self._rows_cache = self.points.tolist()
         xy = [xy_all[n] for n in nodes]
-        ps, pd = self._point_rows()[src], self._point_rows()[dst]
+        ps, pd = pts[src], pts[dst]
         za, zb = ps[2], pd[2]
         if method == _GRADIENT:
             step = np.diff(np.array(xy), axis=0)
@@ -572,27 +579,6 @@ class EdgeTable:
         rows[0], rows[-1] = ps, pd
         poly = np.array(_dedupe_rows(rows))
         return poly if src == a else poly[::-1]
-
-    def _pred_list(self, r: int) -> list[int]:
-        """Predecessor row ``r`` as a list (walked in Python), converted once."""
-        got = self._pred_lists.get(r)
-        if got is None:
-            got = self._pred_lists[r] = self._pred_rows[r].tolist()
-        return got
-
-    def _point_rows(self) -> list[list[float]]:
-        """The mission points as lists of floats, cached per point count."""
-        cached = self._rows_cache
-        if cached is None or len(cached) != len(self):
-            cached = self._rows_cache = self.points.tolist()
-        return cached
-
-    def _nodes_xy_rows(self) -> list[list[float]]:
-        """:meth:`_nodes_xy` as lists of floats, cached per point count."""
-        cached = self._xy_rows
-        if cached is None or len(cached) != self.vis.n_corners + len(self):
-            cached = self._xy_rows = self._nodes_xy().tolist()
-        return cached
 
     def _node_xy(self, node: int) -> FloatArray:
         c = self.vis.n_corners

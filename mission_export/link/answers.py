@@ -27,7 +27,9 @@ from . import wire
 __all__ = ["BATCH", "AnswerAhead", "Prepared"]
 
 #: Answered requests handed to the machine at once (and answers prepared ahead, twice that).
-BATCH = 16
+#: Larger batches measured faster (bench/link.py: 64 over 16 over 4); the progress display
+#: then moves in steps of up to this many items.
+BATCH = 64
 
 
 class Prepared:

@@ -68,7 +68,7 @@ def _within(a: Sequence[float], b: Sequence[float], limit: float, inclusive: boo
     near the limit)."""
     q = 0.0
     for x, y in zip(a, b, strict=True):
-        d = float(x) - float(y)
+        d = x - y
         q += d * d
     lim2 = limit * limit
     if q > lim2 * (1.0 + 1e-9):
@@ -134,13 +134,14 @@ def _segment_spans(p0: FloatArray, p1: FloatArray, poly: Polygon, lo: float, hi:
     m = p0.shape[0]
     out: list[list[tuple[float, float]]] = [[] for _ in range(m)]
     x0, y0, x1, y1 = poly.bounds
-    near = ~((np.maximum(p0[:, 0], p1[:, 0]) < x0) | (np.minimum(p0[:, 0], p1[:, 0]) > x1)
-             | (np.maximum(p0[:, 1], p1[:, 1]) < y0) | (np.minimum(p0[:, 1], p1[:, 1]) > y1))
     spans: dict[int, list[tuple[float, float]]] = {}
     lines: list[int] = []
-    for k in np.flatnonzero(near).tolist():
-        if _within(p1[k, :2], p0[k, :2], 1e-12, True):  # no 2D extent: inside or not
-            spans[k] = [(0.0, 1.0)] if poly.contains(shapely.Point(p0[k, 0], p0[k, 1])) else []
+    for k, (a, b) in enumerate(zip(p0.tolist(), p1.tolist(), strict=True)):
+        if (max(a[0], b[0]) < x0 or min(a[0], b[0]) > x1
+                or max(a[1], b[1]) < y0 or min(a[1], b[1]) > y1):
+            continue  # the segment's box misses the footprint's
+        if _within(b[:2], a[:2], 1e-12, True):  # no 2D extent: inside or not
+            spans[k] = [(0.0, 1.0)] if poly.contains(shapely.Point(a[0], a[1])) else []
         else:
             lines.append(k)
             spans[k] = []

@@ -456,10 +456,9 @@ def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int
     sub = [knots[i] for i in idx]
     if len(sub) < 2:
         return {}
-    p = np.array([k.waypoint.enu for k in sub], dtype=float)
-    caps = np.array([k.leg_limit for k in sub[:-1]])
-    rest = np.array([k.rest for k in sub])
-    knot_caps, turn = corner_limits(p, rest, caps, max_acceleration)
-    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    prof = profile(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
-    return {i: float(u) for i, u in zip(idx, prof.speed, strict=True)}
+    caps = [float(k.leg_limit) for k in sub[:-1]]
+    length, knot_caps, turn = corner_speeds(
+        arrays(sub)[0], [k.rest for k in sub], caps, max_acceleration
+    )
+    prof = profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
+    return dict(zip(idx, prof.speed.tolist(), strict=True))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
+from functools import cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,12 +43,7 @@ def slot_positions(
     """
     d = np.asarray(depot, dtype=float)
     r = int(np.ceil(np.sqrt(count))) + rings
-    ix, iy = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
-    off = np.c_[ix.ravel(), iy.ravel()].astype(float) * spacing
-    dist = np.round(np.hypot(off[:, 0], off[:, 1]), 9)
-    bearing = np.mod(np.arctan2(off[:, 1], off[:, 0]), 2 * np.pi)
-    order = np.lexsort((np.round(bearing, 12), dist))
-    xy = d[:2] + off[order]
+    xy = d[:2] + _lattice(r, float(spacing))
     n = xy.shape[0]
     ground = np.c_[xy, np.zeros(n)]
     air = np.c_[xy, np.full(n, d[2])]
@@ -74,6 +70,27 @@ def slot_positions(
             f"{r * spacing:g} m of the depot, {count} needed"
         )
     return found[: count + extra]
+
+
+@cache
+def _lattice(r: int, spacing: float) -> FloatArray:
+    """Offsets (m) of the square lattice of half-width ``r`` pitches, nearest first (then
+    by bearing, counter-clockwise from east); read-only, shared by every plan."""
+    ix, iy = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
+    off = np.c_[ix.ravel(), iy.ravel()].astype(float) * spacing
+    dist = np.round(np.hypot(off[:, 0], off[:, 1]), 9)
+    bearing = np.mod(np.arctan2(off[:, 1], off[:, 0]), 2 * np.pi)
+    out = off[np.lexsort((np.round(bearing, 12), dist))]
+    out.flags.writeable = False
+    return out
+
+
+@cache
+def _permutations(k: int, m: int) -> NDArray[np.intp]:
+    """Every ordered choice of ``m`` of ``k`` slots, one per row (read-only)."""
+    out = np.array(list(itertools.permutations(range(k), m)), dtype=np.intp).reshape(-1, m)
+    out.flags.writeable = False
+    return out
 
 
 def _legs_from(
@@ -175,12 +192,12 @@ def _total(sigma: NDArray[np.intp], base: FloatArray, mutual: FloatArray) -> flo
 def _exhaustive(base: FloatArray, mutual: FloatArray) -> NDArray[np.intp]:
     """The best assignment of m UAVs to k slots by enumeration (small fleets)."""
     m, k = base.shape
-    perms = np.array(list(itertools.permutations(range(k), m)), dtype=np.intp).reshape(-1, m)
+    perms = _permutations(k, m)
     cost = base[np.arange(m)[None, :], perms].sum(axis=1)
     for a in range(m):
         for b in range(a + 1, m):
             cost = cost + mutual[a, perms[:, a], b, perms[:, b]]
-    return np.asarray(perms[int(np.argmin(cost))])
+    return perms[int(np.argmin(cost))].copy()
 
 
 def _local_search(sigma: NDArray[np.intp], base: FloatArray, mutual: FloatArray

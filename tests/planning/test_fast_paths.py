@@ -1,0 +1,167 @@
+"""The fast paths of the trajectory, slot and timing stages give exactly what the plain
+computations give (bit for bit: plans must not change when the code gets faster)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Polygon, box
+
+from gcsplan.planning.deconflict import _evaluate
+from gcsplan.planning.knots import Knot, knot_arrays
+from gcsplan.planning.legs import RawWaypoint, _zone_crossings
+from gcsplan.planning.minsnap import solve_min_snap
+from gcsplan.planning.model import Trajectory, Waypoint
+from gcsplan.planning.obstacles import ObstacleField
+from gcsplan.planning.retime import arrays
+from gcsplan.planning.slots import slot_positions
+from gcsplan.planning.speed_profile import Profile, corner_limits, corner_speeds, numpy_sum, profile
+
+SEEDS = range(12)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_numpy_sum_matches_numpy_bit_for_bit(seed: int) -> None:
+    """numpy_sum repeats np.sum's pairwise order exactly, below, at and above 8 and 128 values."""
+    rng = np.random.default_rng(seed)
+    for n in (0, 1, 5, 7, 8, 9, 15, 16, 17, 127, 128, 129, 255, 300, 1000):
+        x = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, n)
+        assert numpy_sum(x.tolist()) == float(np.sum(x))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_profile_times_match_the_array_formulas(seed: int) -> None:
+    """The leg times a profile carries, and its padded duration, equal the numpy formulas."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 40))
+    length = rng.uniform(0.0, 60.0, n)
+    caps = rng.uniform(1.0, 10.0, n)
+    knot_caps = rng.uniform(0.0, 10.0, n + 1) * (rng.random(n + 1) < 0.7)
+    turn = rng.uniform(0.0, 0.4, n + 1) * (rng.random(n + 1) < 0.5)
+    prof = profile(length, caps, knot_caps, float(rng.uniform(0.3, 3.0)), turn)
+    plain = Profile(*(getattr(prof, f) for f in (
+        "speed", "zone", "cruise", "d_in", "d_cruise", "d_out", "t_in", "t_cruise", "t_out",
+        "accel",
+    )))  # no leg times given: computed from the arrays
+    assert plain.leg_times.tobytes() == prof.leg_times.tobytes()
+    floor = float(rng.uniform(0.0, 0.5))
+    assert prof.padded_duration(floor) == float(np.sum(np.maximum(plain.leg_times, floor)))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_corner_speeds_match_corner_limits(seed: int) -> None:
+    """corner_speeds gives corner_limits' caps and zones as floats, and the leg lengths."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 30))
+    pts = rng.uniform(-50.0, 50.0, (n + 1, 3))
+    if n > 2:
+        pts[2] = pts[1] + 0.5 * (pts[1] - pts[0])  # a straight-through knot
+    rest = rng.random(n + 1) < 0.3
+    caps = rng.uniform(1.0, 9.0, n)
+    length, knot_caps, turn = corner_speeds(pts, rest, caps, 2.0)
+    ref_caps, ref_turn = corner_limits(pts, rest, caps, 2.0)
+    assert np.array(knot_caps).tobytes() == ref_caps.tobytes()
+    assert np.array(turn).tobytes() == ref_turn.tobytes()
+    assert length == np.linalg.norm(np.diff(pts, axis=0), axis=1).tolist()
+
+
+def _knots(rng: np.random.Generator, n: int) -> list[Knot]:
+    t = np.cumsum(rng.uniform(0.5, 3.0, n))
+    out = []
+    for i in range(n):
+        hold = float(rng.uniform(0, 2)) if rng.random() < 0.3 else 0.0
+        w = Waypoint("corner", tuple(rng.uniform(-99, 99, 3).tolist()), float(t[i]),
+                     float(t[i]) + hold)
+        out.append(Knot(w, bool(rng.random() < 0.3), False, 5.0))
+    return out
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_knot_arrays_fast_path_matches(seed: int) -> None:
+    """retime.arrays gives knots.knot_arrays' positions and times, same shapes and bits."""
+    knots = _knots(np.random.default_rng(seed), 1 + seed * 7)
+    for a, b in zip(arrays(knots), knot_arrays(knots), strict=True):
+        assert a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_clock_positions_match_evaluate_past_the_landing(seed: int) -> None:
+    """Positions on a clock that runs past the landing equal Trajectory.evaluate everywhere."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    tau = rng.uniform(0.5, 4.0, n)
+    pts = rng.uniform(-50, 50, (n + 1, 3))
+    coef = solve_min_snap(tau, pts, rng.random(n + 1) < 0.4).copy()
+    tr = Trajectory(start_time=float(rng.uniform(0, 5)), segment_times=tau, coefficients=coef)
+    for end in (tr.end_time - 1.0, tr.end_time, tr.end_time + 0.05, tr.end_time + 30.0):
+        t = np.arange(0.0, end, 0.1)
+        assert _evaluate(tr, t).tobytes() == tr.evaluate(t).tobytes()
+
+
+def _spans_one_by_one(wps, poly, lo, hi, use_z):  # type: ignore[no-untyped-def]
+    """Reference: every segment met with the footprint on its own (LineString.intersection)."""
+    out = []
+    for k in range(len(wps) - 1):
+        p0, p1 = np.asarray(wps[k].pos), np.asarray(wps[k + 1].pos)
+        if np.linalg.norm(p1[:2] - p0[:2]) <= 1e-12:
+            spans = [(0.0, 1.0)] if poly.contains(shapely.Point(p0[0], p0[1])) else []
+        else:
+            seg = LineString([tuple(p0[:2]), tuple(p1[:2])])
+            spans = []
+            inter = seg.intersection(poly)
+            for g in getattr(inter, "geoms", [inter]):
+                if g.is_empty or g.length <= 1e-9:
+                    continue
+                c = np.asarray(g.coords)
+                t = [seg.project(shapely.Point(*xy)) / seg.length for xy in (c[0], c[-1])]
+                spans.append((min(t), max(t)))
+        if use_z and spans:
+            dz = p1[2] - p0[2]
+            if abs(dz) < 1e-12:
+                spans = spans if lo < p0[2] < hi else []
+            else:
+                a, b = (lo - p0[2]) / dz, (hi - p0[2]) / dz
+                za, zb = max(0.0, min(a, b)), min(1.0, max(a, b))
+                spans = [(max(s, za), min(e, zb)) for s, e in spans]
+        out += [(k, s, e) for s, e in sorted(sp for sp in spans if sp[1] - sp[0] > 1e-9)]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_zone_crossings_match_one_segment_at_a_time(seed: int) -> None:
+    """The vectorised zone crossing gives the spans of a segment-by-segment intersection."""
+    rng = np.random.default_rng(seed)
+    if seed % 3 == 0:  # a footprint with a hole, vertices on a 10 m grid
+        poly = Polygon([(-10, -10), (10, -10), (10, 10), (-10, 10)],
+                       [[(-3, -3), (3, -3), (3, 3), (-3, 3)]])
+    else:
+        poly = box(*np.sort(rng.uniform(-15, 15, (2, 2)), axis=0).ravel())
+    n = int(rng.integers(1, 12))
+    pts = rng.uniform(-25, 25, (n + 1, 3))
+    if seed % 2:
+        pts[:, :2] = np.round(pts[:, :2] / 10.0) * 10.0  # along edges and through corners
+    if n > 1:
+        pts[1, :2] = pts[0, :2]  # a vertical leg
+    wps = [RawWaypoint("corner", tuple(p.tolist())) for p in pts]
+    lo, hi = (2.0, 18.0) if seed % 4 else (-np.inf, np.inf)
+    for use_z in (False, True):
+        assert _zone_crossings(wps, 0, n, poly, lo, hi, use_z) == _spans_one_by_one(
+            wps, poly, lo, hi, use_z
+        )
+
+
+@pytest.mark.parametrize(("count", "extra"), [(1, 0), (3, 8), (12, 5), (40, 8)])
+def test_slot_search_stops_early_with_the_same_slots(
+    scenario_factory, count: int, extra: int
+) -> None:
+    """Slots found by testing the nearest lattice points first equal testing the whole lattice."""
+    sc = scenario_factory(  # buildings next to the depot block part of the lattice
+        [(100.0, 0.0, 20.0)],
+        buildings=[(4.0, -12.0, 14.0, 12.0, 60.0), (-30.0, 6.0, -8.0, 9.0, 40.0)],
+    )
+    field = ObstacleField.from_scenario(sc)
+    depot = np.asarray(sc.depot.position, dtype=float)
+    got = slot_positions(depot, count, 5.0, field, extra=extra)
+    every = slot_positions(depot, count, 5.0, field, extra=10**6)  # nothing left untested
+    assert got.tobytes() == every[: count + extra].tobytes()

@@ -186,17 +186,33 @@ def assemble(
     change_cmd = int(MavCmd.DO_CHANGE_SPEED)
     ground_speed = float(SpeedType.GROUND_SPEED)
     seq_at: dict[int, tuple[int, int | None]] = {}
+    min_hold = params.min_hold
+    # The per-leg items go straight into the builder's lists (this loop makes most items).
+    items, b_arr, b_dep, b_labels, b_enu = b.items, b.arr, b.dep, b.labels, b.enu
+    make, nan3, tags = MissionItem.of, _Builder._NAN3, pts.tags
     for k in range(2, n - 1):
-        b.add(
-            mission_frame,
-            change_cmd,
-            (ground_speed, speed_w[k], -1.0, 0.0),
-            (0, 0, 0.0),
-            dep_l[k - 1],
-            dep_l[k - 1],
-            "speed",
+        seq, t = len(items), dep_l[k - 1]
+        items.append(
+            make(
+                seq,
+                mission_frame,
+                change_cmd,
+                int(seq == 0),
+                1,
+                ground_speed,
+                speed_w[k],
+                -1.0,
+                0.0,
+                0,
+                0,
+                0.0,
+            )
         )
-        label = _label(pts.tags[k])
+        b_arr.append(t)
+        b_dep.append(t)
+        b_labels.append("speed")
+        b_enu.append(nan3)
+        label = _label(tags[k]) if tags[k] else ""
         accept = radius_l[k]
         if stop[k]:
             # A stop's sphere never reaches back past half its leg (a vehicle resting at the
@@ -222,8 +238,29 @@ def assemble(
             seq_at[k] = (seq, dseq)
         else:
             hold = dep_l[k] - arr_l[k]
-            hold = hold if hold >= params.min_hold else 0.0
-            seq_at[k] = (waypoint(k, hold, accept, arr_l[k], arr_l[k] + hold, label), None)
+            hold = hold if hold >= min_hold else 0.0
+            seq, t = len(items), arr_l[k]
+            items.append(
+                make(
+                    seq,
+                    nav_frame,
+                    wp_cmd,
+                    int(seq == 0),
+                    1,
+                    wire_float(hold),
+                    wire_float(accept),
+                    0.0,
+                    yaw,
+                    x_l[k],
+                    y_l[k],
+                    z_l[k],
+                )
+            )
+            b_arr.append(t)
+            b_dep.append(t + hold)
+            b_labels.append(label)
+            b_enu.append(p_l[k])
+            seq_at[k] = (seq, None)
     b.add(
         nav_frame,
         int(MavCmd.NAV_LAND),

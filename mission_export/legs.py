@@ -91,7 +91,10 @@ def split_legs(
         p = trajectory.evaluate(t)
         ends = np.cumsum(counts)
         starts = ends - counts
-        step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
+        # The step norms as norm(diff(p), axis=1) adds the squares, (x + y) + z, by columns.
+        dx, dy, dz = (np.diff(c) for c in cols)
+        step = np.sqrt((dx * dx + dy * dy) + dz * dz)
         step[ends[:-1] - 1] = 0.0  # between two spans: not a sample step
         gaps = np.maximum.reduceat(np.r_[step, 0.0], starts)
         if np.all(gaps <= spacing * 1.0001):
@@ -100,7 +103,7 @@ def split_legs(
         counts = counts.astype(int)
     limit = tolerance - 0.5 * float(gaps.max(initial=0.0))
     keep = np.unique(np.r_[starts, ends - 1])
-    cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
+    size = len(p) + 1
     # First on every 8th sample (cheap rounds while chords are long), then on all of them.
     for stride in (8, 1):
         active = np.arange(0, len(p), stride)
@@ -110,9 +113,9 @@ def split_legs(
                 break
             # Only the chords just split can still be too far: recheck their samples only.
             c = np.searchsorted(keep, worst, side="right") - 1
-            marks = np.zeros(len(p) + 1, dtype=np.int64)
-            np.add.at(marks, keep[c], 1)
-            np.add.at(marks, keep[c + 1] + 1, -1)
+            marks = np.bincount(keep[c], minlength=size) - np.bincount(
+                keep[c + 1] + 1, minlength=size
+            )
             inside = np.cumsum(marks[:-1]) > 0
             active = active[inside[active]]
             keep = np.union1d(keep, worst)
@@ -178,13 +181,17 @@ def _violations(
     """
     px, py, pz = cols
     seg = np.clip(np.searchsorted(keep, idx, side="right") - 1, 0, len(keep) - 2)
-    ia, ib = keep[seg], keep[seg + 1]
-    ax, ay, az = px[ia], py[ia], pz[ia]
-    abx, aby, abz = px[ib] - ax, py[ib] - ay, pz[ib] - az
-    qx, qy, qz = px[idx], py[idx], pz[idx]
-    den = (abx * abx + abz * abz) + aby * aby
+    # Per chord first (far fewer than samples), then gathered per sample.
+    ia, ib = keep[:-1], keep[1:]
+    cax, cay, caz = px[ia], py[ia], pz[ia]
+    cbx, cby, cbz = px[ib] - cax, py[ib] - cay, pz[ib] - caz
+    cden = (cbx * cbx + cbz * cbz) + cby * cby
+    cden = np.where(cden > 0, cden, 1.0)
+    ax, ay, az = cax.take(seg), cay.take(seg), caz.take(seg)
+    abx, aby, abz = cbx.take(seg), cby.take(seg), cbz.take(seg)
+    qx, qy, qz = px.take(idx), py.take(idx), pz.take(idx)
     dot = ((qx - ax) * abx + (qz - az) * abz) + (qy - ay) * aby
-    s = np.clip(dot / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    s = np.clip(dot / cden.take(seg), 0.0, 1.0)
     dx, dy, dz = qx - (ax + s * abx), qy - (ay + s * aby), qz - (az + s * abz)
     d = np.sqrt((dx * dx + dy * dy) + dz * dz)
     bad = np.flatnonzero(d > limit)

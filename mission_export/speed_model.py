@@ -19,6 +19,7 @@ accelerates as modelled reproduces every planned arrival time.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 __all__ = [
     "capped_leg_time",
@@ -146,40 +147,14 @@ def solve_leg(
     if math.isinf(a) or a <= 0.0:
         return mean, None
     finite = e != math.inf
-    uu = u * u
-    ad = a * d
-    at = a * tt
-    # Quadratics v^2 + qb v + qc = 0, one per shape of the profile (every root is checked):
-    # no braking, v >= u: v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0;
-    # no braking, v < u:  v^2 + 2 (aT - u) v + (u^2 - 2 a d) = 0;
-    # braking to e, v >= u: v^2 - (u + e + aT) v + (a d + (u^2 + e^2) / 2) = 0.
-    candidates: list[float] = []
-    quadratics = [(-2.0 * (u + at), uu + 2.0 * ad), (2.0 * (at - u), uu - 2.0 * ad)]
-    if finite:
-        quadratics.append((-(u + e + at), ad + 0.5 * (uu + e * e)))
-        # Braking to e after slowing from u to v < u: linear, T = (u - e)/a + (d - (u^2 -
-        # e^2) / (2a)) / v.
-        den = tt - (u - e) / a
-        if den > 0.0:
-            candidates.append((d - (uu - e * e) / (2.0 * a)) / den)
-    for qb, qc in quadratics:
-        disc = qb * qb - 4.0 * qc
-        if disc >= 0.0:
-            root = math.sqrt(disc)
-            candidates.append(0.5 * (-qb - root))
-            candidates.append(0.5 * (-qb + root))
-    # Legs too short for the profile to complete: the time no longer depends on the command
-    # beyond the speed actually reached, which is then the natural command.
-    candidates.append(math.sqrt(uu + 2.0 * ad))
-    candidates.append(math.sqrt(max(uu - 2.0 * ad, 0.0)))
-    if finite:
-        candidates.append(math.sqrt(max(0.5 * (2.0 * ad + uu + e * e), 0.0)))
     best = mean
     best_tw: tuple[float, float] | None = None
     err = math.inf
     scale = tt if tt > 1.0 else 1.0
     enough = 1e-9 * scale
-    for v in candidates:  # the likely shapes first: most legs stop at the first or second
+    # The likely shapes first: most legs stop at the first or second candidate, so the
+    # candidates are made one at a time, as they are tried.
+    for v in _candidates(d, tt, u, a, e, finite):
         if not (0.0 < v < math.inf):
             continue
         tw = capped_leg_time(d, u, v, a, e)
@@ -191,3 +166,46 @@ def solve_leg(
     if err > 1e-6 * scale:
         return mean, None
     return best, best_tw
+
+
+def _candidates(d: float, tt: float, u: float, a: float, e: float, finite: bool) -> Iterator[float]:
+    """The commanded speeds :func:`solve_leg` tries, in its order (roots may be invalid)."""
+    uu = u * u
+    ad = a * d
+    at = a * tt
+    # Braking to e after slowing from u to v < u: linear, T = (u - e)/a + (d - (u^2 -
+    # e^2) / (2a)) / v.
+    if finite:
+        den = tt - (u - e) / a
+        if den > 0.0:
+            yield (d - (uu - e * e) / (2.0 * a)) / den
+    # Quadratics v^2 + qb v + qc = 0, one per shape of the profile (every root is checked):
+    # no braking, v >= u: v^2 - 2 (u + aT) v + (u^2 + 2 a d) = 0;
+    # no braking, v < u:  v^2 + 2 (aT - u) v + (u^2 - 2 a d) = 0;
+    # braking to e, v >= u: v^2 - (u + e + aT) v + (a d + (u^2 + e^2) / 2) = 0.
+    # (Unrolled: this runs for every leg of every UAV.)
+    qb, qc = -2.0 * (u + at), uu + 2.0 * ad
+    disc = qb * qb - 4.0 * qc
+    if disc >= 0.0:
+        root = math.sqrt(disc)
+        yield 0.5 * (-qb - root)
+        yield 0.5 * (-qb + root)
+    qb, qc = 2.0 * (at - u), uu - 2.0 * ad
+    disc = qb * qb - 4.0 * qc
+    if disc >= 0.0:
+        root = math.sqrt(disc)
+        yield 0.5 * (-qb - root)
+        yield 0.5 * (-qb + root)
+    if finite:
+        qb, qc = -(u + e + at), ad + 0.5 * (uu + e * e)
+        disc = qb * qb - 4.0 * qc
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            yield 0.5 * (-qb - root)
+            yield 0.5 * (-qb + root)
+    # Legs too short for the profile to complete: the time no longer depends on the command
+    # beyond the speed actually reached, which is then the natural command.
+    yield math.sqrt(uu + 2.0 * ad)
+    yield math.sqrt(max(uu - 2.0 * ad, 0.0))
+    if finite:
+        yield math.sqrt(max(0.5 * (2.0 * ad + uu + e * e), 0.0))

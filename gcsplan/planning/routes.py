@@ -310,6 +310,7 @@ class Routes:
         self._leg_state = -1
         self._bearing: dict[int, float | None] = {}
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None
+        self._bear_list: tuple[Any, list[tuple[int, tuple[float, float]]]] | None = None
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
         self._events: dict[tuple[int, ...], tuple[str, ...]] = {}
         self._edge_dist: dict[Any, Any] = {}
@@ -525,8 +526,14 @@ class Routes:
 
     def _route_bearing_list(self) -> list[tuple[int, tuple[float, float]]]:
         """(UAV, (out, in) bearings) of every route that has depot bearings."""
-        out_b, in_b, live = self._route_bearings()
-        return [(g, (float(out_b[g]), float(in_b[g]))) for g in np.flatnonzero(live).tolist()]
+        cache = self._route_bearings()
+        hit = self._bear_list
+        if hit is not None and hit[0] is cache:
+            return hit[1]
+        out_b, in_b, live = cache
+        rows = [(g, (float(out_b[g]), float(in_b[g]))) for g in np.flatnonzero(live).tolist()]
+        self._bear_list = (cache, rows)
+        return rows
 
     def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
         """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
@@ -729,37 +736,61 @@ class Routes:
 
     def target_edge_distances(self, targets: Sequence[int], edges: Sequence[tuple[int, int]]
                               ) -> FloatArray:
-        """(T, E) distances from target points to edge polylines, cached per edge."""
+        """(T, E) distances from target points to edge polylines, cached per edge (one
+        growing matrix, one column per edge, read back with one indexing call)."""
         cache = self._edge_dist
         t = np.asarray(targets, dtype=np.intp)
-        if cache.get("_targets") is None or not np.array_equal(cache["_targets"], t):
+        known = cache.get("_targets")
+        if known is None or not np.array_equal(known, t):
             cache.clear()
             cache["_targets"] = t
-        missing = [e for e in edges if e not in cache]
+            cache["_cols"] = {}
+            cache["_mat"] = np.zeros((t.size, 16))
+        cols: dict[tuple[int, int], int] = cache["_cols"]
+        missing = [e for e in dict.fromkeys(edges) if e not in cols]
         if missing:
             d = self.distances_to_edges(self.table.points[t], missing)
+            mat = cache["_mat"]
+            n = len(cols)
+            if n + len(missing) > mat.shape[1]:
+                grown = np.zeros((t.size, 2 * (n + len(missing))))
+                grown[:, :n] = mat[:, :n]
+                mat = cache["_mat"] = grown
+            mat[:, n : n + len(missing)] = d
             for k, e in enumerate(missing):
-                cache[e] = d[:, k]
+                cols[e] = n + k
         if not edges:
             return np.zeros((t.size, 0))
-        return np.stack([cache[e] for e in edges], axis=1)
+        return np.asarray(cache["_mat"][:, [cols[e] for e in edges]])
 
 
 def _point_polyline_distances(pts: FloatArray, polys: Sequence[FloatArray]) -> FloatArray:
-    sizes = np.array([p.shape[0] for p in polys], dtype=np.intp)
-    legs = np.maximum(sizes - 1, 1)  # a single point is one zero-length segment
-    owner = np.repeat(np.arange(len(polys)), legs)
-    flat = np.concatenate(polys)
-    first = np.cumsum(sizes) - sizes  # row of each polyline's first point in ``flat``
-    i0 = np.repeat(first, legs) + (np.arange(owner.shape[0]) - np.repeat(np.cumsum(legs) - legs,
-                                                                         legs))
-    a0 = flat[i0]
-    a1 = flat[i0 + (sizes[owner] > 1)]
+    """(P, E) Euclidean distance (m) from points to polylines; a single-point polyline is one
+    zero-length segment. The segment ends are gathered by slicing (few array calls: the
+    inputs are small), the arithmetic is the same per segment whatever the batch."""
+    starts_l, ends_l, first, n_seg = [], [], [], 0
+    for p in polys:
+        first.append(n_seg)
+        if p.shape[0] > 1:
+            starts_l.append(p[:-1])
+            ends_l.append(p[1:])
+            n_seg += p.shape[0] - 1
+        else:
+            starts_l.append(p)
+            ends_l.append(p)
+            n_seg += 1
+    a0 = np.concatenate(starts_l) if len(starts_l) > 1 else starts_l[0]
+    a1 = np.concatenate(ends_l) if len(ends_l) > 1 else ends_l[0]
     d = a1 - a0
     dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
     rel = pts[:, None, :] - a0[None, :, :]
-    t = np.clip(np.einsum("pij,ij->pi", rel, d) / dd, 0.0, 1.0)
+    t = np.einsum("pij,ij->pi", rel, d) / dd
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
     near = a0[None] + t[..., None] * d[None]
-    dist = np.linalg.norm(pts[:, None, :] - near, axis=2)
-    starts = np.concatenate([[0], np.cumsum(np.bincount(owner))[:-1]])
-    return np.asarray(np.minimum.reduceat(dist, starts, axis=1))
+    gap = pts[:, None, :] - near
+    gap *= gap
+    dist = np.sqrt(np.add.reduce(gap, axis=2))  # np.linalg.norm(axis=2) exactly
+    if len(polys) == 1:
+        return np.asarray(np.minimum.reduce(dist, axis=1, keepdims=True))
+    return np.asarray(np.minimum.reduceat(dist, first, axis=1))

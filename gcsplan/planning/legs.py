@@ -61,8 +61,8 @@ class RawWaypoint:
 Leg = list[RawWaypoint]
 
 
-def _within(a: Sequence[float], b: Sequence[float], limit: float, inclusive: bool = False
-            ) -> bool:
+def _within(a: Sequence[float] | FloatArray, b: Sequence[float] | FloatArray, limit: float,
+            inclusive: bool = False) -> bool:
     """``np.linalg.norm(np.subtract(a, b)) < limit`` (``<=`` if ``inclusive``), deciding on
     plain floats where the answer is clear by far more than rounding (numpy is asked only
     near the limit)."""

@@ -62,7 +62,7 @@ TURN_FACTOR = 1.875**2
 
 
 def corner_limits(
-    points: FloatArray, rest: NDArray[np.bool_], caps: FloatArray, accel: float
+    points: ArrayLike, rest: ArrayLike, caps: ArrayLike, accel: float
 ) -> tuple[FloatArray, FloatArray]:
     """Speed cap at every knot, and how long its turning zone is per (m/s)^2 of speed.
 

@@ -43,7 +43,6 @@ from gcsplan.planning.plan_io import atomic_write_text
 from .items import MavCmd, MavFrame, MissionItem, MissionType, wire_float
 from .jsontext import RawJson, dumps, encode_value
 from .mission import FIRMWARE_TYPE, UavMission, home_item, upload_list
-from .numtext import json_floats
 
 __all__ = ["QgcPlan", "plan_document", "plan_text", "read_qgc_plan", "write_qgc_plan"]
 
@@ -122,12 +121,21 @@ def _jnum(v: float) -> str:
     return encode_value(v)  # ints, bools, float subclasses; refuses inf like json
 
 
-def _head(it: MissionItem, mission: bool, z: str) -> str:
-    """The altitude keys of an item with a position (empty for the others)."""
+def _item_text(it: MissionItem, lat: float, lon: float, jump: int) -> RawJson:
+    """``encode_value(_item_json(it, lat, lon, jump))``, rendered directly (no dict)."""
+    mission = it.frame == MavFrame.MISSION
+    x, y = (float(it.x), float(it.y)) if mission else (lat, lon)
+    z = _jnum(it.z)
+    head = ""
     if it.has_position and not mission:
         mode = _ALT_MODE.get(it.frame, 1)
-        return f'"AMSLAltAboveTerrain": null, "Altitude": {z}, "AltitudeMode": {mode}, '
-    return ""
+        head = f'"AMSLAltAboveTerrain": null, "Altitude": {z}, "AltitudeMode": {mode}, '
+    return RawJson(
+        f'{{{head}"autoContinue": {"true" if it.autocontinue else "false"}, '
+        f'"command": {int(it.command)}, "doJumpId": {jump}, "frame": {int(it.frame)}, '
+        f'"params": [{_jnum(it.param1)}, {_jnum(it.param2)}, {_jnum(it.param3)}, '
+        f'{_jnum(it.param4)}, {_jnum(x)}, {_jnum(y)}, {z}], "type": "SimpleItem"}}'
+    )
 
 
 def _degrees(items: tuple[MissionItem, ...]) -> tuple[list[float], list[float]]:
@@ -145,26 +153,10 @@ def _items_json(items: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
 
 
 def _items_text(items: tuple[MissionItem, ...]) -> list[RawJson]:
-    """``encode_value(_item_json(...))`` of every item, rendered directly (no dicts), the
-    numbers a column at a time (:func:`~mission_export.numtext.json_floats`)."""
     lat, lon = _degrees(items)
-    mission = [it.frame == MavFrame.MISSION for it in items]
-    xs = [float(it.x) if m else a for it, m, a in zip(items, mission, lat, strict=True)]
-    ys = [float(it.y) if m else b for it, m, b in zip(items, mission, lon, strict=True)]
-    p1, p2, p3, p4, z = (
-        json_floats([getattr(it, name) for it in items], _jnum)
-        for name in ("param1", "param2", "param3", "param4", "z")
-    )
-    x, y = json_floats(xs, _jnum), json_floats(ys, _jnum)
     return [
-        RawJson(
-            f'{{{_head(it, m, h)}"autoContinue": {"true" if it.autocontinue else "false"}, '
-            f'"command": {int(it.command)}, "doJumpId": {n}, "frame": {int(it.frame)}, '
-            f'"params": [{a}, {b}, {c}, {d}, {e}, {f}, {h}], "type": "SimpleItem"}}'
-        )
-        for n, (it, m, a, b, c, d, e, f, h) in enumerate(
-            zip(items, mission, p1, p2, p3, p4, x, y, z, strict=True), start=1
-        )
+        _item_text(it, a, b, n)
+        for n, (it, a, b) in enumerate(zip(items, lat, lon, strict=True), start=1)
     ]
 
 

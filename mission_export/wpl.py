@@ -30,7 +30,6 @@ from gcsplan.planning.plan_io import atomic_write_text
 
 from .items import MavFrame, MissionItem, wire_float
 from .mission import UavMission, upload_list
-from .numtext import formatted
 
 __all__ = ["HEADER", "read_wpl", "upload_items", "wpl_rows", "wpl_text", "write_wpl"]
 
@@ -58,28 +57,19 @@ def wpl_rows(mission: UavMission) -> tuple[MissionItem, ...]:
 
 
 def wpl_text(rows: Sequence[MissionItem]) -> str:
-    """The file text of rows (row 0 must be home); seq and current come from the row position.
-
-    Formatted a column at a time (:mod:`mission_export.numtext`): the text of :func:`_g` and
-    ``f"{lat:.8f}"`` for every value.
-    """
+    """The file text of rows (row 0 must be home); seq and current come from the row position."""
     lat = np.asarray(e7_to_deg(np.array([it.x for it in rows], dtype=np.int64))).tolist()
     lon = np.asarray(e7_to_deg(np.array([it.y for it in rows], dtype=np.int64))).tolist()
-    glob = [it.frame in _GLOBAL_FRAMES for it in rows]
-    la = formatted([v for v, g in zip(lat, glob, strict=True) if g], ".8f", "nan")
-    lo = formatted([v for v, g in zip(lon, glob, strict=True) if g], ".8f", "nan")
-    geo = iter([f"{a}\t{b}" for a, b in zip(la, lo, strict=True)])
-    pos = [next(geo) if g else f"{it.x}\t{it.y}" for it, g in zip(rows, glob, strict=True)]
-    p1, p2, p3, p4, z = (
-        formatted([getattr(it, name) for it in rows], ".9g", "NaN")
-        for name in ("param1", "param2", "param3", "param4", "z")
-    )
     out = [HEADER]
-    out += [
-        f"{n}\t{int(n == 0)}\t{it.frame}\t{it.command}\t{a}\t{b}\t{c}\t{d}"
-        f"\t{q}\t{h}\t{it.autocontinue}"
-        for n, (it, a, b, c, d, q, h) in enumerate(zip(rows, p1, p2, p3, p4, pos, z, strict=True))
-    ]
+    for n, (it, la, lo) in enumerate(zip(rows, lat, lon, strict=True)):
+        if it.frame in _GLOBAL_FRAMES:
+            pos = f"{la:.8f}\t{lo:.8f}"
+        else:
+            pos = f"{it.x}\t{it.y}"
+        out.append(
+            f"{n}\t{int(n == 0)}\t{it.frame}\t{it.command}\t{_g(it.param1)}\t{_g(it.param2)}"
+            f"\t{_g(it.param3)}\t{_g(it.param4)}\t{pos}\t{_g(it.z)}\t{it.autocontinue}"
+        )
     return "\n".join(out) + "\n"
 
 

@@ -15,7 +15,6 @@ from gcsplan.planning.model import Trajectory
 from mission_export.items import MavCmd, MavFrame, MissionItem, wire_float, wire_floats
 from mission_export.jsontext import RawJson, dumps, encode_value
 from mission_export.legs import linspaces
-from mission_export.numtext import formatted, json_floats
 from mission_export.qgc_plan import plan_document, plan_text
 from mission_export.sampling import SamplingParams, fleet_missions
 from mission_export.speed_model import (
@@ -223,43 +222,3 @@ def test_trajectory_evaluate_sums_terms_in_its_documented_order(seed):
                     for q in range(j, degree + 1):
                         lanes[(q - j) % 2] = lanes[(q - j) % 2] + terms[q][a]
                     assert got[i, a] == 0.0 + (lanes[0] + lanes[1])
-
-
-def _with_repeats(rng: np.random.Generator, n: int) -> list[object]:
-    """Edge floats, many of them repeated (and zeros of both signs in every order)."""
-    vals = _edge_floats(rng, n)
-    vals += [vals[i] for i in rng.integers(0, len(vals), n)] + [-0.0, 0.0, -0.0]
-    order = rng.permutation(len(vals))
-    return [vals[i] for i in order]
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_json_floats_is_per_value_repr(seed):
-    """json_floats gives float.__repr__ per value, the fallback for NaN and non-floats."""
-    rng = np.random.default_rng(seed)
-    vals = _with_repeats(rng, 3000)
-    fallback = encode_value if seed % 2 else (lambda v: "null" if v != v else encode_value(v))
-    finite = [v for v in vals if v == v]
-    assert json_floats(finite, fallback) == [float.__repr__(v) for v in finite]
-    if seed % 2:  # NaN is refused as json refuses it
-        with pytest.raises(ValueError):
-            json_floats(vals, fallback)
-    else:
-        assert json_floats(vals, fallback) == [fallback(v) for v in vals]
-    mixed = [*finite[:50], 3, True, np.float64(2.5), None]
-    assert json_floats(mixed, encode_value) == [encode_value(v) for v in mixed]
-    assert json_floats([], encode_value) == []
-
-
-@pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize("spec", [".9g", ".8f"])
-def test_formatted_is_per_value_format(seed, spec):
-    """formatted gives format(v, spec) per value and the NaN text for NaN of either sign."""
-    rng = np.random.default_rng(seed)
-    vals = [*_with_repeats(rng, 3000), -math.nan]
-    ref = ["NaN" if math.isnan(v) else format(v, spec) for v in vals]
-    assert formatted(vals, spec, "NaN") == ref
-    mixed = [*vals[:40], 7, -3, np.float32(0.1)]
-    assert formatted(mixed, spec, "NaN") == [
-        "NaN" if math.isnan(v) else format(v, spec) for v in mixed
-    ]

@@ -109,6 +109,7 @@ class EdgeTable:
         self._dist_rows: dict[int, FloatArray] = {}  # their distances, for the current graph
         self._point_edges: list[EdgeSet] = []
         self._cache: dict[tuple[int, int], FloatArray] = {}
+        self._row_cache: dict[tuple[int, int], list[list[float]]] = {}
         self._searches: tuple[tuple[int, int], dict[bytes, dict[int, int]]] | None = None
         self._xy_cache: FloatArray | None = None
         self._xy_rows: list[list[float]] | None = None
@@ -130,9 +131,29 @@ class EdgeTable:
         a, b = (i, j) if i < j else (j, i)
         poly = self._cache.get((a, b))
         if poly is None:
-            poly = self._build(a, b)
-            self._cache[(a, b)] = poly
+            poly = self._cache[(a, b)] = np.array(self._rows(a, b))
         return poly if i < j else poly[::-1]
+
+    def paths(self, keys: Sequence[tuple[int, int]]) -> tuple[FloatArray, list[int]]:
+        """The polylines of many point pairs end to end, (sum K, 3) ENU m, and their
+        sizes: ``path(i, j)`` for each ``(i, j)`` of ``keys`` in turn. Polylines not yet
+        built are converted to arrays together."""
+        cache = self._cache
+        missing: dict[tuple[int, int], None] = {}
+        for i, j in keys:
+            if i != j:
+                low = (i, j) if i < j else (j, i)
+                if low not in cache:
+                    missing[low] = None
+        if len(missing) > 1:
+            built = [self._rows(a, b) for a, b in missing]
+            flat = np.array([row for rows in built for row in rows])
+            lo = 0
+            for key, rows in zip(missing, built, strict=True):
+                cache[key] = flat[lo : lo + len(rows)]
+                lo += len(rows)
+        parts = [self.path(i, j) for i, j in keys]
+        return np.concatenate(parts), [p.shape[0] for p in parts]
 
     def add_points(
         self,
@@ -500,6 +521,7 @@ class EdgeTable:
             for a, b in zip(*np.nonzero(np.triu(better, 1)), strict=True):
                 self._recipe[(int(a), int(b))] = (_VIA, int(k), -1)
                 self._cache.pop((int(a), int(b)), None)
+                self._row_cache.pop((int(a), int(b)), None)
 
     def _close_few(self, new: IntArray, same: BoolArray) -> None:
         """:meth:`_close` for a few new points: the same updates, computed only in the rows
@@ -526,20 +548,38 @@ class EdgeTable:
             for a, b in pairs:
                 self._recipe[(a, b)] = (_VIA, k, -1)
                 self._cache.pop((a, b), None)
+                self._row_cache.pop((a, b), None)
 
     # ------------------------------------------------------------------ polylines
-    def _build(self, a: int, b: int) -> FloatArray:
+    def _rows(self, a: int, b: int) -> list[list[float]]:
+        """The polyline of pair ``a < b`` as rows of floats (kept: a path between two
+        points never changes once built, see :meth:`_close`)."""
+        rows = self._row_cache.get((a, b))
+        if rows is None:
+            rows = self._row_cache[(a, b)] = self._build(a, b)
+        return rows
+
+    def _rows_from(self, i: int, j: int) -> list[list[float]]:
+        """The rows of the polyline from ``i`` to ``j`` (either order)."""
+        if i == j:
+            return [self.points[i].tolist()]
+        return self._rows(i, j) if i < j else self._rows(j, i)[::-1]
+
+    def _build(self, a: int, b: int) -> list[list[float]]:
         """The polyline of pair ``a < b`` from its recipe, built in plain floats (it is short)
         with exactly the arithmetic of the array version: a gradient path's altitude is
         ``za + (zb - za) * s / s_total`` with ``s`` the running sum of ``np.hypot`` legs."""
         method, g, src = self._recipe[(a, b)]
         if not math.isfinite(float(self.lengths[a, b])):
             raise ValueError(f"no path between points {a} and {b}")
+        n = self.points.shape[0]
+        pts = self._rows_cache
+        if pts is None or len(pts) != n:
+            pts = self._rows_cache = self.points.tolist()
         if method == _DIRECT:
-            return self.points[[a, b]]
+            return [pts[a], pts[b]]
         if method == _VIA:
-            first, second = self.path(a, g), self.path(g, b)
-            return np.array(_dedupe_rows(first.tolist() + second[1:].tolist()))
+            return _dedupe_rows(self._rows_from(a, g) + self._rows_from(g, b)[1:])
         dst = b if src == a else a
         c = self.vis.n_corners
         row = self._pred_lists.get(g)
@@ -554,31 +594,28 @@ class EdgeTable:
             nodes.append(node)
         nodes.reverse()
         xy_all = self._xy_rows
-        if xy_all is None or len(xy_all) != c + len(self):
+        if xy_all is None or len(xy_all) != c + n:
             xy_all = self._xy_rows = self._nodes_xy().tolist()
-        pts = self._rows_cache
-        if pts is None or len(pts) != len(self):
-            pts = self._rows_cache = self.points.tolist()
-        xy = [xy_all[n] for n in nodes]
+        xy = [xy_all[k] for k in nodes]
         ps, pd = pts[src], pts[dst]
         za, zb = ps[2], pd[2]
         if method == _GRADIENT:
-            step = np.diff(np.array(xy), axis=0)
-            legs = np.hypot(step[:, 0], step[:, 1]).tolist()
+            # plan legs as np.hypot gives them (the differences are the same float ops)
+            dxs = [x1 - x0 for (x0, _), (x1, _) in itertools.pairwise(xy)]
+            dys = [y1 - y0 for (_, y0), (_, y1) in itertools.pairwise(xy)]
             run = [0.0]
-            for h in legs:
+            for h in np.hypot(dxs, dys).tolist():
                 run.append(run[-1] + h)
             total = run[-1]
             rise = zb - za
             frac = [r / total for r in run] if total > 0 else [0.0] * len(run)
-            zs = [za + rise * f for f in frac]
-            rows = [[x, y, z] for (x, y), z in zip(xy, zs, strict=True)]
+            rows = [[x, y, za + rise * f] for (x, y), f in zip(xy, frac, strict=True)]
         else:
             top = max(za, zb)
             rows = [ps, *([x, y, top] for x, y in xy), pd]
         rows[0], rows[-1] = ps, pd
-        poly = np.array(_dedupe_rows(rows))
-        return poly if src == a else poly[::-1]
+        out = _dedupe_rows(rows)
+        return out if src == a else out[::-1]
 
     def _node_xy(self, node: int) -> FloatArray:
         c = self.vis.n_corners

@@ -377,9 +377,13 @@ class Routes:
 
     def path_of(self, route: Sequence[int]) -> FloatArray:
         """The polyline of any point sequence."""
-        parts = [self.table.path(a, b)[1:] for a, b in itertools.pairwise(route)]
-        parts = [p for p in parts if p.shape[0]]
-        return np.vstack([self.table.points[route[0]][None, :], *parts])
+        head = self.table.points[route[0]][None, :]
+        if len(route) < 2:
+            return head.copy()
+        pts, sizes = self.table.paths(list(itertools.pairwise(route)))
+        keep = np.ones(pts.shape[0], dtype=bool)
+        keep[np.cumsum(sizes) - sizes] = False  # each leg's first point ends the one before
+        return np.concatenate([head, pts[keep]])
 
     def _all_segments(self) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
         if self._segs is not None:
@@ -425,9 +429,7 @@ class Routes:
         known = self._leg_sets
         fresh = [key for key in dict.fromkeys(keys) if key not in known]
         if len(fresh) > 1:
-            polys = [self.table.path(a, b) for a, b in fresh]
-            sizes = [p.shape[0] for p in polys]
-            pts = np.concatenate(polys)
+            pts, sizes = self.table.paths(fresh)
             ends = np.cumsum(sizes)
             start = np.ones(pts.shape[0], dtype=bool)
             start[ends - 1] = False  # a polyline's last point starts no segment
@@ -539,10 +541,8 @@ class Routes:
         """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
         properly cross a route other than h's."""
         # fresh legs are mostly seen once: one batch of segments, not one set per leg
-        polys = [self.table.path(*key) for key in keys]
-        per_leg = [[0] * self.m for _ in polys]
-        sizes = [p.shape[0] for p in polys]
-        pts = np.concatenate(polys)
+        pts, sizes = self.table.paths(keys)
+        per_leg = [[0] * self.m for _ in sizes]
         ends = np.cumsum(sizes)
         start = np.ones(pts.shape[0], dtype=bool)
         start[ends - 1] = False  # a polyline's last point starts no segment
@@ -554,13 +554,13 @@ class Routes:
             crossed: dict[int, set[int]] = {}
             for k, g in zip(ki.tolist(), rown[mi].tolist(), strict=True):
                 crossed.setdefault(k, set()).add(g)
-            seg_leg = np.repeat(np.arange(len(polys)), np.asarray(sizes) - 1).tolist()
+            seg_leg = np.repeat(np.arange(len(sizes)), np.asarray(sizes) - 1).tolist()
             for k, gs in crossed.items():
                 row = per_leg[seg_leg[k]]
                 for h in range(self.m):
                     if len(gs) > 1 or h not in gs:
                         row[h] += 1
-        return np.array(per_leg, dtype=np.intp).reshape(len(polys), self.m)
+        return np.array(per_leg, dtype=np.intp).reshape(len(sizes), self.m)
 
     def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Out and in bearings (rad) of every route at the depot, and which routes have them."""

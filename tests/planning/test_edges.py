@@ -176,3 +176,24 @@ def test_paths_never_pass_through_a_point_marked_not_via(seed, city_factory):
         assert table.lengths[i, j] >= plain.lengths[i, j] - 1e-9
     with pytest.raises(ValueError, match="via"):
         EdgeTable(field, pts, zones, via[:-1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_batched_paths_equal_one_at_a_time_paths(seed, city_factory):
+    """paths() of random pairs (both orientations, repeats, i == j) equals path() of each
+    pair on an identical table that builds its polylines one by one."""
+    sc = city_factory(seed, n_targets=10, altitude=(12.0, 45.0) if seed % 2 else 20.0)
+    _, batched = _table(sc)
+    _, single = _table(sc)
+    rng = np.random.default_rng(seed)
+    n = len(batched)
+    for _ in range(4):
+        keys = [(int(a), int(b)) for a, b in rng.integers(0, n, (int(rng.integers(1, 15)), 2))]
+        keys.append(keys[0])
+        pts, sizes = batched.paths(keys)
+        want = [single.path(a, b) for a, b in keys]
+        assert sizes == [w.shape[0] for w in want]
+        assert np.array_equal(pts, np.concatenate(want))
+    # every pair, asked after the batches, still equals the one-by-one build
+    for i, j in itertools.permutations(range(n), 2):
+        assert np.array_equal(batched.path(i, j), single.path(i, j))

@@ -229,3 +229,50 @@ def test_point_polyline_distances_rows_independent():
                 for a, b in itertools.pairwise(poly)
             )
             assert many[i] == pytest.approx(best, abs=1e-9)
+
+
+def test_point_polyline_distances_of_many_polylines_match_brute_force():
+    """Points against several polylines at once (single points, repeated and reversed rows)
+    give per polyline the brute-force minimum over its segments."""
+    from gcsplan.planning.routes import _point_polyline_distances
+
+    def seg_dist(x, a, b):
+        d = b - a
+        dd = float(d @ d)
+        t = 0.0 if dd == 0.0 else min(1.0, max(0.0, float((x - a) @ d) / dd))
+        return math.dist(x, a + t * d)
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        polys = []
+        for _ in range(int(rng.integers(1, 6))):
+            p = rng.uniform(-50, 50, (int(rng.integers(1, 6)), 3))
+            if p.shape[0] > 2 and rng.random() < 0.3:
+                p[1] = p[0]
+            polys.append(p[::-1] if rng.random() < 0.5 else p)
+        pts = rng.uniform(-60, 60, (int(rng.integers(1, 7)), 3))
+        got = _point_polyline_distances(pts, polys)
+        assert got.shape == (pts.shape[0], len(polys))
+        for i, x in enumerate(pts):
+            for e, p in enumerate(polys):
+                pairs = list(itertools.pairwise(p)) if p.shape[0] > 1 else [(p[0], p[0])]
+                want = min(seg_dist(x, a, b) for a, b in pairs)
+                assert got[i, e] == pytest.approx(want, abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_target_edge_distances_follow_any_edge_order(seed, city_factory):
+    """Cached target-to-edge distances (more edges than the first matrix holds, asked in
+    shuffled, repeated orders) equal a direct distances_to_edges call."""
+    routes = _assigned(city_factory, seed)
+    n = len(routes.table)
+    rng = np.random.default_rng(seed)
+    targets = sorted(int(k) for k in rng.choice(np.arange(1, n), size=min(6, n - 1),
+                                                 replace=False))
+    every = [(a, b) for a, b in itertools.combinations(range(n), 2)
+             if np.isfinite(routes.table.lengths[a, b])]
+    for _ in range(5):
+        pick = [every[int(k)] for k in rng.integers(0, len(every), int(rng.integers(1, 40)))]
+        got = routes.target_edge_distances(targets, pick)
+        want = routes.distances_to_edges(routes.table.points[targets], pick)
+        assert np.array_equal(got, want)

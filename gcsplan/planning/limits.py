@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ..errors import PlanningError
 from .knots import Knot, Vec3, assemble, check_times, describe, knot_arrays
-from .minsnap import peak_norms, solve_min_snap
+from .minsnap import peak_norms_pair, solve_min_snap
 from .model import Trajectory
 from .retime import (
     Design,
@@ -91,8 +91,7 @@ def solve_route(
 def solve(knots: Sequence[Knot], uav: int, samples: int) -> Solved:
     """Solve the route and find each leg's largest speed and acceleration."""
     traj, coef, tau, (p, arr, dep) = solve_route(knots, uav)
-    v, vt = peak_norms(coef, tau, 1, samples)
-    a, at = peak_norms(coef, tau, 2, samples)
+    v, vt, a, at = peak_norms_pair(coef, tau, samples)
     return Solved(traj, coef, tau, v, vt, a, at, p, arr, dep)
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "evaluate_at",
     "evaluate_segments",
     "peak_norms",
+    "peak_norms_pair",
     "snap_cost",
     "solve_min_snap",
 ]
@@ -401,6 +402,107 @@ def peak_norms(
     better = refined > best_val
     peak2 = np.where(better, refined, best_val)
     return np.sqrt(peak2) / t**derivative, np.where(better, s, s_best) * t
+
+
+def peak_norms_pair(
+    coefficients: FloatArray,
+    durations: FloatArray,
+    samples: int = 33,
+    newton_steps: int = 3,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`peak_norms` of the velocity and the acceleration in one pass.
+
+    The same sampling and Newton refinement as two calls (results equal to
+    rounding), with the normalisation, the grid products and the Newton bases
+    shared: the limit repair asks for both after every solve.
+
+    Returns
+    -------
+    speed, speed_tau, accel, accel_tau : ndarray, shape (N,)
+        Largest |v| (m/s) and |a| (m/s^2) per segment, and the local times (s).
+    """
+    c = np.asarray(coefficients, dtype=float)
+    t = np.asarray(durations, dtype=float)
+    n_axes, n_seg = c.shape[0], c.shape[1]
+    b = _normalised(c, t)  # (D, N, 8)
+    flat = b.reshape(n_axes * n_seg, _NC)
+    # grid values of both derivatives in one product: columns [0, S) speed, [S, 2S) accel
+    vals = (flat @ _pair_grid(samples)).reshape(n_axes, n_seg, 2, samples)
+    norm2 = vals[0] * vals[0]
+    for a in range(1, n_axes):
+        norm2 += vals[a] * vals[a]
+    # rows: the speed of every segment, then the acceleration
+    norm2 = norm2.transpose(1, 0, 2).reshape(2 * n_seg, samples)
+    best = np.argmax(norm2, axis=1)
+    rows = np.arange(2 * n_seg)
+    best_val = norm2[rows, best]
+    s_best = np.linspace(0.0, 1.0, samples)[best]
+    s = s_best.copy()
+    b2 = np.concatenate([b, b], axis=1)  # (D, 2N, 8): the segments once per derivative
+    factors = _pair_factors(n_seg)  # (3, 2N, 8): d^(k+j)/ds^(k+j) factors, k = 1 or 2
+    shifts = _pair_shifts()
+    padded = np.zeros((2 * n_seg, _NC + 4))
+    for _ in range(newton_steps):
+        padded[:, 4] = 1.0
+        np.cumprod(np.broadcast_to(s[:, None], (2 * n_seg, _NC - 1)), axis=1,
+                   out=padded[:, 5:])
+        bases = _shifted(padded, shifts, n_seg) * factors
+        d = np.sum(b2[None] * bases[:, None], axis=3)  # (3 derivatives, D, 2N)
+        d0, d1, d2 = d[0], d[1], d[2]
+        g = np.sum(d0 * d1, axis=0)
+        gp = np.sum(d1 * d1 + d0 * d2, axis=0)
+        # Only step towards a maximum (gp < 0); stay inside the segment.
+        step = np.where(gp < 0, -g / np.where(gp < 0, gp, -1.0), 0.0)
+        s = np.clip(s + step, 0.0, 1.0)
+    padded[:, 4] = 1.0
+    np.cumprod(np.broadcast_to(s[:, None], (2 * n_seg, _NC - 1)), axis=1, out=padded[:, 5:])
+    d0 = np.sum(b2 * (_shifted(padded, shifts[:1], n_seg) * factors[:1])[0][None], axis=2)
+    refined = np.sum(d0 * d0, axis=0)
+    better = refined > best_val
+    peak = np.sqrt(np.where(better, refined, best_val))
+    where = np.where(better, s, s_best)
+    tt = np.concatenate([t, t])
+    scale = np.concatenate([t, t * t])
+    return (
+        peak[:n_seg] / scale[:n_seg],
+        where[:n_seg] * tt[:n_seg],
+        peak[n_seg:] / scale[n_seg:],
+        where[n_seg:] * tt[n_seg:],
+    )
+
+
+@cache
+def _pair_grid(samples: int) -> FloatArray:
+    """(8, 2S): the speed and the acceleration grid bases side by side (transposed)."""
+    return np.ascontiguousarray(
+        np.concatenate([_grid_basis(samples, 1), _grid_basis(samples, 2)]).T
+    )
+
+
+@cache
+def _pair_shifts() -> tuple[tuple[int, int], ...]:
+    """Derivative orders ``(k + j)`` of the speed (k = 1) and accel (k = 2) rows, j = 0..2."""
+    return tuple((1 + j, 2 + j) for j in range(3))
+
+
+def _shifted(padded: FloatArray, shifts: tuple[tuple[int, int], ...], n_seg: int) -> FloatArray:
+    """Powers ``s^(p - d)`` (0 for ``p < d``) of the speed rows and the accel rows, per order."""
+    out = np.empty((len(shifts), 2 * n_seg, _NC))
+    for j, (d_speed, d_accel) in enumerate(shifts):
+        out[j, :n_seg] = padded[:n_seg, 4 - d_speed : 4 - d_speed + _NC]
+        out[j, n_seg:] = padded[n_seg:, 4 - d_accel : 4 - d_accel + _NC]
+    return out
+
+
+@cache
+def _pair_factor_rows() -> FloatArray:
+    """(3, 2, 8): factors of derivative orders ``k + j`` for k = 1, 2 and j = 0..2."""
+    return np.array([[_deriv_factors(k + j)[0] for k in (1, 2)] for j in range(3)])
+
+
+def _pair_factors(n_seg: int) -> FloatArray:
+    rows = _pair_factor_rows()
+    return np.repeat(rows, n_seg, axis=1)  # (3, 2N, 8): speed rows first, then accel rows
 
 
 def evaluate_at(

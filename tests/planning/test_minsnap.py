@@ -12,6 +12,7 @@ from gcsplan.planning.minsnap import (
     evaluate_at,
     evaluate_segments,
     peak_norms,
+    peak_norms_pair,
     snap_cost,
     solve_min_snap,
 )
@@ -213,6 +214,20 @@ def test_peak_norms_match_dense_sampling(seed: int) -> None:
         peak, when = peak_norms(coef, durations, k)
         assert np.all(peak >= dense * (1 - 1e-12))  # at least every sample
         assert np.allclose(peak, dense, rtol=1e-6)  # and no more than the samples' maximum allows
+        at = evaluate_at(coef, durations, np.arange(durations.size), when / durations, k)
+        assert np.allclose(np.linalg.norm(at, axis=1), peak, rtol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_peak_norms_pair_matches_two_single_calls(seed: int) -> None:
+    """The joint speed/acceleration peaks equal two peak_norms calls, and are taken where said."""
+    durations, points, fixed, derivs = _random_problem(seed, n_max=40)
+    coef = solve_min_snap(durations, points, fixed, derivs)
+    pair = peak_norms_pair(coef, durations)
+    for k, (peak, when) in zip((1, 2), (pair[:2], pair[2:]), strict=True):
+        single, _ = peak_norms(coef, durations, k)
+        assert np.allclose(peak, single, rtol=1e-12, atol=0)
+        assert np.all((when >= 0) & (when <= durations))
         at = evaluate_at(coef, durations, np.arange(durations.size), when / durations, k)
         assert np.allclose(np.linalg.norm(at, axis=1), peak, rtol=1e-9)
 

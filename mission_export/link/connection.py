@@ -17,8 +17,8 @@ right after it is opened and before anything is sent (for example
 
 Speed: while nothing is signed, mission-protocol frames are encoded and decoded by
 :mod:`.wire` instead of pymavlink, ``udpout`` sockets are read and written directly, and an
-upload's item requests are answered from answers prepared ahead (:mod:`.answers`). Signed links
-and every other message go through pymavlink as before.
+upload's in-order item requests are answered in a tight loop of the receive thread
+(:mod:`.item_loop`). Signed links and every other message go through pymavlink as before.
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ from typing import Any
 from gcsplan.errors import ParameterError, suggest
 
 from ..clock import Clock, ScaledClock, SystemClock
-from . import answers, wire
+from . import wire
+from .item_loop import ItemPhase
 from .mav import mavlink, mavutil
 from .results import HeartbeatTimeout
 from .sockets import reader as _reader
@@ -152,9 +153,6 @@ class VehicleInfo:
     mav_type: int
 
 
-#: Longest quiet wait of the receive loop while answered requests wait for their machine, s.
-_FLUSH_WAIT = 0.002
-
 #: The fast codec speaks MAVLink 2 of the common dialect: only when pymavlink does too.
 _FAST_CODEC = mavutil.mavlink is mavlink and float(mavlink.WIRE_PROTOCOL_VERSION) == 2.0
 
@@ -232,10 +230,8 @@ class MavConnection:
         self._vehicles: dict[int, VehicleInfo] = {}
         self._links: dict[int, list[VehicleLink]] = {}
         self._taps: list[queue.SimpleQueue[Any]] = []
-        #: Answers to send the moment a given frame arrives (see VehicleLink.exchange).
-        self._answers: dict[bytes, answers.AnswerAhead] = {}
-        #: Links with answered requests their machine has not seen yet (receive thread only).
-        self._behind: list[answers.AnswerAhead] = []
+        #: Uploads in their item phase, by the bytes that identify their requests.
+        self._phases: dict[bytes, ItemPhase] = {}
         self.sent = 0
         self.received = 0
         self.bad = 0
@@ -312,6 +308,7 @@ class MavConnection:
         stop = self._stop
         wait_readable, read = _reader(self._file)
         parse, dispatch = self._parse, self._dispatch
+        phases = self._phases
         while not stop.is_set():
             wait = 0.05
             if period is not None:
@@ -327,12 +324,8 @@ class MavConnection:
             # finds nothing would cost a failed system call and an exception each time).
             # Raw bytes and our parser, not recv_msg(): its per-message bookkeeping is not
             # needed here and costs as much as the parsing.
-            if self._behind:
-                wait = min(wait, _FLUSH_WAIT)
             try:
                 if not wait_readable(wait):
-                    if self._behind:  # quiet: the machines catch up with what was answered
-                        self._flush_all()
                     continue
                 data = read()
             except (OSError, ValueError):
@@ -341,67 +334,21 @@ class MavConnection:
                 continue
             if not data:
                 continue
-            if self._answers:
-                ahead = self._answer_expected(data)
-                if ahead is not None:
-                    if len(ahead.pending) >= answers.BATCH:
-                        self._flush(ahead)
-                    continue
-            if self._behind:
-                self._flush_all()  # everything answered before this datagram goes first
+            if phases and not self._taps:  # a tap sees every message: none skip the parser
+                phase = phases.get(data[5:10])
+                if phase is not None and phase.wants(data):
+                    mav = self._file.mav
+                    if not (mav.signing.sign_outgoing or mav.signing.secret_key is not None):
+                        rest, answered = phase.serve(
+                            data, wait_readable, read, self._write, mav, self._send_lock
+                        )
+                        self.sent += answered
+                        self.received += answered
+                        if rest is None:
+                            continue
+                        data = rest
             for msg in parse(data):
                 dispatch(msg)
-
-    def _answer_expected(self, data: bytes) -> answers.AnswerAhead | None:
-        """If ``data`` is the intact frame a prepared answer waits for, send the answer and
-        return its :class:`~.answers.AnswerAhead` (which queued the request), else None."""
-        key = wire.frame_key(data)
-        if key is None:
-            return None
-        ahead = self._answers.get(key)
-        if ahead is None:
-            return None
-        mav = self._file.mav
-        if mav.signing.sign_outgoing or mav.signing.secret_key is not None:
-            return None  # signing came on: the request takes the ordinary way
-        entry = ahead.take(data, key)
-        if entry is None:
-            return None
-        with self._send_lock:
-            frame = wire.encode_frame(
-                entry.answer_format, entry.payload, mav.seq, mav.srcSystem, mav.srcComponent
-            )
-            self._write(frame)
-            mav.seq = (mav.seq + 1) % 256
-            mav.total_packets_sent += 1
-            mav.total_bytes_sent += len(frame)
-            self.sent += 1
-        if ahead not in self._behind:
-            self._behind.append(ahead)
-        return ahead
-
-    def _flush(self, ahead: answers.AnswerAhead) -> None:
-        """Hand the requests ``ahead`` answered to their machine, in order (receive thread)."""
-        pending, ahead.pending = ahead.pending, []
-        if ahead in self._behind:
-            self._behind.remove(ahead)
-        link = ahead.link
-        for data, entry in pending:
-            # The frame's bytes are the request's (the key matched), all but its own header.
-            request = entry.request
-            request._header = mavlink.MAVLink_header(
-                entry.request_format.msgid, 0, data[3], data[1], data[4], data[5], data[6]
-            )
-            request._msgbuf = bytearray(data)
-            request._payload = data[10:-2]
-            request._crc = data[-2] | data[-1] << 8
-            link._answered = entry.answer
-            self._dispatch(request)
-        link._answered = None
-
-    def _flush_all(self) -> None:
-        for ahead in list(self._behind):
-            self._flush(ahead)
 
     def _parse(self, data: bytes) -> list[Any]:
         """The messages in received bytes: mission-protocol frames by the fast codec while
@@ -553,8 +500,6 @@ class VehicleLink:
         self.transfer_lock = threading.Lock()
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._handler: Callable[[Any], None] | None = None
-        #: The answer already sent to the message being delivered (see exchange()).
-        self._answered: Any = None
         connection._subscribe(self)
 
     def _deliver(self, msg: Any) -> None:
@@ -572,12 +517,9 @@ class VehicleLink:
         from there, so an item round trip costs no thread switch on our side; this thread only
         wakes for the machine's timeouts (on the connection's clock) and for the end.
 
-        A machine with ``expected(own, start)`` and ``next_seq`` (an upload) has the answers
-        to its in-order requests prepared ahead (:mod:`.answers`): the receive thread sends
-        one the moment the exact frame of its request arrives, and hands the requests to the
-        machine a batch at a time (before any other message, and when the link goes quiet);
-        the machine's own answer, the same object, is not sent twice. Its timeouts wait while
-        such requests are on their way to it. Only while nothing is signed.
+        An upload (a machine with ``on_answered``) has its in-order item requests answered
+        by the receive thread's tight loop (:class:`~.item_loop.ItemPhase`), which tells the
+        machine what it answered at the end of each run; only while nothing is signed.
         """
         clock = self.clock
         lock = threading.Lock()
@@ -585,42 +527,44 @@ class VehicleLink:
         failure: list[BaseException] = []
         connection = self.connection
         own = (connection.params.source_system, connection.params.source_component)
-        ahead = None
-        if (
-            getattr(machine, "expected", None) is not None
-            and _FAST_CODEC
-            and not connection.signing
-        ):
-            ahead = answers.AnswerAhead(
-                self, (self.target_system, self.target_component), connection._answers
-            )
+        phase: ItemPhase | None = None
 
-        def sends(out: list[Any], answered: Any = None) -> None:
+        def sends(out: list[Any]) -> None:
             for m in out:
-                if m is answered:
-                    answered = None  # already sent by the receive thread
-                    continue
                 connection.send(m)
             if machine.done:
                 ended.set()
-            if ahead is not None:
-                ahead.arm(machine, own)
+            if phase is not None:
+                phase.sync(machine)
 
         def on_message(msg: Any) -> None:
-            answered, self._answered = self._answered, None
             with lock:
                 if machine.done or failure:
                     return
                 try:
-                    sends(machine.on_message(msg, clock.monotonic()), answered)
+                    sends(machine.on_message(msg, clock.monotonic()))
                 except BaseException as exc:  # a bug must reach the caller, not kill the thread
                     failure.append(exc)
                     ended.set()
 
+        def on_answered(first: int, last: int) -> None:  # receive thread, lock held
+            if machine.done or failure:
+                return
+            try:
+                sends(machine.on_answered(first, last, clock.monotonic()))
+            except BaseException as exc:
+                failure.append(exc)
+                ended.set()
+
+        if getattr(machine, "on_answered", None) is not None and _FAST_CODEC:
+            if not connection.signing:
+                phase = ItemPhase(machine, own, lock, on_answered)
+
         self.drain()
         with lock:
-            self._answered = None
             self._handler = on_message
+            if phase is not None:
+                phase.install(connection._phases)
             sends(machine.start(clock.monotonic()))
         try:
             while not ended.is_set():
@@ -628,20 +572,14 @@ class VehicleLink:
                     now = clock.monotonic()
                     wait = machine.deadline - now
                     if wait <= 0 and not machine.done:
-                        if ahead is not None and ahead.pending and connection._thread.is_alive():
-                            # Answered requests not seen by the machine yet would have moved
-                            # its deadline: let the receive thread hand them over first.
-                            wait = _FLUSH_WAIT
-                        else:
-                            sends(machine.on_timeout(now))
-                            continue
+                        sends(machine.on_timeout(now))
+                        continue
                 ended.wait(real_seconds(clock, max(wait, 0.0)))
         finally:
             with lock:
                 self._handler = None
-                if ahead is not None:
-                    ahead.withdraw()
-                self._answered = None
+                if phase is not None:
+                    phase.withdraw()
         if failure:
             raise failure[0]
         if machine.error is not None:

@@ -40,7 +40,7 @@ Why it behaves as it does:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from ..items import MissionItem
@@ -159,8 +159,7 @@ class UploadMachine:
         )
 
     def _item(self, seq: int) -> Any:
-        # One message object per item: a repeat answer, and the answer announced by
-        # expected(), are the same object.
+        # Made once per item: a re-requested item is packed from the same message.
         msg = self._messages.get(seq)
         if msg is None:
             msg = self._messages[seq] = item_message(self.items[seq], *self.target)
@@ -173,26 +172,27 @@ class UploadMachine:
         seq = self._highest + 1
         return None if self.done or seq >= len(self.items) else seq
 
-    def expected(
-        self, own: tuple[int, int], start: int | None = None
-    ) -> Iterator[tuple[int, Any, Any]]:
-        """The requests of the rest of an in-order upload and this machine's answers to them:
-        ``(seq, request, answer)`` from ``start`` (default :attr:`next_seq`) on, made as they
-        are pulled.
+    def on_answered(self, first: int, last: int, now: float) -> list[Any]:
+        """Requests for items ``first..last`` arrived in this order, one each, and the link
+        answered each with its item, as :meth:`on_message` would have (:mod:`.item_loop`):
+        take them into account at once. Returns the messages to send (none).
 
-        A link may send an answer as soon as its request arrives, before the machine sees the
-        request (:mod:`.answers`); the machine, once it does, returns the same answer object,
-        for the link to leave out. The machine answers the request for the item after the
-        highest requested with that item whatever else happened, so an answer prepared for
-        the in-order case is always the one it would send. ``own`` are our system and
-        component ids, the targets of the vehicle's requests.
+        Only the in-order case is taken this way (``first`` is :attr:`next_seq`), because
+        then each request is the one for the item after the highest requested, which is
+        always answered with that item and clears a NACK held for a timeout.
         """
-        if self.next_seq is None:
-            return
-        start = self.next_seq if start is None else max(start, self.next_seq)
-        request = mavlink.MAVLink_mission_request_int_message
-        for seq in range(start, len(self.items)):
-            yield seq, request(*own, seq, self.mission_type), self._item(seq)
+        if self.done or first != self._highest + 1 or not first <= last < len(self.items):
+            raise ValueError(
+                f"{self.vehicle}: answered items {first}..{last} do not follow item "
+                f"{self._highest} of {len(self.items)}"
+            )
+        self._nack = None
+        self._highest = last
+        if self.progress is not None:
+            self.progress(last + 1, len(self.items))
+        self._attempts = 1
+        self.deadline = now + self.timeout
+        return []
 
     def _cancel(self, result: int) -> Any:
         return mavlink.MAVLink_mission_ack_message(*self.target, result, self.mission_type)

@@ -40,6 +40,7 @@ __all__ = [
     "encode_frame",
     "frame_key",
     "intact",
+    "item_payload",
     "message_key",
     "pack",
 ]
@@ -188,6 +189,32 @@ def encode_frame(
     frame = head + body
     crc = mcrf4xx(frame[1:] + fmt.extra)
     return frame + crc.to_bytes(2, "little")
+
+
+_ITEM_PACK = FORMATS[73].packer.pack
+
+
+def item_payload(item: Any, target_system: int, target_component: int) -> bytes:
+    """The (untruncated) MISSION_ITEM_INT payload of a mission item addressed to a vehicle,
+    packed straight from the item's fields (what :func:`pack` gives for
+    ``upload.item_message(item, target_system, target_component)``, without the message)."""
+    return _ITEM_PACK(
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x,
+        item.y,
+        item.z,
+        item.seq,
+        item.command,
+        target_system,
+        target_component,
+        item.frame,
+        item.current,
+        item.autocontinue,
+        item.mission_type,
+    )
 
 
 def pack(msg: Any) -> tuple[WireFormat, bytes] | None:

@@ -180,3 +180,107 @@ def test_vehicle_that_goes_silent_mid_upload_times_out_naming_the_item() -> None
     finally:
         vehicle.close()
     assert "item 10" in str(out.get("error"))
+
+
+def scripted_requests(n: int, rng: np.random.Generator) -> list[tuple[int, tuple[int, int]]]:
+    """A vehicle's requests, mostly in order, with re-requests (a lost or late item), stale
+    requests of earlier and later items, and requests addressed to another ground station."""
+    out: list[tuple[int, tuple[int, int]]] = []
+    highest = -1
+    while highest < n - 1:
+        r = rng.random()
+        if r < 0.1 and highest >= 0:
+            out.append((highest, OURS))  # our item was lost: asked again
+        elif r < 0.15 and highest >= 0:
+            out.append((int(rng.integers(0, highest + 1)), OURS))  # a late duplicate
+        elif r < 0.2 and highest + 2 < n:
+            out.append((int(rng.integers(highest + 2, n)), OURS))  # stale, from later on
+        elif r < 0.25:
+            out.append((highest + 1, (255, 191)))  # for another ground station
+        else:
+            highest += 1
+            out.append((highest, OURS))
+    return out
+
+
+OURS = (255, 190)
+
+
+def answered_by_protocol(script: list[tuple[int, tuple[int, int]]]) -> list[int | None]:
+    """What mavlink.io's client answers each request with (independent of our code): its item
+    when addressed to us and not beyond the item after the highest requested, else nothing."""
+    out: list[int | None] = []
+    highest = -1
+    for seq, target in script:
+        if target != OURS or seq > highest + 1:
+            out.append(None)
+        else:
+            highest = max(highest, seq)
+            out.append(seq)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_scripted_duplicates_out_of_order_and_foreign_requests(seed: int) -> None:
+    """Against a scripted UDP vehicle sending duplicates, re-requests, stale out-of-order and
+    foreign-target requests, every request gets exactly the protocol's answer: its item or,
+    for a stale later item or another ground station's request, nothing."""
+    rng = np.random.default_rng(100 + seed)
+    n = 80
+    items = mission(n, seed)
+    script = scripted_requests(n, rng)
+    want = answered_by_protocol(script)
+    vehicle = ScriptedVehicle()
+    out: dict[str, Any] = {}
+    try:
+        params = ConnectionParams(heartbeat_rate=0)
+        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
+            client = MissionClient(conn.vehicle(1, 1), TransferParams(timeout=2.0, attempts=1))
+            thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
+            thread.start()
+            vehicle.recv("MISSION_COUNT")
+            got: list[int | None] = []
+            for (seq, target), expect in zip(script, want, strict=True):
+                vehicle.send(mavlink.MAVLink_mission_request_int_message(*target, seq, 0))
+                if expect is None:
+                    got.append(None)  # checked by the next answer: nothing may come first
+                    continue
+                item = vehicle.recv("MISSION_ITEM_INT")
+                assert fields(item) == expected_fields(items[item.seq])
+                got.append(item.seq)
+            vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
+            thread.join(timeout=10)
+            vehicle.sock.settimeout(0.2)
+            with pytest.raises(TimeoutError):
+                vehicle.recv("MISSION_ITEM_INT")
+    finally:
+        vehicle.close()
+    assert got == want
+    assert out["result"].acked and out["result"].count == n
+
+
+def test_lost_request_is_recovered_by_the_resent_item() -> None:
+    """A request for item 31 lost on its way to us is recovered by the client's resend of item
+    30 (the highest requested) after its timeout, and the upload goes on in order."""
+    items = mission(60, 9)
+    vehicle = ScriptedVehicle()
+    out: dict[str, Any] = {}
+    try:
+        params = ConnectionParams(heartbeat_rate=0)
+        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
+            client = MissionClient(
+                conn.vehicle(1, 1), TransferParams(timeout=0.15, retries=3, attempts=1)
+            )
+            thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
+            thread.start()
+            vehicle.recv("MISSION_COUNT")
+            for seq in range(60):
+                if seq == 31:  # request 31 "lost": the vehicle hears item 30 again instead
+                    assert vehicle.recv("MISSION_ITEM_INT").seq == 30
+                vehicle.send(mavlink.MAVLink_mission_request_int_message(*OURS, seq, 0))
+                assert vehicle.recv("MISSION_ITEM_INT").seq == seq
+            vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
+            thread.join(timeout=10)
+    finally:
+        vehicle.close()
+    assert out["result"].acked

@@ -26,7 +26,6 @@ requests have moved.
 
 from __future__ import annotations
 
-import struct
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -50,7 +49,8 @@ AHEAD = 8
 
 _REQUEST_INT = wire.FORMATS[51]
 _ITEM_INT = wire.FORMATS[73]
-_HEAD = struct.Struct("<BBBBBBBHB")
+#: The first five bytes of an unsigned MAVLink 2 frame by payload length (sequence number 0).
+_LEADS = [bytes((wire.MAGIC_V2, n, 0, 0, 0)) for n in range(256)]
 
 
 class _CrcStarts:
@@ -122,25 +122,26 @@ class ItemPhase:
         self._tails: list[bytes] = []
         self._starts: list[list[int]] = []
         self._table: dict[bytes, ItemPhase] | None = None
+        msgid = _ITEM_INT.msgid
+        #: Bytes 5..9 of our item frames: our ids and the message id.
+        self._ids = bytes((*own, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16))
         self._prepare(min(self.count, max(self.next, 0) + AHEAD))
 
     # -- set-up -------------------------------------------------------------------------------
 
     def _prepare(self, upto: int) -> None:
-        """Pack the item frames up to (not including) ``upto``."""
+        """Pack the item frames up to (not including) ``upto``: each frame whole but for our
+        sequence number and the checksum, and the bytes the checksum covers after them."""
         frames, tails, starts = self._frames, self._tails, self._starts
-        own_sys, own_comp = self.own
-        msgid = _ITEM_INT.msgid
+        ids = self._ids
         extra = _ITEM_INT.extra
-        for seq in range(len(frames), upto):
-            body = wire.item_payload(self.items[seq], *self.target).rstrip(b"\0") or b"\0"
-            n = len(body)
-            head = _HEAD.pack(
-                wire.MAGIC_V2, n, 0, 0, 0, own_sys, own_comp, msgid & 0xFFFF, msgid >> 16
-            )
-            frame = bytearray(head + body + b"\0\0")
-            frames.append(frame)
-            tails.append(bytes(frame[5:-2]) + extra)
+        payload = wire.item_payload
+        target_system, target_component = self.target
+        for item in self.items[len(frames) : upto]:
+            tail = ids + (payload(item, target_system, target_component).rstrip(b"\0") or b"\0")
+            n = len(tail) - 5
+            frames.append(bytearray(_LEADS[n] + tail + b"\0\0"))
+            tails.append(tail + extra)
             starts.append(_STARTS[n])
 
     def install(self, table: dict[bytes, ItemPhase]) -> None:

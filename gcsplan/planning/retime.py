@@ -128,13 +128,17 @@ class IntervalPlan:
     """Arrival times (s) of ``sub`` (computed again when None)."""
     departure: FloatArray | None = None
     """Departure times (s) of ``sub``."""
+    lengths: list[float] | None = None
+    """Lengths (m) of the legs of ``sub`` (computed again when None)."""
 
     @cached_property
     def knots(self) -> KnotPlan:
         """Times of the interval's knots and the knots to insert."""
         if not math.isfinite(self.sigma):
             return KnotPlan.empty(np.zeros(len(self.sub)), self.sigma)
-        return place_knots(self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME)
+        return place_knots(
+            self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME, self.lengths
+        )
 
     @property
     def start_speed(self) -> float:
@@ -186,15 +190,16 @@ def plan_interval(
     """
     keep = [first, *(i for i in range(first + 1, last) if knots[i].origin != "ramp"), last]
     sub = tuple(knots[i] for i in keep)
-    p, arr, dep = arrays(sub)
-    hold = dep - arr
     caps = np.array([k.leg_limit for k in sub[:-1]]) * design.speed
     peak_acc = design.accel * max_acceleration
     # Turn angles at the interval's ends involve the legs just outside it.
     lo = [knots[first - 1]] if first > 0 else []
     hi = [knots[last + 1]] if last + 1 < len(knots) else []
     ext = [*lo, *sub, *hi]
-    pe = p if not (lo or hi) else np.concatenate([arrays(lo)[0], p, arrays(hi)[0]])
+    pe, arr_e, dep_e = arrays(ext)  # one pass over the knots, the interval's rows sliced out
+    inner = slice(len(lo), len(lo) + len(sub))
+    p, arr, dep = pe[inner], arr_e[inner], dep_e[inner]
+    hold = dep - arr
     ce = np.array([k.leg_limit for k in ext[:-1]]) * design.speed
     re = [k.rest for k in ext]
     knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
@@ -254,6 +259,7 @@ def plan_interval(
         stops,
         arr,
         dep,
+        length.tolist(),
     )
 
 

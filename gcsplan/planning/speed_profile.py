@@ -356,6 +356,7 @@ def place_knots(
     total: float,
     min_cruise: float,
     min_leg_time: float,
+    lengths: list[float] | None = None,
 ) -> KnotPlan:
     """Stretch ``prof`` to last ``total`` seconds; knot times and the knots to insert.
 
@@ -364,32 +365,38 @@ def place_knots(
     when it cruises less than ``min_cruise`` metres): each with its velocity and
     acceleration along the leg, at least 0.01 s apart (a ramp's two knots go
     together or not at all; speed changes under a tenth of the speed get none).
-    Every leg
-    lasts at least ``min_leg_time`` seconds before stretching (a zero-length leg
-    between two knots still needs a segment).
+    Every leg lasts at least ``min_leg_time`` seconds before stretching (a
+    zero-length leg between two knots still needs a segment). ``lengths`` (m) are
+    the legs' lengths ``|points[i + 1] - points[i]|`` if the caller has them.
     """
-    legs = np.diff(points, axis=0)
-    length = np.linalg.norm(legs, axis=1)
-    leg_t = np.maximum(prof.leg_times, min_leg_time)
-    sigma = float(np.sum(leg_t)) / total
-    sigma2 = sigma**2
-    start = np.concatenate([[0.0], np.cumsum(leg_t)])
-    # plain floats: the loop below is sequential, and numpy scalars are slow one by one;
-    # the vector arithmetic of the placed knots is done once for all of them at the end
-    tz = prof.t_zone.tolist()
-    length_l, cruise, speed, zone = (
-        length.tolist(), prof.cruise.tolist(), prof.speed.tolist(), prof.zone.tolist()
-    )
+    # Plain floats throughout: these polylines have a handful of legs, and numpy's
+    # per-call cost would dominate. The arithmetic is numpy's, element by element.
+    pts = points.tolist()
+    if lengths is None:
+        lengths = np.linalg.norm(np.diff(points, axis=0), axis=1).tolist()
+    length_l = lengths
+    times = list(prof.times) if prof.times is not None else prof.leg_times.tolist()
+    leg_t = [t if t > min_leg_time else min_leg_time for t in times]  # np.maximum
+    sigma = numpy_sum(leg_t) / total
+    sigma2 = sigma * sigma
+    start_l = [0.0]
+    acc = 0.0
+    for t in leg_t:  # np.cumsum adds in sequence
+        acc += t
+        start_l.append(acc)
+    cruise, speed, zone = prof.cruise.tolist(), prof.speed.tolist(), prof.zone.tolist()
+    tz = [z / (u if u > 0 else 1.0) if z > 0 else 0.0 for z, u in zip(zone, speed, strict=True)]
     d_in, d_cruise, d_out = prof.d_in.tolist(), prof.d_cruise.tolist(), prof.d_out.tolist()
     t_in, t_cruise, t_out = prof.t_in.tolist(), prof.t_cruise.tolist(), prof.t_out.tolist()
-    start_l = start.tolist()
     on_leg: list[int] = []
-    dist: list[float] = []
+    where: list[tuple[float, float, float]] = []
     when: list[float] = []
-    speeds: list[float] = []
-    accels: list[float] = []
-    for i in np.flatnonzero((prof.cruise > 0) & (length > 0)).tolist():
+    vel: list[tuple[float, float, float]] = []
+    accel: list[tuple[float, float, float]] = []
+    for i in range(len(length_l)):
         li, up = length_l[i], cruise[i]
+        if not (up > 0 and li > 0):
+            continue
         u0, u1 = speed[i], speed[i + 1]
         z0, t0 = zone[i], tz[i]
         da, dc = d_in[i], d_cruise[i]
@@ -417,6 +424,8 @@ def place_knots(
         t_gap = min(_MIN_GAP, 0.02 * t_end)
         last = 0.0
         t_start = start_l[i]
+        (x0, y0, h0), (x1, y1, h1) = pts[i], pts[i + 1]
+        ex, ey, ez = (x1 - x0) / li, (y1 - y0) / li, (h1 - h0) / li  # unit direction
         for group in groups:
             # A group is placed whole or not at all, clear of the leg's ends and of the
             # knot before it.
@@ -424,21 +433,21 @@ def place_knots(
                 continue
             for t, s, v, a in group:
                 on_leg.append(i)
-                dist.append(s)
+                where.append((x0 + ex * s, y0 + ey * s, h0 + ez * s))
                 when.append((t_start + t) / sigma)
-                speeds.append(v * sigma)
-                accels.append(a * sigma2)
+                vs, as_ = v * sigma, a * sigma2
+                vel.append((ex * vs, ey * vs, ez * vs))
+                accel.append((ex * as_, ey * as_, ez * as_))
             last = group[-1][0]
+    knot_times = np.array([x / sigma for x in start_l])
     if not on_leg:
-        return KnotPlan.empty(start / sigma, sigma)
-    idx = np.array(on_leg, dtype=np.intp)
-    direction = legs[idx] / length[idx, None]
+        return KnotPlan.empty(knot_times, sigma)
     return KnotPlan(
-        start / sigma,
-        idx,
-        points[idx] + direction * np.array(dist)[:, None],
+        knot_times,
+        np.array(on_leg, dtype=np.intp),
+        np.array(where),
         np.array(when),
-        direction * np.array(speeds)[:, None],
-        direction * np.array(accels)[:, None],
+        np.array(vel),
+        np.array(accel),
         sigma,
     )

@@ -165,3 +165,39 @@ def test_slot_search_stops_early_with_the_same_slots(
     got = slot_positions(depot, count, 5.0, field, extra=extra)
     every = slot_positions(depot, count, 5.0, field, extra=10**6)  # nothing left untested
     assert got.tobytes() == every[: count + extra].tobytes()
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_place_knots_on_plain_floats_matches_the_array_formulas(seed: int) -> None:
+    """place_knots' knot times are numpy's cumsum formula, each placed knot lies on its
+    leg with velocity and acceleration along it, and given lengths change nothing."""
+    from gcsplan.planning.speed_profile import RAMP_MEAN, corner_speeds, place_knots
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 12))
+    pts = np.cumsum(rng.uniform(-40.0, 40.0, (n + 1, 3)), axis=0)
+    rest = rng.random(n + 1) < 0.3
+    rest[0] = rest[-1] = True
+    caps = rng.uniform(2.0, 9.0, n)
+    length, knot_caps, turn = corner_speeds(pts, rest, caps, 2.0)
+    prof = profile(length, caps, knot_caps, RAMP_MEAN * 2.0, turn)
+    total = prof.padded_duration(1e-3) * float(rng.uniform(1.0, 1.6))
+    kp = place_knots(pts, prof, total, 1.0, 1e-3)
+    leg_t = np.maximum(prof.leg_times, 1e-3)
+    sigma = float(np.sum(leg_t)) / total
+    assert kp.sigma == sigma
+    ref_times = np.concatenate([[0.0], np.cumsum(leg_t)]) / sigma
+    assert kp.knot_times.tobytes() == ref_times.tobytes()
+    legs = np.diff(pts, axis=0)
+    unit = legs / np.linalg.norm(legs, axis=1)[:, None]
+    for i, x, t, v, a in kp.inserted:
+        off = x - pts[i]
+        along = float(off @ unit[i])
+        assert 0.0 < along < length[i]
+        assert np.linalg.norm(off - along * unit[i]) <= 1e-9 * (1.0 + length[i])
+        assert np.linalg.norm(np.cross(v, unit[i])) <= 1e-9 * (1.0 + np.linalg.norm(v))
+        assert np.linalg.norm(np.cross(a, unit[i])) <= 1e-9 * (1.0 + np.linalg.norm(a))
+        assert ref_times[i] < t < ref_times[i + 1]
+    again = place_knots(pts, prof, total, 1.0, 1e-3, length)
+    for f in ("knot_times", "legs", "positions", "times", "velocities", "accelerations"):
+        assert getattr(again, f).tobytes() == getattr(kp, f).tobytes()

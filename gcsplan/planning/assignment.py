@@ -135,7 +135,7 @@ def _edges(routes: Routes) -> list[tuple[int, int]]:
     seen: dict[tuple[int, int], None] = {}
     for r in routes.routes:
         for a, b in itertools.pairwise(r):
-            seen[(min(a, b), max(a, b))] = None
+            seen[(a, b) if a <= b else (b, a)] = None
     return list(seen)
 
 
@@ -148,12 +148,14 @@ def _farthest(routes: Routes, pool: Sequence[int], everyone: Sequence[int]
     d = routes.table.lengths
     assigned = routes.assigned_points()
     cand = np.asarray(pool)
-    term = d[np.ix_(cand, np.asarray(assigned, dtype=np.intp))].mean(axis=1)
+    # row means as np.mean computes them (the row sums over the count)
+    term = np.add.reduce(d[cand[:, None], np.asarray(assigned, dtype=np.intp)], axis=1) \
+        / len(assigned)
     edges = _edges(routes)
     rows = np.searchsorted(np.asarray(everyone), cand)
     dist = routes.target_edge_distances(everyone, edges)[rows]
     if dist.shape[1]:
-        term = term + dist.mean(axis=1)
+        term = term + np.add.reduce(dist, axis=1) / dist.shape[1]
     k = int(np.argmax(term))
     return int(cand[k]), dist[k], edges
 
@@ -171,12 +173,24 @@ def _choose_uav(
 
 
 def _eq2_costs(lengths: FloatArray, pool: Sequence[_Candidate], alpha: float) -> FloatArray:
-    """:func:`eq2_cost` of every candidate at once (one row of path lengths per candidate)."""
+    """:func:`eq2_cost` of every candidate at once (one row of path lengths per candidate).
+
+    The spread and mean are written out as ``np.std(ddof=1)`` and ``np.mean`` compute them
+    (row sums, the mean, squared deviations, their sum over ``m - 1``), without the
+    wrappers' per-call work."""
+    k, m = len(pool), lengths.shape[0]
     inc = np.array([c.increase for c in pool])
-    new = np.tile(lengths, (len(pool), 1))
-    new[np.arange(len(pool)), [c.uav for c in pool]] += inc
-    spread = np.std(new, axis=1, ddof=1) if lengths.shape[0] > 1 else np.zeros(len(pool))
-    mean = np.maximum(np.mean(new, axis=1), 1e-9)
+    new = np.empty((k, m))
+    new[:] = lengths
+    new[np.arange(k), [c.uav for c in pool]] += inc
+    total = np.add.reduce(new, axis=1)
+    if m > 1:
+        dev = new - (total / m)[:, None]
+        np.square(dev, out=dev)
+        spread = np.sqrt(np.add.reduce(dev, axis=1) / (m - 1))
+    else:
+        spread = np.zeros(k)
+    mean = np.maximum(total / m, 1e-9)
     return np.asarray((spread / alpha + alpha * inc) / mean)
 
 

@@ -406,7 +406,7 @@ class Routes:
         """The segments of UAV ``h``'s polyline, kept until its route changes."""
         s = self._route_sets.get(h)
         if s is None:
-            s = self._route_sets[h] = SegmentSet.of_polyline(self.polyline(h))
+            s = self._route_sets[h] = self.segments_of(self.routes[h])
         return s
 
     def leg_segments(self, a: int, b: int) -> SegmentSet:
@@ -494,7 +494,7 @@ class Routes:
                     fresh[key] = None
         if fresh:
             keys = list(fresh)
-            for key, row in zip(keys, self._leg_crossings(keys).tolist(), strict=True):
+            for key, row in zip(keys, self._leg_crossings(keys), strict=True):
                 known[key] = row
         out = [sum(known[(a, b) if a <= b else (b, a)][h] for a, b in legs) for h, legs in cands]
         touch = [c for c, (_, legs) in enumerate(cands)
@@ -537,9 +537,9 @@ class Routes:
         self._bear_list = (cache, rows)
         return rows
 
-    def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> NDArray[np.intp]:
-        """(legs, UAVs): per leg (point pair) and UAV h, how many of the leg's segments
-        properly cross a route other than h's."""
+    def _leg_crossings(self, keys: Sequence[tuple[int, int]]) -> list[list[int]]:
+        """Per leg (point pair), per UAV h: how many of the leg's segments properly cross a
+        route other than h's."""
         # fresh legs are mostly seen once: one batch of segments, not one set per leg
         pts, sizes = self.table.paths(keys)
         per_leg = [[0] * self.m for _ in sizes]
@@ -547,6 +547,13 @@ class Routes:
         start = np.ones(pts.shape[0], dtype=bool)
         start[ends - 1] = False  # a polyline's last point starts no segment
         mine = SegmentSet.of(pts[start], pts[1:][start[:-1]])
+        if self._leg_sets_state == len(self.table):
+            # the legs' own segment sets, for route polylines assembled later
+            known, lo = self._leg_sets, 0
+            for key, size in zip(keys, sizes, strict=True):
+                if key not in known:
+                    known[key] = SegmentSet(mine.rows[lo : lo + size - 1])
+                lo += size - 1
         every, rown = self.segment_set()
         ki, mi = crossing_pairs_of(mine, every, self.vertical)
         if ki.size:
@@ -560,7 +567,7 @@ class Routes:
                 for h in range(self.m):
                     if len(gs) > 1 or h not in gs:
                         row[h] += 1
-        return np.array(per_leg, dtype=np.intp).reshape(len(sizes), self.m)
+        return per_leg
 
     def _route_bearings(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Out and in bearings (rad) of every route at the depot, and which routes have them."""
@@ -739,13 +746,14 @@ class Routes:
         """(T, E) distances from target points to edge polylines, cached per edge (one
         growing matrix, one column per edge, read back with one indexing call)."""
         cache = self._edge_dist
-        t = np.asarray(targets, dtype=np.intp)
-        known = cache.get("_targets")
-        if known is None or not np.array_equal(known, t):
+        key = tuple(targets)
+        if cache.get("_key") != key:
             cache.clear()
-            cache["_targets"] = t
+            cache["_key"] = key
+            cache["_targets"] = np.asarray(targets, dtype=np.intp)
             cache["_cols"] = {}
-            cache["_mat"] = np.zeros((t.size, 16))
+            cache["_mat"] = np.zeros((len(key), 16))
+        t = cache["_targets"]
         cols: dict[tuple[int, int], int] = cache["_cols"]
         missing = [e for e in dict.fromkeys(edges) if e not in cols]
         if missing:

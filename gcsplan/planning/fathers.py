@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
 from .obstacles import ObstacleField
@@ -146,7 +146,7 @@ def all_face_candidates(
             faces.append((zone.id, f"side-{k}", "hover", centre, tangent, p, q, zone.needed))
             sight_a.append(centre)
             sight_b.append(np.array([*(foot - 0.05 * normal), z]))
-        if Point(float(b[0]), float(b[1])).within(zone.footprint):
+        if bool(shapely.contains_xy(zone.footprint, float(b[0]), float(b[1]))):  # Point.within
             top = np.array([b[0], b[1], zone.ceiling + offset])
             # several flyover fathers fly parallel tracks: spread them across the zone
             along = _long_axis(zone.footprint)
@@ -164,7 +164,8 @@ def all_face_candidates(
                    dtype=bool)
     clear[si[~own]] = False
     pts, owner, count = [], [], []
-    shrunk = {z.id: z.footprint.buffer(-1.0) for z in zones}
+    footprints = {z.id: z.footprint for z in zones}
+    shrunk: dict[str, object] = {}  # the footprints a metre in, for top faces only
     for f, (_, _, _, centre, direction, fa, fb, needed) in enumerate(faces):
         for c in range(1, max(needed, 1) + 1):
             offs = (np.arange(c) - (c - 1) / 2.0) * spacing
@@ -175,7 +176,10 @@ def all_face_candidates(
                 if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
                     break
             else:  # over the top: every point at least a metre inside the footprint
-                inner = shrunk[faces[f][0]]
+                zid = faces[f][0]
+                inner = shrunk.get(zid)
+                if inner is None:
+                    inner = shrunk[zid] = footprints[zid].buffer(-1.0)
                 if not bool(shapely.contains_xy(inner, xy[:, 0], xy[:, 1]).all()):
                     break
             q = np.empty((c, 3))

@@ -307,56 +307,52 @@ class _Search:
 
     def _two_opt(self):
         r, d, L = self.r, self.d, self.r.lengths
-        # every (route, i, j) reversing route[i..j] between two open gaps, route by route
-        hs, iis, jjs, p0, p1, p2, p3 = [], [], [], [], [], [], []
+        # every (route, i, j) reversing route[i..j] between two open gaps gi < gj - 1, route
+        # by route and in (gi, gj) order
+        cols: list[list[NDArray[np.intp]]] = [[] for _ in range(7)]
         for h, route in enumerate(r.routes):
             gaps = r.open_gaps(route)
             if len(gaps) < 2:
                 continue
-            for gi in gaps:
-                for gj in gaps:
-                    if gj > gi + 1:
-                        i, j = gi, gj - 1
-                        hs.append(h)
-                        iis.append(i)
-                        jjs.append(j)
-                        p0.append(route[i - 1])
-                        p1.append(route[i])
-                        p2.append(route[j])
-                        p3.append(route[j + 1])
-        if not hs:
+            g = np.asarray(gaps, dtype=np.intp)
+            gi, gj = np.nonzero(g[None, :] > g[:, None] + 1)
+            if gi.size == 0:
+                continue
+            i, j = g[gi], g[gj] - 1
+            ra = np.asarray(route, dtype=np.intp)
+            for col, x in zip(cols, (np.full(i.size, h, dtype=np.intp), i, j, ra[i - 1], ra[i],
+                                     ra[j], ra[j + 1]), strict=True):
+                col.append(x)
+        if not cols[0]:
             return np.zeros(0), np.zeros(0), None
-        a, b, c, e = (np.array(x, dtype=np.intp) for x in (p0, p1, p2, p3))
+        h_arr, i_arr, j_arr, a, b, c, e = (np.concatenate(col) for col in cols)
         delta = d[a, c] + d[b, e] - d[a, b] - d[c, e]
-        h_arr = np.array(hs, dtype=np.intp)
         new = L[h_arr] + delta
         rest = self._max_except(h_arr, h_arr)
 
         def make(k: int) -> _TwoOptMaker:
-            return _TwoOptMaker(hs[k], iis[k], jjs[k])
+            return _TwoOptMaker(int(h_arr[k]), int(i_arr[k]), int(j_arr[k]))
 
         return np.maximum(rest, new), L.sum() + delta, make
 
     def _two_opt_star(self):
         r, d, L = self.r, self.d, self.r.lengths
-        owner, gap, pb_, pa_, nb_, na_, last = [], [], [], [], [], [], []
+        # per open gap of every route, in route then gap order: its UAV, position, the
+        # prefix lengths before and after it, the points around it, the route's last index
+        cols: list[list[NDArray[Any]]] = [[] for _ in range(7)]
         for h, rt in enumerate(r.routes):
-            pref = self._prefix[h].tolist()
-            n_last = len(rt) - 1
-            for g in r.open_gaps(rt):
-                owner.append(h)
-                gap.append(g)
-                pb_.append(pref[g - 1])
-                pa_.append(pref[g])
-                nb_.append(rt[g - 1])
-                na_.append(rt[g])
-                last.append(n_last)
-        if not gap:
+            gaps = r.open_gaps(rt)
+            if not gaps:
+                continue
+            g = np.asarray(gaps, dtype=np.intp)
+            pref, ra = self._prefix[h], np.asarray(rt, dtype=np.intp)
+            for col, x in zip(cols, (np.full(g.size, h, dtype=np.intp), g, pref[g - 1], pref[g],
+                                     ra[g - 1], ra[g], np.full(g.size, len(rt) - 1,
+                                                               dtype=np.intp)), strict=True):
+                col.append(x)
+        if not cols[0]:
             return np.zeros(0), np.zeros(0), None
-        ow, gp = np.array(owner, dtype=np.intp), np.array(gap, dtype=np.intp)
-        pb, pa = np.array(pb_), np.array(pa_)
-        nb, na = np.array(nb_, dtype=np.intp), np.array(na_, dtype=np.intp)
-        ln = np.array(last, dtype=np.intp)
+        ow, gp, pb, pa, nb, na, ln = (np.concatenate(col) for col in cols)
         x, y = np.nonzero(ow[:, None] < ow[None, :])
         a, b = ow[x], ow[y]
         new_a = pb[x] + d[nb[x], na[y]] + (L[b] - pa[y])
@@ -424,18 +420,21 @@ class _Search:
                 owners.append(h)
         if not sets:
             return True
-        own = np.repeat(np.asarray(owners, dtype=np.intp), [len(x) for x in sets])
         # one test against every other route as it is and every moved route as it would be
         every, owner = r.segment_set()
         moved = np.zeros(r.m, dtype=bool)
         moved[list(new)] = True
         keep = ~moved[owner]
+        if len(new) == 1:  # every segment tested belongs to another route
+            ki, _ = crossing_pairs_of(SegmentSet.concat(sets), SegmentSet(every.rows[keep]),
+                                      r.vertical)
+            return ki.size == 0
+        own = np.repeat(np.asarray(owners, dtype=np.intp), [len(x) for x in sets])
         parts, part_owner = [SegmentSet(every.rows[keep])], [owner[keep]]
-        if len(new) > 1:
-            for h, route in new.items():
-                seg = r.segments_of(route)
-                parts.append(seg)
-                part_owner.append(np.full(len(seg), h, dtype=np.intp))
+        for h, route in new.items():
+            seg = r.segments_of(route)
+            parts.append(seg)
+            part_owner.append(np.full(len(seg), h, dtype=np.intp))
         ki, mi = crossing_pairs_of(SegmentSet.concat(sets), SegmentSet.concat(parts),
                                    r.vertical)
         return not bool(np.any(own[ki] != np.concatenate(part_owner)[mi]))

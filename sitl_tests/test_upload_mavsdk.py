@@ -169,3 +169,62 @@ def test_set_current(vehicle, client):
     vehicle.server.subscribe_current_item_changed(lambda item, _ud: current.append(item.seq))
     client.set_current(4)
     assert wait_for(lambda: 4 in current)
+
+
+@pytest.fixture
+def served(monkeypatch):
+    """How many requests the receive thread's tight item loop answered (ItemPhase.serve)."""
+    from mission_export.link import item_loop
+
+    counts: list[int] = []
+    serve = item_loop.ItemPhase.serve
+
+    def counting(self, *args):
+        out = serve(self, *args)
+        counts.append(out[1])
+        return out
+
+    monkeypatch.setattr(item_loop.ItemPhase, "serve", counting)
+    return counts
+
+
+def test_tight_item_loop_uploads_what_mavsdk_receives(vehicle, client, served):
+    """A 300-item upload, its requests answered by the tight loop, is what MissionRawServer
+    reports it received (its own decoding) and what it gives back on download."""
+    items = mission(300, seed=11)
+    before = len(vehicle.incoming)
+    out = client.upload_verified(items)
+    assert out.state is MissionState.VERIFIED
+    assert sum(served) > 250  # the loop did the item phase, not the per-message way
+    assert wait_for(lambda: len(vehicle.incoming) > before)
+    result, received = vehicle.incoming[-1]
+    assert result == "SUCCESS" and equal_on_wire(mavsdk_view(received), items)
+
+
+@pytest.fixture(scope="module")
+def quick_vehicle():
+    """A MissionRawServer vehicle (sysid 4) with a short re-request timeout, for lossy runs."""
+    with MavsdkVehicle(sysid=4, timeout_s=0.1) as v:
+        yield v
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_tight_item_loop_at_ten_percent_loss(quick_vehicle, seed, served):
+    """Through a proxy dropping 10 % of the datagrams each way (seeded), a 60-item upload to
+    MissionRawServer completes verified, MAVSDK holding exactly the mission; the tight loop
+    answered most requests and the rest (re-requests, resends) went the ordinary way."""
+    from sitl_tests.lossy_proxy import LossyProxy
+
+    vehicle = quick_vehicle
+    items = mission(60, seed=20 + seed)
+    params = TransferParams(timeout=0.15, item_timeout=0.05, attempts=3, ack_retries=2)
+    before = len(vehicle.incoming)
+    with LossyProxy(vehicle.port, seed=seed, loss=0.1) as proxy:
+        with MavConnection(proxy.url) as conn:
+            info = conn.wait_vehicle(4, timeout=10)
+            client = MissionClient(conn.vehicle(4, info.compid), params)
+            out = client.upload_verified(items)
+    assert out.state is MissionState.VERIFIED
+    assert sum(served) > 30
+    assert wait_for(lambda: len(vehicle.incoming) > before)
+    assert equal_on_wire(mavsdk_view(vehicle.incoming[-1][1]), items)

@@ -306,7 +306,7 @@ class Routes:
         self._route_sets: dict[int, SegmentSet] = {}
         self._leg_sets: dict[tuple[int, int], SegmentSet] = {}
         self._leg_sets_state = len(self.table)
-        self._leg_counts: dict[tuple[int, int], NDArray[np.intp]] = {}
+        self._leg_counts: dict[tuple[int, int], list[int]] = {}
         self._leg_state = -1
         self._bearing: dict[int, float | None] = {}
         self._bear_cache: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None

@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import math
 import multiprocessing
 import platform
 import socket
 import statistics
+import sys
 import time
 from dataclasses import replace
 from typing import Any
@@ -313,6 +315,8 @@ def main() -> None:
     ap.add_argument("--fleet", type=int, default=20)
     ap.add_argument("--fleet-items", type=int, default=200)
     args = ap.parse_args()
+    if isinstance(sys.stdout, io.TextIOWrapper):
+        sys.stdout.reconfigure(line_buffering=True)  # rows appear as they are measured
     mavsdk.log_subscribe(lambda level, message, file, line: True)
     print(
         f"bench/link.py on {platform.node()} ({platform.processor() or platform.machine()}), "

@@ -19,7 +19,6 @@ of every route, and only then accepts the fewest crossings.
 
 from __future__ import annotations
 
-import functools
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,7 +28,7 @@ from numpy.typing import NDArray
 
 from ..errors import PlanningError
 from .fathers import FaceCandidate, choose_fathers
-from .routes import FatherSlot, Routes, _point_polyline_distances, zone_order_acyclic
+from .routes import FatherSlot, Routes, _point_polyline_distances
 
 __all__ = ["ZoneSpec", "alpha_schedule", "assign", "eq2_cost"]
 
@@ -322,13 +321,7 @@ def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:
             seqs.append((*routes.zone_events(r[:pos]), zone, *routes.zone_events(r[pos:])))
         else:
             seqs.append(tuple(routes.zone_events(r)))
-    return _order_acyclic(tuple(seqs))
-
-
-@functools.lru_cache(maxsize=4096)
-def _order_acyclic(seqs: tuple[tuple[str, ...], ...]) -> bool:
-    """:func:`zone_order_acyclic`, remembered: many insertion positions give the same visits."""
-    return zone_order_acyclic(seqs)
+    return routes.order_acyclic(tuple(seqs))
 
 
 def assign(

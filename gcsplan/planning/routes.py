@@ -313,6 +313,7 @@ class Routes:
         self._bear_list: tuple[Any, list[tuple[int, tuple[float, float]]]] | None = None
         self._gaps: dict[tuple[int, ...], tuple[int, ...]] = {}
         self._events: dict[tuple[int, ...], tuple[str, ...]] = {}
+        self._orders: dict[tuple[tuple[str, ...], ...], bool] = {}
         self._edge_dist: dict[Any, Any] = {}
         self._table_len = len(self.table)
         self.lengths = np.array([self.route_length(r) for r in self.routes])
@@ -344,6 +345,7 @@ class Routes:
             new._leg_counts, new._leg_state = dict(self._leg_counts), self._leg_state
             new._bear_cache = self._bear_cache
             new._bearing, new._gaps, new._events = self._bearing, self._gaps, self._events
+            new._orders = self._orders
         return new
 
     def set_route(self, h: int, route: list[int]) -> None:
@@ -679,6 +681,16 @@ class Routes:
                 continue
             out.append(inf.zone)
         return out
+
+    def order_acyclic(self, seqs: tuple[tuple[str, ...], ...]) -> bool:
+        """:func:`zone_order_acyclic` of zone visit sequences, remembered for this plan's
+        routes (many insertion positions give the same visits)."""
+        hit = self._orders.get(seqs)
+        if hit is None:
+            if len(self._orders) > 4096:
+                self._orders.clear()
+            hit = self._orders[seqs] = zone_order_acyclic(seqs)
+        return hit
 
     def acyclic_with(self, h: int, route: Sequence[int], g: int | None = None,
                      route_g: Sequence[int] | None = None) -> bool:

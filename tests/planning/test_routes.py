@@ -276,3 +276,21 @@ def test_target_edge_distances_follow_any_edge_order(seed, city_factory):
         got = routes.target_edge_distances(targets, pick)
         want = routes.distances_to_edges(routes.table.points[targets], pick)
         assert np.array_equal(got, want)
+
+
+def test_order_memo_is_per_plan_and_matches_the_check(city_factory):
+    """Remembered zone-order checks equal zone_order_acyclic, including cyclic orders, and a
+    new plan's routes start with nothing remembered."""
+    from gcsplan.planning.routes import zone_order_acyclic
+
+    routes = _assigned(city_factory, 1)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        seqs = tuple(tuple(str(z) for z in rng.choice(list("abcd"), int(rng.integers(0, 4)),
+                                                          replace=False))
+                     for _ in range(int(rng.integers(1, 4))))
+        assert routes.order_acyclic(seqs) == zone_order_acyclic(seqs)
+    assert routes.order_acyclic((("a", "b"), ("b", "a"))) is False
+    assert len(routes._orders) > 0
+    fresh = Routes(routes.table, routes.info, routes.m, routes.vertical)
+    assert len(fresh._orders) == 0

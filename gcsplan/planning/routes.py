@@ -77,10 +77,8 @@ class SegmentSet:
         """The set of segments ``a0[k] -> a1[k]``."""
         rows = np.empty((a0.shape[0], 12))
         rows[:, _X0:_DX] = a0
-        d = rows[:, _DX:_DZ]
-        np.subtract(a1[:, :2], a0[:, :2], out=d)
-        rows[:, _DZ] = a1[:, 2] - a0[:, 2]
-        rows[:, _LEN] = np.hypot(d[:, 0], d[:, 1])
+        np.subtract(a1, a0, out=rows[:, _DX:_LEN])  # plan direction and altitude change
+        rows[:, _LEN] = np.hypot(rows[:, _DX], rows[:, _DY])
         rows[:, _MARGIN] = 1e-3 / np.maximum(rows[:, _LEN], 1e-12)
         np.minimum(a0[:, :2], a1[:, :2], out=rows[:, _LOX:_HIX])
         np.maximum(a0[:, :2], a1[:, :2], out=rows[:, _HIX:])

@@ -8,7 +8,6 @@ lives in :mod:`mission_export.speed_model` and is re-exported here.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -16,13 +15,14 @@ from numpy.typing import NDArray
 
 from gcsplan.planning.model import Trajectory
 
+from .poly_bounds import acceleration_bounds
 from .speed_model import corner_speed, leg_time, speed_for_time
 
 __all__ = [
     "corner_speed",
+    "deviation_allowance",
     "leg_time",
     "linspaces",
-    "sample_spacing",
     "speed_for_time",
     "split_chords",
     "split_legs",
@@ -31,30 +31,26 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def sample_spacing(tolerance: float) -> float:
-    """Largest distance (m) between the trajectory samples used to check a chord.
+def deviation_allowance(tolerance: float) -> float:
+    """How far (m) the polynomial may stray from the straight line between two chord samples.
 
-    With samples this close, a chord that is within ``tolerance - spacing/2`` of every sample is
+    Samples are placed so that the curve between consecutive ones is within this distance of
+    their connecting segment; a chord within ``tolerance`` minus this of every sample is then
     within ``tolerance`` of the continuous polynomial.
     """
-    return min(0.25, tolerance / 8.0)
+    return min(0.125, tolerance / 16.0)
 
 
-def split_chords(
-    trajectory: Trajectory, t0: float, t1: float, tolerance: float, speed_bound: float
-) -> FloatArray:
+def split_chords(trajectory: Trajectory, t0: float, t1: float, tolerance: float) -> FloatArray:
     """Times in ``[t0, t1]`` (both included) whose chords follow the trajectory within tolerance.
 
     One leg of :func:`split_legs`; see there.
     """
-    return split_legs(trajectory, [(t0, t1)], tolerance, speed_bound)[0]
+    return split_legs(trajectory, [(t0, t1)], tolerance)[0]
 
 
 def split_legs(
-    trajectory: Trajectory,
-    spans: Sequence[tuple[float, float]],
-    tolerance: float,
-    speed_bound: float,
+    trajectory: Trajectory, spans: Sequence[tuple[float, float]], tolerance: float
 ) -> list[FloatArray]:
     """For each time span, the times whose straight chords follow the trajectory within tolerance.
 
@@ -66,8 +62,6 @@ def split_legs(
         The legs between points that must be kept (seconds); each is split on its own.
     tolerance : float
         Largest distance (m) between a chord and the polynomial.
-    speed_bound : float
-        An upper bound of the speed (m/s): the sample step never needs to be finer than it gives.
 
     Returns
     -------
@@ -76,70 +70,70 @@ def split_legs(
 
     Notes
     -----
-    Each span is sampled so that consecutive samples are at most :func:`sample_spacing` apart
-    (the step is chosen from a coarse pass, then checked). Chords are split Douglas-Peucker
-    style at the sample farthest from them until every sample is within ``tolerance -
-    spacing/2``; all chords of all spans are refined together, breadth first, one vectorised
-    pass per round. Because each chord's ends lie on the trajectory, the trajectory's
-    projection onto the chord covers the whole chord, so the bound also holds from every chord
-    point to the trajectory: the two-way (Hausdorff) distance is at most ``tolerance``.
+    Each span is sampled at every segment boundary inside it and, within a segment whose
+    acceleration is bounded by ``A`` (:func:`~mission_export.poly_bounds.acceleration_bounds`),
+    every ``dt = sqrt(8 delta / A)`` seconds, ``delta`` the :func:`deviation_allowance`: the
+    curve between two consecutive samples is within ``A dt**2 / 8 <= delta`` of the segment
+    joining them, and the distance to a chord is convex along that segment, so a chord within
+    ``tolerance - delta`` of every sample is within ``tolerance`` of the whole curve. Chords
+    are split Douglas-Peucker style at the sample farthest from them until that holds; all
+    chords of all spans are refined together, breadth first, one vectorised pass per round.
+    Because each chord's ends lie on the trajectory, the trajectory's projection onto the
+    chord covers the whole chord, so the bound also holds from every chord point to the
+    trajectory: the two-way (Hausdorff) distance is at most ``tolerance``.
     """
-    spacing = sample_spacing(tolerance)
-    counts = _sample_counts(trajectory, spans, spacing, speed_bound)
-    while True:
-        t = linspaces(spans, counts)
-        p = trajectory.evaluate(t)
-        ends = np.cumsum(counts)
-        starts = ends - counts
-        cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
-        # The step norms as norm(diff(p), axis=1) adds the squares, (x + y) + z, by columns.
-        dx, dy, dz = (np.diff(c) for c in cols)
-        step = np.sqrt((dx * dx + dy * dy) + dz * dz)
-        step[ends[:-1] - 1] = 0.0  # between two spans: not a sample step
-        gaps = np.maximum.reduceat(np.r_[step, 0.0], starts)
-        if np.all(gaps <= spacing * 1.0001):
-            break
-        counts = np.where(gaps > spacing, np.ceil((counts - 1) * gaps / spacing) + 1, counts)
-        counts = counts.astype(int)
-    limit = tolerance - 0.5 * float(gaps.max(initial=0.0))
+    delta = deviation_allowance(tolerance)
+    t, starts, ends = _chord_samples(trajectory, spans, delta)
+    p = trajectory.evaluate(t)
+    cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
+    limit = tolerance - delta
     keep = np.unique(np.r_[starts, ends - 1])
     size = len(p) + 1
-    # First on every 8th sample (cheap rounds while chords are long), then on all of them.
-    for stride in (8, 1):
-        active = np.arange(0, len(p), stride)
-        while True:
-            worst = _violations(cols, keep, limit, active)
-            if len(worst) == 0:
-                break
-            # Only the chords just split can still be too far: recheck their samples only.
-            c = np.searchsorted(keep, worst, side="right") - 1
-            marks = np.bincount(keep[c], minlength=size) - np.bincount(
-                keep[c + 1] + 1, minlength=size
-            )
-            inside = np.cumsum(marks[:-1]) > 0
-            active = active[inside[active]]
-            keep = np.union1d(keep, worst)
+    active = np.arange(len(p))
+    while True:
+        worst = _violations(cols, keep, limit, active)
+        if len(worst) == 0:
+            break
+        # Only the chords just split can still be too far: recheck their samples only.
+        c = np.searchsorted(keep, worst, side="right") - 1
+        marks = np.bincount(keep[c], minlength=size) - np.bincount(keep[c + 1] + 1, minlength=size)
+        inside = np.cumsum(marks[:-1]) > 0
+        active = active[inside[active]]
+        keep = np.union1d(keep, worst)
     return [t[keep[(keep >= a) & (keep < b)]] for a, b in zip(starts, ends, strict=True)]
 
 
-def _sample_counts(
-    trajectory: Trajectory, spans: Sequence[tuple[float, float]], spacing: float, bound: float
-) -> np.ndarray:
-    """Samples per span for a step of about ``spacing``, from a coarse pass every 0.5 s."""
-    counts = np.empty(len(spans), dtype=int)
-    for i, (t0, t1) in enumerate(spans):
-        m = max(2, math.ceil((t1 - t0) / 0.5) + 1)
-        counts[i] = m
-    t = linspaces(spans, counts)
-    p = trajectory.evaluate(t)
-    ends = np.cumsum(counts)
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    step[ends[:-1] - 1] = 0.0
-    coarse = np.maximum.reduceat(np.r_[step, 0.0], ends - counts)
-    dt = np.array([(b - a) / (c - 1) for (a, b), c in zip(spans, counts, strict=True)])
-    # The coarse step bounds the local speed; the margin covers its change between samples.
-    fine = np.minimum(1.25 * coarse + 0.5 * dt, bound * dt)
-    return np.maximum(2, np.ceil((counts - 1) * np.maximum(fine, 1e-9) / spacing) + 1).astype(int)
+def _chord_samples(
+    trajectory: Trajectory, spans: Sequence[tuple[float, float]], delta: float
+) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """The sample times of :func:`split_legs` (see there), all spans concatenated, and the first
+    and one-past-last sample index of each span."""
+    knots = trajectory.knots
+    n_seg = len(knots) - 1
+    t0 = np.array([a for a, _ in spans], dtype=float)
+    t1 = np.array([b for _, b in spans], dtype=float)
+    lo = np.searchsorted(knots, t0, side="right")  # first knot after t0
+    hi = np.maximum(np.searchsorted(knots, t1, side="left"), lo)  # first knot at or after t1
+    pieces = hi - lo + 1  # each span cut at the knots strictly inside it
+    owner = np.repeat(np.arange(len(spans)), pieces)
+    j = np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    first, last = j == 0, j == pieces[owner] - 1
+    at = np.clip(lo[owner] + j - 1, 0, n_seg)
+    a = np.where(first, t0[owner], knots[at])
+    b = np.where(last, t1[owner], knots[np.minimum(at + 1, n_seg)])
+    seg = np.clip(lo[owner] + j - 1, 0, n_seg - 1)
+    accel = acceleration_bounds(trajectory)[seg]
+    with np.errstate(divide="ignore"):
+        dt = np.sqrt(8.0 * delta / accel)  # inf where the segment is a straight line
+    counts = np.maximum(2, np.ceil((b - a) / dt) + 1).astype(int)
+    t = linspaces(list(zip(a.tolist(), b.tolist(), strict=True)), counts)
+    # A piece's first sample repeats its predecessor's last, except in a span's first piece.
+    piece_end = np.cumsum(counts)
+    drop = (piece_end - counts)[~first]
+    t = np.delete(t, drop)
+    per_span = np.bincount(owner, weights=counts, minlength=len(spans)).astype(int) - (pieces - 1)
+    span_end = np.cumsum(per_span)
+    return t, span_end - per_span, span_end
 
 
 def linspaces(spans: Sequence[tuple[float, float]], counts: np.ndarray) -> FloatArray:

@@ -137,7 +137,6 @@ def _stationary(tr: object, t0: float, t1: float, p: np.ndarray, tol: float) -> 
 def route_points(
     uav: UavPlan,
     params: SamplingParams,
-    speed_bound: float,
     accel: float,
     clearance: FlightClearance,
 ) -> tuple[RoutePoints, tuple[float | None, float | None], list[str]]:
@@ -156,7 +155,7 @@ def route_points(
     nodes, follow, warnings = slot_legs(uav, nodes, vertical, params, accel, clearance)
     legs = [k for k in range(1, len(nodes.arr)) if nodes.poly[k]]
     spans = [(nodes.dep[k - 1], nodes.arr[k]) for k in legs]
-    done = split_legs(tr, spans, tol - params.track_margin, speed_bound)
+    done = split_legs(tr, spans, tol - params.track_margin)
     pts = insert_points(uav, nodes, {k: t[1:-1] for k, t in zip(legs, done, strict=True)})
     pts = split_blocked(uav, _merge_close(pts), clearance, warnings)
     pts = split_blocked(uav, keep_margin(uav, pts, clearance), clearance)

@@ -138,11 +138,10 @@ def uav_mission(
             f"{s.safety_margin:g} m, or a straight leg could cut into an obstacle"
         )
     accel = s.max_acceleration if params.acceleration is None else params.acceleration
-    speed_bound = 1.5 * max(s.cruise_speed, uav.max_speed or 0.0) + 1.0
     if fields is None:
         fields = plan_fields(plan, params.track_margin)
     clear = FlightClearance.for_uav(plan, uav.id, fields)
-    pts, follow, warnings = route_points(uav, params, speed_bound, accel, clear)
+    pts, follow, warnings = route_points(uav, params, accel, clear)
     spans = _son_spans(plan, uav, pts)
     for i, j in spans:  # the son stops on the zone boundary: slow inside, whatever came before
         pts.rest[[i, j]] = True

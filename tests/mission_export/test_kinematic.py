@@ -35,9 +35,11 @@ def test_zone_entry_and_exit_on_time(tmp_path, make_hand_plan, export_flight, se
     )
     export_fleet(plan, tmp_path / "out", ExportParams(sampling=sampling, rate=1.0))
     _, flights = export_flight.fly(plan, tmp_path / "out")
-    # The speed model keeps times to a fraction of a second; NAV_DELAY releases on the whole
-    # second before the planned entry, so up to 1 s early.
-    tight = 0.3 if sync == "speeds" else 1.3
+    # The speed model keeps times to a fraction of a second (the point mass and the model
+    # differ at corners: moving the pass-through points by a few centimetres alone shifts an
+    # arrival by a few hundredths); NAV_DELAY releases on the whole second before the planned
+    # entry, so up to 1 s early.
+    tight = 0.35 if sync == "speeds" else 1.3
     for uid, role, entry, t_in, exit_, t_out in export_flight.zone_times(plan, flights):
         if role == "hover":
             assert t_in <= entry + tight, (uid, t_in, entry)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from gcsplan.planning.model import Trajectory
-from mission_export.legs import leg_time, speed_for_time, split_chords
+from mission_export.legs import _chord_samples, leg_time, speed_for_time, split_chords
+from mission_export.poly_bounds import acceleration_bounds
 
 
 def _random_trajectory(seed: int) -> Trajectory:
@@ -36,8 +37,7 @@ def _point_segment(points, a, b):
 def test_chords_within_tolerance_both_ways(seed, tol):
     """Curve-to-chord and chord-to-curve distances stay within the tolerance (dense brute force)."""
     tr = _random_trajectory(seed)
-    speed = float(np.max(np.linalg.norm(tr.evaluate(np.linspace(0, tr.end_time, 5000), 1), axis=1)))
-    t = split_chords(tr, 0.0, tr.end_time, tol, speed)
+    t = split_chords(tr, 0.0, tr.end_time, tol)
     assert t[0] == 0.0 and t[-1] == tr.end_time and np.all(np.diff(t) > 0)
     p = tr.evaluate(t)
     for i in range(len(t) - 1):
@@ -54,10 +54,8 @@ def test_chords_are_not_wasted(make_hand_plan):
     line = Trajectory(
         0.0, np.array([10.0]), np.array([[[0, 1, 0, 0]], [[0, 2, 0, 0]], [[5, 0, 0, 0]]], float)
     )
-    assert len(split_chords(line, 0.0, 10.0, 0.1, 3.0)) == 2
-    counts = [
-        len(split_chords(_random_trajectory(3), 0, 40, tol, 30.0)) for tol in (0.25, 0.5, 1, 2, 4)
-    ]
+    assert len(split_chords(line, 0.0, 10.0, 0.1)) == 2
+    counts = [len(split_chords(_random_trajectory(3), 0, 40, tol)) for tol in (0.25, 0.5, 1, 2, 4)]
     assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
 
 
@@ -190,3 +188,36 @@ def test_corner_speed_is_the_autopilots(deg, radius):
     ours = corner_speed(th, radius, p.max_accel * p.brake_fraction)
     theirs = autopilot_corner((1.0, 0.0, 0.0), (np.cos(th), np.sin(th), 0.0), radius, p)
     assert ours == pytest.approx(theirs, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_acceleration_bounds_hold_and_are_tight(seed):
+    """The Bernstein bound of every segment is at least its densely sampled acceleration peak
+    and at most a few times it (degree 3, 5 and 7 random polynomials)."""
+    rng = np.random.default_rng(seed)
+    deg = (3, 5, 7)[seed % 3]
+    times = rng.uniform(0.5, 15.0, 5)
+    coefs = rng.normal(0, 1, (3, 5, deg + 1)) / np.maximum(times[None, :, None], 1.0) ** np.arange(
+        deg + 1
+    )
+    tr = Trajectory(0.0, times, coefs)
+    bound = acceleration_bounds(tr)
+    for i, (a, b) in enumerate(zip(tr.knots[:-1], tr.knots[1:], strict=True)):
+        peak = np.linalg.norm(tr.evaluate(np.linspace(a, b, 4001)[1:-1], 2), axis=1).max()
+        assert peak <= bound[i] and bound[i] <= 4.0 * peak + 1e-9
+
+
+def test_chord_samples_respect_the_allowance():
+    """Between consecutive chord samples the curve stays within the allowance of their segment
+    (dense brute force on a random trajectory, knots included)."""
+    tr = _random_trajectory(11)
+    spans = [(0.0, 7.5), (7.5, tr.end_time)]
+    delta = 0.05
+    t, starts, ends = _chord_samples(tr, spans, delta)
+    assert t[starts[0]] == 0.0 and t[ends[-1] - 1] == tr.end_time
+    assert set(tr.knots[1:-1]) <= set(t.tolist())
+    p = tr.evaluate(t)
+    for a, b in zip(starts, ends, strict=True):
+        for i in range(a, b - 1):
+            fine = tr.evaluate(np.linspace(t[i], t[i + 1], 60))
+            assert _point_segment(fine, p[i], p[i + 1]).max() <= delta + 1e-12

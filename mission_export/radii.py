@@ -54,6 +54,10 @@ _EDGE_S = 0.25
 _SPLIT_ROUNDS = 4
 #: Legs shorter than this (m) are not split for a corner.
 _SPLIT_MIN_M = 0.5
+#: Bisection rounds of :func:`switch_leads` before Newton's method (bracket / 2**8).
+_BISECT_ROUNDS = 8
+#: Newton rounds of :func:`switch_leads` (quadratic: from a bracket of 0.04 s to 1e-11 s).
+_NEWTON_ROUNDS = 3
 
 
 def turn_geometry(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -193,10 +197,26 @@ def switch_leads(
     lo = pts.dep[k - 1].copy()
     hi = pts.arr[k].copy()
     target = pts.p[k]
-    for _ in range(40):  # bisection: farther than the radius at lo, closer at hi
-        mid = 0.5 * (lo + hi)
-        far = np.linalg.norm(tr.evaluate(mid).reshape(-1, 3) - target, axis=1) > radius[k]
-        lo = np.where(far, mid, lo)
-        hi = np.where(far, hi, mid)
-    lead[k] = pts.arr[k] - 0.5 * (lo + hi)
+    r = radius[k]
+    # Farther than the radius at lo, closer at hi. A few bisection rounds bring the bracket to
+    # a fraction of a second, where the distance is smooth and Newton's method on it
+    # converges quadratically; a Newton step that leaves the bracket is replaced by bisection.
+    t = 0.5 * (lo + hi)
+    for _ in range(_BISECT_ROUNDS):
+        far = np.linalg.norm(tr.evaluate(t).reshape(-1, 3) - target, axis=1) > r
+        lo = np.where(far, t, lo)
+        hi = np.where(far, hi, t)
+        t = 0.5 * (lo + hi)
+    for _ in range(_NEWTON_ROUNDS):
+        d = tr.evaluate(t).reshape(-1, 3) - target
+        dist = np.linalg.norm(d, axis=1)
+        far = dist > r
+        lo = np.where(far, t, lo)
+        hi = np.where(far, hi, t)
+        rate = np.einsum("ij,ij->i", d, tr.evaluate(t, 1).reshape(-1, 3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = t - (dist - r) * dist / rate  # d(dist)/dt = (d . v) / dist
+        inside = np.isfinite(step) & (step >= lo) & (step <= hi)
+        t = np.where(inside, step, 0.5 * (lo + hi))
+    lead[k] = pts.arr[k] - t
     return lead

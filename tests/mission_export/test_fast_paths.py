@@ -16,6 +16,8 @@ from mission_export.items import MavCmd, MavFrame, MissionItem, wire_float, wire
 from mission_export.jsontext import RawJson, dumps, encode_value
 from mission_export.legs import linspaces
 from mission_export.qgc_plan import plan_document, plan_text
+from mission_export.radii import switch_leads
+from mission_export.route_model import RoutePoints
 from mission_export.sampling import SamplingParams, fleet_missions
 from mission_export.speed_model import (
     capped_leg_time,
@@ -222,3 +224,46 @@ def test_trajectory_evaluate_sums_terms_in_its_documented_order(seed):
                     for q in range(j, degree + 1):
                         lanes[(q - j) % 2] = lanes[(q - j) % 2] + terms[q][a]
                     assert got[i, a] == 0.0 + (lanes[0] + lanes[1])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_switch_leads_match_a_full_bisection(seed):
+    """switch_leads (bisection, then Newton) finds the radius crossing a 60-round bisection
+    finds, to 1e-9 s, on random cubic legs with random radii."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    times = rng.uniform(2.0, 9.0, n)
+    pts = np.cumsum(rng.normal(0, 12, (n + 1, 3)), axis=0)
+    vel = rng.normal(0, 3, (n + 1, 3))
+    coefs = np.zeros((3, n, 4))
+    for i, T in enumerate(times):
+        p0, p1, v0, v1 = pts[i], pts[i + 1], vel[i], vel[i + 1]
+        c2 = (3 * (p1 - p0) - (2 * v0 + v1) * T) / T**2
+        c3 = (2 * (p0 - p1) + (v0 + v1) * T) / T**3
+        coefs[:, i] = np.stack([p0, v0, c2, c3], axis=1)
+    tr = Trajectory(0.0, times, coefs)
+    t = tr.knots
+    route = RoutePoints(
+        pts,
+        t.copy(),
+        t.copy(),
+        [[("x", None, None)] for _ in t],
+        np.zeros(n + 1, bool),
+        np.ones(n + 1, bool),
+    )
+    legs = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    radius = np.r_[0.0, rng.uniform(0.05, 0.45) * legs]
+
+    class _Uav:
+        trajectory = tr
+
+    lead = switch_leads(_Uav(), route, radius)  # type: ignore[arg-type]
+    for k in range(1, n + 1):
+        lo, hi = t[k - 1], t[k]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if np.linalg.norm(tr.evaluate(mid) - pts[k]) > radius[k]:
+                lo = mid
+            else:
+                hi = mid
+        assert abs((t[k] - lead[k]) - 0.5 * (lo + hi)) < 1e-9

@@ -93,7 +93,16 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
     tags: list[list[Tag]] = [[_tag(wps[keep[0]])]]
     rest = [at_rest[0]]
     dep_out = [float(dep[0])]
-    for j in range(1, len(keep)):
+    # Until a point is merged, the one it is compared with is its predecessor: without two
+    # consecutive points that close (the usual case), nothing is merged.
+    step = np.linalg.norm(np.diff(enu, axis=0), axis=1)
+    merging = bool(np.any(step < 3.0 * _MERGE_M))
+    if not merging:
+        rows = list(range(len(keep)))
+        tags = [[_tag(wps[i])] for i in keep]
+        rest = at_rest
+        dep_out = dep.tolist()
+    for j in range(1, len(keep) if merging else 1):
         w = wps[keep[j]]
         same = np.linalg.norm(enu[j] - enu[rows[-1]]) < _MERGE_M
         if same and _stationary(tr, dep_out[-1], arr[j], enu[j], tol):

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcsplan.planning.model import UavPlan
+from gcsplan.planning.model import Trajectory, UavPlan
 
 from .clear_legs import split_blocked
 from .clearance import FlightClearance
@@ -58,6 +58,10 @@ _SPLIT_MIN_M = 0.5
 _BISECT_ROUNDS = 8
 #: Newton rounds of :func:`switch_leads` (quadratic: from a bracket of 0.04 s to 1e-11 s).
 _NEWTON_ROUNDS = 3
+#: Distance error (m) below which a Newton result is kept; others finish by bisection.
+_CONVERGED_M = 1e-9
+#: Bisection rounds that finish the points Newton's method did not converge on.
+_FINISH_ROUNDS = 36
 
 
 def turn_geometry(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,6 +181,10 @@ def acceptance_radii(
     return pts, radius
 
 
+def _distance(tr: Trajectory, t: np.ndarray, target: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(tr.evaluate(t).reshape(-1, 3) - target, axis=1)
+
+
 def switch_leads(
     uav: UavPlan, pts: RoutePoints, radius: np.ndarray, only: np.ndarray | None = None
 ) -> np.ndarray:
@@ -201,22 +209,36 @@ def switch_leads(
     # Farther than the radius at lo, closer at hi. A few bisection rounds bring the bracket to
     # a fraction of a second, where the distance is smooth and Newton's method on it
     # converges quadratically; a Newton step that leaves the bracket is replaced by bisection.
+    # Points where it has not converged (a vehicle slowing to the point: a near double root;
+    # a point the plan passes just outside the radius: no crossing, the switch is at the
+    # point) finish by bisection, as all of them once did.
     t = 0.5 * (lo + hi)
     for _ in range(_BISECT_ROUNDS):
-        far = np.linalg.norm(tr.evaluate(t).reshape(-1, 3) - target, axis=1) > r
+        far = _distance(tr, t, target) > r
         lo = np.where(far, t, lo)
         hi = np.where(far, hi, t)
         t = 0.5 * (lo + hi)
-    for _ in range(_NEWTON_ROUNDS):
+    for i in range(_NEWTON_ROUNDS + 1):
         d = tr.evaluate(t).reshape(-1, 3) - target
         dist = np.linalg.norm(d, axis=1)
         far = dist > r
         lo = np.where(far, t, lo)
         hi = np.where(far, hi, t)
+        if i == _NEWTON_ROUNDS:  # the last Newton point only updates the bracket
+            break
         rate = np.einsum("ij,ij->i", d, tr.evaluate(t, 1).reshape(-1, 3))
         with np.errstate(divide="ignore", invalid="ignore"):
             step = t - (dist - r) * dist / rate  # d(dist)/dt = (d . v) / dist
         inside = np.isfinite(step) & (step >= lo) & (step <= hi)
         t = np.where(inside, step, 0.5 * (lo + hi))
+    slow = np.flatnonzero(np.abs(dist - r) > _CONVERGED_M)
+    if len(slow):
+        s_lo, s_hi, s_target, s_r = lo[slow], hi[slow], target[slow], r[slow]
+        for _ in range(_FINISH_ROUNDS):
+            mid = 0.5 * (s_lo + s_hi)
+            far = _distance(tr, mid, s_target) > s_r
+            s_lo = np.where(far, mid, s_lo)
+            s_hi = np.where(far, s_hi, mid)
+        t[slow] = 0.5 * (s_lo + s_hi)
     lead[k] = pts.arr[k] - t
     return lead

@@ -11,6 +11,7 @@ leg, and a constant segment for every hold.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -53,11 +54,14 @@ class Knot:
 
 
 def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Positions (K, 3) m, arrival (K,) s and departure (K,) s of the knots."""
-    p = np.array([k.waypoint.enu for k in knots], dtype=float)
-    arr = np.array([k.waypoint.arrival for k in knots], dtype=float)
-    dep = np.array([k.waypoint.departure for k in knots], dtype=float)
-    return p, arr, dep
+    """Positions (K, 3) m, arrival (K,) s and departure (K,) s of the knots (built with
+    ``np.fromiter``, without temporary lists of tuples: this runs once per interval solve)."""
+    ws = [k.waypoint for k in knots]
+    n = len(ws)
+    p = np.fromiter(itertools.chain.from_iterable(w.enu for w in ws), float, 3 * n)
+    arr = np.fromiter((w.arrival for w in ws), float, n)
+    dep = np.fromiter((w.departure for w in ws), float, n)
+    return p.reshape(n, 3), arr, dep
 
 
 def describe(knot: Knot, index: int) -> str:

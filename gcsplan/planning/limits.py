@@ -28,7 +28,6 @@ from .model import Trajectory
 from .retime import (
     Design,
     IntervalPlan,
-    arrays,
     build_interval,
     plan_interval,
     route_speed_caps,
@@ -71,7 +70,7 @@ def solve_route(
     ``(trajectory, coefficients (3, K-1, 8), leg durations (K-1,), (points, arrival,
     departure))``; raises the same :class:`PlanningError` on knots out of time order.
     """
-    p, arr, dep = arrays(knots)
+    p, arr, dep = knot_arrays(knots)
     if len(knots) < 2 or not (np.all(arr[1:] - dep[:-1] > 0) and np.all(dep >= arr)):
         check_times(knots, uav)  # raises, naming the UAV and the waypoints
     tau = arr[1:] - dep[:-1]

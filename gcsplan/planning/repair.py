@@ -34,7 +34,6 @@ from .knots import Knot, Vec3, check_times, describe, knot_arrays
 from .limits import Retimer, Solved, solve
 from .minsnap import evaluate_at
 from .model import Trajectory, Waypoint
-from .retime import arrays
 
 __all__ = ["DepthFn", "FitResult", "NameFn", "RepairParams", "fit_route"]
 
@@ -85,7 +84,7 @@ def _straight_legs(knots: Sequence[Knot], points: FloatArray | None = None) -> N
 
     ``points`` (K, 3) m are the knots' positions if the caller has them.
     """
-    p = arrays(knots)[0] if points is None else points
+    p = knot_arrays(knots)[0] if points is None else points
     d = np.diff(p, axis=0)
     n = np.linalg.norm(d, axis=1)
     count = len(knots)
@@ -131,7 +130,7 @@ def _collisions(
     hit = d > 0.5 * params.collision_tolerance
     if not np.any(hit):
         return []
-    dep = arrays(knots)[2] if sol.departure is None else sol.departure
+    dep = knot_arrays(knots)[2] if sol.departure is None else sol.departure
     idx = np.flatnonzero(hit)
     breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(leg[idx]) != 0)) + 1
     out = []

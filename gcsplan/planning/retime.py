@@ -17,7 +17,6 @@ at a flown-through synchronisation point).
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
@@ -27,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
-from .knots import Knot, Vec3
+from .knots import Knot, Vec3, knot_arrays
 from .model import Waypoint
 from .speed_profile import (
     RAMP_MEAN,
@@ -44,7 +43,6 @@ __all__ = [
     "MIN_LEG_TIME",
     "Design",
     "IntervalPlan",
-    "arrays",
     "build_interval",
     "plan_interval",
     "required_time",
@@ -151,19 +149,6 @@ class IntervalPlan:
         return float(self.prof.speed[-1]) * self.sigma
 
 
-def arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`~gcsplan.planning.knots.knot_arrays`, built without temporary lists of tuples.
-
-    Positions (K, 3) m, arrival (K,) s and departure (K,) s of the knots.
-    """
-    ws = [k.waypoint for k in knots]
-    n = len(ws)
-    p = np.fromiter(itertools.chain.from_iterable(w.enu for w in ws), float, 3 * n)
-    arr = np.fromiter((w.arrival for w in ws), float, n)
-    dep = np.fromiter((w.departure for w in ws), float, n)
-    return p.reshape(n, 3), arr, dep
-
-
 def plan_interval(
     knots: Sequence[Knot],
     first: int,
@@ -196,7 +181,7 @@ def plan_interval(
     lo = [knots[first - 1]] if first > 0 else []
     hi = [knots[last + 1]] if last + 1 < len(knots) else []
     ext = [*lo, *sub, *hi]
-    pe, arr_e, dep_e = arrays(ext)  # one pass over the knots, the interval's rows sliced out
+    pe, arr_e, dep_e = knot_arrays(ext)  # one pass over the knots, the interval's rows sliced out
     inner = slice(len(lo), len(lo) + len(sub))
     p, arr, dep = pe[inner], arr_e[inner], dep_e[inner]
     hold = dep - arr
@@ -368,7 +353,7 @@ def build_interval(
     sub = plan.sub
     kp = plan.knots
     if plan.arrival is None or plan.departure is None:
-        _, arr, dep = arrays(sub)
+        _, arr, dep = knot_arrays(sub)
     else:
         arr, dep = plan.arrival, plan.departure
     hold = dep - arr
@@ -464,7 +449,7 @@ def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int
         return {}
     caps = [float(k.leg_limit) for k in sub[:-1]]
     length, knot_caps, turn = corner_speeds(
-        arrays(sub)[0], [k.rest for k in sub], caps, max_acceleration
+        knot_arrays(sub)[0], [k.rest for k in sub], caps, max_acceleration
     )
     prof = profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
     return dict(zip(idx, prof.speed.tolist(), strict=True))

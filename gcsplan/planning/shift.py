@@ -24,9 +24,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from .knots import Knot, assemble
+from .knots import Knot, assemble, knot_arrays
 from .model import Trajectory
-from .retime import arrays
 
 __all__ = ["Flight", "TimeBounds", "retime", "retime_trajectory", "time_bounds"]
 
@@ -76,7 +75,7 @@ def time_bounds(
     moves with its legs. ``times`` are the knots' arrival and departure (s) if the
     caller has them.
     """
-    arr, dep = arrays(knots)[1:] if times is None else times
+    arr, dep = knot_arrays(knots)[1:] if times is None else times
     n = len(knots)
     inf = np.inf
     arr_lo, arr_hi = np.full(n, -inf), np.full(n, inf)
@@ -127,13 +126,13 @@ class Flight:
     @cached_property
     def trajectory(self) -> Trajectory:
         """The piecewise polynomial of the whole route, holds included."""
-        p, arr, dep = arrays(self.knots)
+        p, arr, dep = knot_arrays(self.knots)
         return assemble(p, arr, dep - arr, self.coef, self.tau)
 
     @cached_property
     def times(self) -> tuple[FloatArray, FloatArray]:
         """Arrival and departure of every knot, s."""
-        _, arr, dep = arrays(self.knots)
+        _, arr, dep = knot_arrays(self.knots)
         return arr, dep
 
     @cached_property
@@ -144,7 +143,7 @@ class Flight:
     @cached_property
     def points(self) -> FloatArray:
         """Knot positions (K, 3), ENU m."""
-        return arrays(self.knots)[0]
+        return knot_arrays(self.knots)[0]
 
     @cached_property
     def limits(self) -> FloatArray:

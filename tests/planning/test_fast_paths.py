@@ -14,7 +14,6 @@ from gcsplan.planning.legs import RawWaypoint, _zone_crossings
 from gcsplan.planning.minsnap import solve_min_snap
 from gcsplan.planning.model import Trajectory, Waypoint
 from gcsplan.planning.obstacles import ObstacleField
-from gcsplan.planning.retime import arrays
 from gcsplan.planning.slots import slot_positions
 from gcsplan.planning.speed_profile import Profile, corner_limits, corner_speeds, numpy_sum, profile
 
@@ -79,9 +78,13 @@ def _knots(rng: np.random.Generator, n: int) -> list[Knot]:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_knot_arrays_fast_path_matches(seed: int) -> None:
-    """retime.arrays gives knots.knot_arrays' positions and times, same shapes and bits."""
+    """knots.knot_arrays gives the positions and times of plain array construction, same
+    shapes and bits."""
     knots = _knots(np.random.default_rng(seed), 1 + seed * 7)
-    for a, b in zip(arrays(knots), knot_arrays(knots), strict=True):
+    plain = (np.array([k.waypoint.enu for k in knots], dtype=float),
+             np.array([k.waypoint.arrival for k in knots], dtype=float),
+             np.array([k.waypoint.departure for k in knots], dtype=float))
+    for a, b in zip(knot_arrays(knots), plain, strict=True):
         assert a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 

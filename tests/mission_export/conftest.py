@@ -254,6 +254,24 @@ def build_hand_plan(
     return FleetPlan(scenario=scenario, uavs=uavs, zones=zones, mission_time=mission_time)
 
 
+def hermite_cubics(pts: np.ndarray, vel: np.ndarray, times: np.ndarray) -> Trajectory:
+    """Cubic segments through ``pts`` (N+1, 3) m with velocities ``vel`` (N+1, 3) m/s there,
+    segment ``i`` lasting ``times[i]`` s: continuous position and velocity, from t = 0."""
+    coefs = np.zeros((3, len(times), 4))
+    for i, T in enumerate(times):
+        p0, p1, v0, v1 = pts[i], pts[i + 1], vel[i], vel[i + 1]
+        c2 = (3 * (p1 - p0) - (2 * v0 + v1) * T) / T**2
+        c3 = (2 * (p0 - p1) + (v0 + v1) * T) / T**3
+        coefs[:, i] = np.stack([p0, v0, c2, c3], axis=1)
+    return Trajectory(0.0, times, coefs)
+
+
+@pytest.fixture(scope="session")
+def cubic_trajectory() -> Callable[[np.ndarray, np.ndarray, np.ndarray], Trajectory]:
+    """:func:`hermite_cubics`, for tests that build random legs of their own."""
+    return hermite_cubics
+
+
 @pytest.fixture(scope="session")
 def hand_plan() -> FleetPlan:
     """The unperturbed hand-made plan."""

@@ -227,7 +227,7 @@ def test_trajectory_evaluate_sums_terms_in_its_documented_order(seed):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_switch_leads_match_a_full_bisection(seed):
+def test_switch_leads_match_a_full_bisection(seed, cubic_trajectory):
     """switch_leads (bisection, then Newton) finds the radius crossing a 60-round bisection
     finds, to 1e-9 s, on random cubic legs with random radii."""
     rng = np.random.default_rng(seed)
@@ -235,13 +235,7 @@ def test_switch_leads_match_a_full_bisection(seed):
     times = rng.uniform(2.0, 9.0, n)
     pts = np.cumsum(rng.normal(0, 12, (n + 1, 3)), axis=0)
     vel = rng.normal(0, 3, (n + 1, 3))
-    coefs = np.zeros((3, n, 4))
-    for i, T in enumerate(times):
-        p0, p1, v0, v1 = pts[i], pts[i + 1], vel[i], vel[i + 1]
-        c2 = (3 * (p1 - p0) - (2 * v0 + v1) * T) / T**2
-        c3 = (2 * (p0 - p1) + (v0 + v1) * T) / T**3
-        coefs[:, i] = np.stack([p0, v0, c2, c3], axis=1)
-    tr = Trajectory(0.0, times, coefs)
+    tr = cubic_trajectory(pts, vel, times)
     t = tr.knots
     route = RoutePoints(
         pts,

@@ -10,20 +10,14 @@ from mission_export.legs import _chord_samples, leg_time, speed_for_time, split_
 from mission_export.poly_bounds import acceleration_bounds
 
 
-def _random_trajectory(seed: int) -> Trajectory:
+def _random_trajectory(seed: int, cubic) -> Trajectory:
     """Cubic segments through random points with random velocities (continuous position)."""
     rng = np.random.default_rng(seed)
     n = 6
     pts = np.cumsum(rng.normal(0, 15, (n + 1, 3)), axis=0)
     vel = rng.normal(0, 4, (n + 1, 3))
     times = rng.uniform(3, 12, n)
-    coefs = np.zeros((3, n, 4))
-    for i, T in enumerate(times):
-        p0, p1, v0, v1 = pts[i], pts[i + 1], vel[i], vel[i + 1]
-        c2 = (3 * (p1 - p0) - (2 * v0 + v1) * T) / T**2
-        c3 = (2 * (p0 - p1) + (v0 + v1) * T) / T**3
-        coefs[:, i] = np.stack([p0, v0, c2, c3], axis=1)
-    return Trajectory(0.0, times, coefs)
+    return cubic(pts, vel, times)
 
 
 def _point_segment(points, a, b):
@@ -34,9 +28,9 @@ def _point_segment(points, a, b):
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("tol", [0.3, 1.0, 3.0])
-def test_chords_within_tolerance_both_ways(seed, tol):
+def test_chords_within_tolerance_both_ways(seed, tol, cubic_trajectory):
     """Curve-to-chord and chord-to-curve distances stay within the tolerance (dense brute force)."""
-    tr = _random_trajectory(seed)
+    tr = _random_trajectory(seed, cubic_trajectory)
     t = split_chords(tr, 0.0, tr.end_time, tol)
     assert t[0] == 0.0 and t[-1] == tr.end_time and np.all(np.diff(t) > 0)
     p = tr.evaluate(t)
@@ -49,13 +43,14 @@ def test_chords_within_tolerance_both_ways(seed, tol):
         assert gaps.max() <= tol + step
 
 
-def test_chords_are_not_wasted(make_hand_plan):
+def test_chords_are_not_wasted(make_hand_plan, cubic_trajectory):
     """A straight trajectory needs no split; a looser tolerance never needs more points."""
     line = Trajectory(
         0.0, np.array([10.0]), np.array([[[0, 1, 0, 0]], [[0, 2, 0, 0]], [[5, 0, 0, 0]]], float)
     )
     assert len(split_chords(line, 0.0, 10.0, 0.1)) == 2
-    counts = [len(split_chords(_random_trajectory(3), 0, 40, tol)) for tol in (0.25, 0.5, 1, 2, 4)]
+    curve = _random_trajectory(3, cubic_trajectory)
+    counts = [len(split_chords(curve, 0, 40, tol)) for tol in (0.25, 0.5, 1, 2, 4)]
     assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
 
 
@@ -207,10 +202,10 @@ def test_acceleration_bounds_hold_and_are_tight(seed):
         assert peak <= bound[i] and bound[i] <= 4.0 * peak + 1e-9
 
 
-def test_chord_samples_respect_the_allowance():
+def test_chord_samples_respect_the_allowance(cubic_trajectory):
     """Between consecutive chord samples the curve stays within the allowance of their segment
     (dense brute force on a random trajectory, knots included)."""
-    tr = _random_trajectory(11)
+    tr = _random_trajectory(11, cubic_trajectory)
     spans = [(0.0, 7.5), (7.5, tr.end_time)]
     delta = 0.05
     t, starts, ends = _chord_samples(tr, spans, delta)

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -53,6 +56,42 @@ class ScriptedVehicle:
         self.sock.close()
 
 
+@contextmanager
+def uploading(
+    items: list[MissionItem],
+    transfer: TransferParams,
+    signed: bool = False,
+    signing: Any = None,
+) -> Iterator[tuple[ScriptedVehicle, dict[str, Any]]]:
+    """A scripted vehicle and our client uploading ``items`` to it from a thread. Yields the
+    vehicle and a dict that gets the upload's ``result`` (or its ``error``, a LinkError) once
+    the thread ends; on leaving, waits for the thread and closes the vehicle."""
+    from gcsplan.errors import LinkError
+
+    vehicle = ScriptedVehicle(signed=signed)
+    out: dict[str, Any] = {}
+
+    def upload(client: MissionClient) -> None:
+        try:
+            out["result"] = client.upload(items)
+        except LinkError as exc:
+            out["error"] = exc
+
+    try:
+        params = ConnectionParams(heartbeat_rate=0)
+        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params, signing=signing) as conn:
+            client = MissionClient(conn.vehicle(1, 1), transfer)
+            thread = threading.Thread(target=upload, args=(client,))
+            thread.start()
+            try:
+                yield vehicle, out
+            finally:
+                thread.join(timeout=10)
+            assert not thread.is_alive()
+    finally:
+        vehicle.close()
+
+
 def mission(n: int, seed: int) -> list[MissionItem]:
     rng = np.random.default_rng(seed)
     return [
@@ -69,29 +108,25 @@ def mission(n: int, seed: int) -> list[MissionItem]:
 
 
 def run_upload(
-    vehicle: ScriptedVehicle, items: list[MissionItem], repeat: set[int], signing: Any = None
-) -> tuple[dict[int, int], Any]:
+    items: list[MissionItem], repeat: set[int], signed: bool = False, signing: Any = None
+) -> tuple[dict[int, int], Any, ScriptedVehicle]:
     """Upload ``items``; the vehicle requests each item once, those in ``repeat`` twice in a
-    row (it "missed" the first answer). Returns how many times each item arrived, and the
-    client's result."""
-    params = ConnectionParams(heartbeat_rate=0)
-    out: dict[str, Any] = {}
-    with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params, signing=signing) as conn:
-        client = MissionClient(conn.vehicle(1, 1), TransferParams(timeout=2.0, attempts=1))
-        thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
-        thread.start()
+    row (it "missed" the first answer). Returns how many times each item arrived, the
+    client's result and the vehicle."""
+    transfer = TransferParams(timeout=2.0, attempts=1)
+    with uploading(items, transfer, signed=signed, signing=signing) as (vehicle, out):
         count = vehicle.recv("MISSION_COUNT")
         assert count.count == len(items)
         got: dict[int, int] = {}
         for seq in range(len(items)):
             for _ in range(2 if seq in repeat else 1):
-                vehicle.send(mavlink.MAVLink_mission_request_int_message(255, 190, seq, 0))
+                vehicle.send(mavlink.MAVLink_mission_request_int_message(*OURS, seq, 0))
                 item = vehicle.recv("MISSION_ITEM_INT")
                 assert item.seq == seq
                 assert fields(item) == expected_fields(items[seq])
                 got[seq] = got.get(seq, 0) + 1
-        vehicle.send(mavlink.MAVLink_mission_ack_message(255, 190, 0, 0))
-        thread.join(timeout=10)
+        vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
+        wait_for(out)
         # Nothing more may come: a request answered twice would show up here.
         vehicle.sock.settimeout(0.3)
         extra = []
@@ -101,7 +136,14 @@ def run_upload(
         except TimeoutError:
             pass
         assert not [f for f in extra if f[0] == 0xFD and f[7] == 73], "an item was sent twice"
-    return got, out.get("result")
+    return got, out.get("result"), vehicle
+
+
+def wait_for(out: dict[str, Any], timeout: float = 10.0) -> None:
+    """Until the upload thread has put its result or error in ``out``."""
+    deadline = time.monotonic() + timeout
+    while "result" not in out and "error" not in out and time.monotonic() < deadline:
+        time.sleep(0.005)
 
 
 def fields(msg: Any) -> dict[str, Any]:
@@ -122,11 +164,7 @@ def test_each_request_answered_once_with_its_item(seed: int) -> None:
     rng = np.random.default_rng(seed)
     items = mission(40, seed)
     repeat = {int(s) for s in rng.choice(40, 5, replace=False)}
-    vehicle = ScriptedVehicle()
-    try:
-        got, result = run_upload(vehicle, items, repeat)
-    finally:
-        vehicle.close()
+    got, result, _ = run_upload(items, repeat)
     assert got == {s: 2 if s in repeat else 1 for s in range(40)}
     assert result is not None and result.acked and result.count == 40
 
@@ -137,12 +175,8 @@ def test_signed_link_answers_every_item_signed() -> None:
     from mission_export.link.signing import SigningParams, connection_signing
 
     items = mission(12, 7)
-    vehicle = ScriptedVehicle(signed=True)
-    try:
-        hook = connection_signing(SigningParams(key=KEY, link_id=1))
-        got, result = run_upload(vehicle, items, {3}, signing=hook)
-    finally:
-        vehicle.close()
+    hook = connection_signing(SigningParams(key=KEY, link_id=1))
+    got, result, vehicle = run_upload(items, {3}, signed=True, signing=hook)
     assert got == {s: 2 if s == 3 else 1 for s in range(12)}
     assert result is not None and result.acked
     assert vehicle.frames and all(f[0] == 0xFD and f[2] & 0x01 for f in vehicle.frames)
@@ -154,31 +188,14 @@ def test_vehicle_that_goes_silent_mid_upload_times_out_naming_the_item() -> None
     from mission_export.link.results import TransferTimeout
 
     items = mission(40, 3)
-    vehicle = ScriptedVehicle()
-    out: dict[str, Any] = {}
-    try:
-        params = ConnectionParams(heartbeat_rate=0)
-        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
-            client = MissionClient(
-                conn.vehicle(1, 1), TransferParams(timeout=0.2, retries=1, attempts=1)
-            )
-
-            def upload() -> None:
-                try:
-                    client.upload(items)
-                except TransferTimeout as exc:
-                    out["error"] = exc
-
-            thread = threading.Thread(target=upload)
-            thread.start()
-            vehicle.recv("MISSION_COUNT")
-            for seq in range(10):
-                vehicle.send(mavlink.MAVLink_mission_request_int_message(255, 190, seq, 0))
-                assert vehicle.recv("MISSION_ITEM_INT").seq == seq
-            thread.join(timeout=10)
-            assert not thread.is_alive()
-    finally:
-        vehicle.close()
+    transfer = TransferParams(timeout=0.2, retries=1, attempts=1)
+    with uploading(items, transfer) as (vehicle, out):
+        vehicle.recv("MISSION_COUNT")
+        for seq in range(10):
+            vehicle.send(mavlink.MAVLink_mission_request_int_message(*OURS, seq, 0))
+            assert vehicle.recv("MISSION_ITEM_INT").seq == seq
+    assert isinstance(out.get("error"), TransferTimeout)
+    assert "item 10" in str(out["error"])
     assert "item 10" in str(out.get("error"))
 
 
@@ -230,31 +247,22 @@ def test_scripted_duplicates_out_of_order_and_foreign_requests(seed: int) -> Non
     items = mission(n, seed)
     script = scripted_requests(n, rng)
     want = answered_by_protocol(script)
-    vehicle = ScriptedVehicle()
-    out: dict[str, Any] = {}
-    try:
-        params = ConnectionParams(heartbeat_rate=0)
-        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
-            client = MissionClient(conn.vehicle(1, 1), TransferParams(timeout=2.0, attempts=1))
-            thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
-            thread.start()
-            vehicle.recv("MISSION_COUNT")
-            got: list[int | None] = []
-            for (seq, target), expect in zip(script, want, strict=True):
-                vehicle.send(mavlink.MAVLink_mission_request_int_message(*target, seq, 0))
-                if expect is None:
-                    got.append(None)  # checked by the next answer: nothing may come first
-                    continue
-                item = vehicle.recv("MISSION_ITEM_INT")
-                assert fields(item) == expected_fields(items[item.seq])
-                got.append(item.seq)
-            vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
-            thread.join(timeout=10)
-            vehicle.sock.settimeout(0.2)
-            with pytest.raises(TimeoutError):
-                vehicle.recv("MISSION_ITEM_INT")
-    finally:
-        vehicle.close()
+    with uploading(items, TransferParams(timeout=2.0, attempts=1)) as (vehicle, out):
+        vehicle.recv("MISSION_COUNT")
+        got: list[int | None] = []
+        for (seq, target), expect in zip(script, want, strict=True):
+            vehicle.send(mavlink.MAVLink_mission_request_int_message(*target, seq, 0))
+            if expect is None:
+                got.append(None)  # checked by the next answer: nothing may come first
+                continue
+            item = vehicle.recv("MISSION_ITEM_INT")
+            assert fields(item) == expected_fields(items[item.seq])
+            got.append(item.seq)
+        vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
+        wait_for(out)
+        vehicle.sock.settimeout(0.2)
+        with pytest.raises(TimeoutError):
+            vehicle.recv("MISSION_ITEM_INT")
     assert got == want
     assert out["result"].acked and out["result"].count == n
 
@@ -263,24 +271,13 @@ def test_lost_request_is_recovered_by_the_resent_item() -> None:
     """A request for item 31 lost on its way to us is recovered by the client's resend of item
     30 (the highest requested) after its timeout, and the upload goes on in order."""
     items = mission(60, 9)
-    vehicle = ScriptedVehicle()
-    out: dict[str, Any] = {}
-    try:
-        params = ConnectionParams(heartbeat_rate=0)
-        with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params) as conn:
-            client = MissionClient(
-                conn.vehicle(1, 1), TransferParams(timeout=0.15, retries=3, attempts=1)
-            )
-            thread = threading.Thread(target=lambda: out.update(result=client.upload(items)))
-            thread.start()
-            vehicle.recv("MISSION_COUNT")
-            for seq in range(60):
-                if seq == 31:  # request 31 "lost": the vehicle hears item 30 again instead
-                    assert vehicle.recv("MISSION_ITEM_INT").seq == 30
-                vehicle.send(mavlink.MAVLink_mission_request_int_message(*OURS, seq, 0))
-                assert vehicle.recv("MISSION_ITEM_INT").seq == seq
-            vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
-            thread.join(timeout=10)
-    finally:
-        vehicle.close()
+    transfer = TransferParams(timeout=0.15, retries=3, attempts=1)
+    with uploading(items, transfer) as (vehicle, out):
+        vehicle.recv("MISSION_COUNT")
+        for seq in range(60):
+            if seq == 31:  # request 31 "lost": the vehicle hears item 30 again instead
+                assert vehicle.recv("MISSION_ITEM_INT").seq == 30
+            vehicle.send(mavlink.MAVLink_mission_request_int_message(*OURS, seq, 0))
+            assert vehicle.recv("MISSION_ITEM_INT").seq == seq
+        vehicle.send(mavlink.MAVLink_mission_ack_message(*OURS, 0, 0))
     assert out["result"].acked

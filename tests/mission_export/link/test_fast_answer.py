@@ -196,7 +196,6 @@ def test_vehicle_that_goes_silent_mid_upload_times_out_naming_the_item() -> None
             assert vehicle.recv("MISSION_ITEM_INT").seq == seq
     assert isinstance(out.get("error"), TransferTimeout)
     assert "item 10" in str(out["error"])
-    assert "item 10" in str(out.get("error"))
 
 
 def scripted_requests(n: int, rng: np.random.Generator) -> list[tuple[int, tuple[int, int]]]:

@@ -177,24 +177,7 @@ def mavsdk_upload(url: str, items: list[MissionItem]) -> tuple[float, bool]:
         if system is None:
             raise RuntimeError("MAVSDK client found no autopilot")
         client = mraw.MissionRaw(system)
-        raw = [
-            mraw.MissionItem(
-                it.seq,
-                it.frame,
-                it.command,
-                it.current,
-                it.autocontinue,
-                it.param1,
-                it.param2,
-                it.param3,
-                it.param4,
-                it.x,
-                it.y,
-                it.z,
-                it.mission_type,
-            )
-            for it in items
-        ]
+        raw = [mraw.MissionItem(*it.fields()) for it in items]
         t0 = time.perf_counter()
         try:
             client.upload_mission(raw)

@@ -183,6 +183,27 @@ class MissionItem:
         """(param1, param2, param3, param4)."""
         return (self.param1, self.param2, self.param3, self.param4)
 
+    def fields(
+        self,
+    ) -> tuple[int, int, int, int, int, float, float, float, float, int, int, float, int]:
+        """(seq, frame, command, current, autocontinue, param1..param4, x, y, z, mission_type):
+        the order of this class's fields, and of MAVSDK's raw ``MissionItem`` constructor."""
+        return (
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            self.mission_type,
+        )
+
     @property
     def has_position(self) -> bool:
         """Whether x/y/z are a position for this command."""

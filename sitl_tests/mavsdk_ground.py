@@ -25,21 +25,7 @@ __all__ = ["MavsdkGround", "from_raw", "mavsdk_ground", "to_raw"]
 
 def to_raw(item: MissionItem) -> RawItem:
     """Our item as a MAVSDK raw mission item (the same MISSION_ITEM_INT fields)."""
-    return RawItem(
-        seq=item.seq,
-        frame=item.frame,
-        command=item.command,
-        current=item.current,
-        autocontinue=item.autocontinue,
-        param1=item.param1,
-        param2=item.param2,
-        param3=item.param3,
-        param4=item.param4,
-        x=item.x,
-        y=item.y,
-        z=item.z,
-        mission_type=item.mission_type,
-    )
+    return RawItem(*item.fields())
 
 
 def from_raw(raw: Any) -> MissionItem:

@@ -44,24 +44,7 @@ def quiet_mavsdk_logs() -> None:
 
 def to_mavsdk_items(items: list[MissionItem], module: Any) -> list[Any]:
     """Our items as MAVSDK ``MissionItem`` objects of ``module`` (mission_raw or the server)."""
-    return [
-        module.MissionItem(
-            seq=it.seq,
-            frame=it.frame,
-            command=it.command,
-            current=it.current,
-            autocontinue=it.autocontinue,
-            param1=it.param1,
-            param2=it.param2,
-            param3=it.param3,
-            param4=it.param4,
-            x=it.x,
-            y=it.y,
-            z=it.z,
-            mission_type=it.mission_type,
-        )
-        for it in items
-    ]
+    return [module.MissionItem(*it.fields()) for it in items]
 
 
 class MavsdkVehicle:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,6 +48,9 @@ __all__ = [
     "VehicleLink",
     "parse_url",
 ]
+
+#: The requests the item loop answers without parsing them.
+_REQUESTS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST"})
 
 #: URL schemes a connection may use.
 SCHEMES = ("udpout", "udpin", "tcp", "tcpin")
@@ -229,7 +232,10 @@ class MavConnection:
         self._state = threading.Condition()
         self._vehicles: dict[int, VehicleInfo] = {}
         self._links: dict[int, list[VehicleLink]] = {}
-        self._taps: list[queue.SimpleQueue[Any]] = []
+        #: (queue, message types it wants or None for all) per tap.
+        self._taps: list[tuple[queue.SimpleQueue[Any], frozenset[str] | None]] = []
+        #: Whether a tap wants the mission requests that the item loop answers unparsed.
+        self._tap_requests = False
         #: Uploads in their item phase, by the bytes that identify their requests.
         self._phases: dict[bytes, ItemPhase] = {}
         self.sent = 0
@@ -334,7 +340,8 @@ class MavConnection:
                 continue
             if not data:
                 continue
-            if phases and not self._taps:  # a tap sees every message: none skip the parser
+            # A tap that wants mission requests must see each of them: none skip the parser.
+            if phases and not self._tap_requests:
                 phase = phases.get(data[5:10])
                 if phase is not None and phase.wants(data):
                     mav = self._file.mav
@@ -398,8 +405,9 @@ class MavConnection:
                     self._state.notify_all()
         for link in self._links.get(sysid, ()):
             link._deliver(msg)
-        for q in self._taps:
-            q.put(msg)
+        for q, kinds in self._taps:
+            if kinds is None or kind in kinds:
+                q.put(msg)
 
     # -- vehicles -----------------------------------------------------------------------------
 
@@ -468,11 +476,17 @@ class MavConnection:
             if link in subs:
                 subs.remove(link)
 
-    def tap(self) -> queue.SimpleQueue[Any]:
-        """A queue that receives every message for us, from any system (for tools and tests)."""
+    def tap(self, kinds: Collection[str] | None = None) -> queue.SimpleQueue[Any]:
+        """A queue that receives every message for us from any system, or only those whose
+        type (``msg.get_type()``, e.g. "GLOBAL_POSITION_INT") is in ``kinds`` (for tools and
+        tests). A tap without mission requests in ``kinds`` leaves uploads their fast item
+        loop (:mod:`.item_loop`), whose answered requests are never parsed."""
         q: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        wanted = None if kinds is None else frozenset(kinds)
         with self._state:
-            self._taps.append(q)
+            self._taps.append((q, wanted))
+            if wanted is None or wanted & _REQUESTS:
+                self._tap_requests = True
         return q
 
 

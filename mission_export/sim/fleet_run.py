@@ -38,7 +38,7 @@ from .clock import WarpClock
 from .inputs import SimInputs, UavInput
 from .params import SimParams, vehicle_params
 from .progress import FlightProgress
-from .telemetry import TelemetryRecorder, Track
+from .telemetry import TELEMETRY_KINDS, TelemetryRecorder, Track
 
 __all__ = ["SimFleet", "SimParams", "vehicle_params"]
 
@@ -103,7 +103,7 @@ class SimFleet:
             for u in inputs.uavs:
                 conn = MavConnection(self._vehicles[u.id].url, params.connection, SystemClock())
                 self.connections[u.id] = conn
-                taps[u.id] = (u.sysid, conn.tap())
+                taps[u.id] = (u.sysid, conn.tap(TELEMETRY_KINDS))
             self.recorder = TelemetryRecorder(taps)
             for u in inputs.uavs:
                 info = self.connections[u.id].wait_vehicle(u.sysid)

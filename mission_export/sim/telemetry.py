@@ -32,7 +32,19 @@ from gcsplan.geodesy import LocalFrame, e7_to_deg, ned_to_enu
 
 from ..link.mav import mavlink
 
-__all__ = ["TelemetryRecorder", "Track", "VehicleState"]
+__all__ = ["TELEMETRY_KINDS", "TelemetryRecorder", "Track", "VehicleState"]
+
+#: The message types the recorder reads (its connection taps need no others).
+TELEMETRY_KINDS = frozenset(
+    {
+        "GLOBAL_POSITION_INT",
+        "SYSTEM_TIME",
+        "HEARTBEAT",
+        "MISSION_CURRENT",
+        "EXTENDED_SYS_STATE",
+        "STATUSTEXT",
+    }
+)
 
 FloatArray = NDArray[np.float64]
 M = mavlink

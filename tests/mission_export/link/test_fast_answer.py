@@ -62,10 +62,13 @@ def uploading(
     transfer: TransferParams,
     signed: bool = False,
     signing: Any = None,
+    taps: tuple[frozenset[str] | None, ...] = (),
 ) -> Iterator[tuple[ScriptedVehicle, dict[str, Any]]]:
     """A scripted vehicle and our client uploading ``items`` to it from a thread. Yields the
     vehicle and a dict that gets the upload's ``result`` (or its ``error``, a LinkError) once
-    the thread ends; on leaving, waits for the thread and closes the vehicle."""
+    the thread ends, and under "taps" the connection's taps (one per entry of ``taps``: the
+    message types it wants, None for all); on leaving, waits for the thread and closes the
+    vehicle."""
     from gcsplan.errors import LinkError
 
     vehicle = ScriptedVehicle(signed=signed)
@@ -80,6 +83,7 @@ def uploading(
     try:
         params = ConnectionParams(heartbeat_rate=0)
         with MavConnection(f"udpout:127.0.0.1:{vehicle.port}", params, signing=signing) as conn:
+            out["taps"] = [conn.tap(kinds) for kinds in taps]
             client = MissionClient(conn.vehicle(1, 1), transfer)
             thread = threading.Thread(target=upload, args=(client,))
             thread.start()
@@ -108,13 +112,17 @@ def mission(n: int, seed: int) -> list[MissionItem]:
 
 
 def run_upload(
-    items: list[MissionItem], repeat: set[int], signed: bool = False, signing: Any = None
-) -> tuple[dict[int, int], Any, ScriptedVehicle]:
+    items: list[MissionItem],
+    repeat: set[int],
+    signed: bool = False,
+    signing: Any = None,
+    taps: tuple[frozenset[str] | None, ...] = (),
+) -> tuple[dict[int, int], dict[str, Any], ScriptedVehicle]:
     """Upload ``items``; the vehicle requests each item once, those in ``repeat`` twice in a
     row (it "missed" the first answer). Returns how many times each item arrived, the
-    client's result and the vehicle."""
+    client's result dict (see :func:`uploading`) and the vehicle."""
     transfer = TransferParams(timeout=2.0, attempts=1)
-    with uploading(items, transfer, signed=signed, signing=signing) as (vehicle, out):
+    with uploading(items, transfer, signed, signing, taps) as (vehicle, out):
         count = vehicle.recv("MISSION_COUNT")
         assert count.count == len(items)
         got: dict[int, int] = {}
@@ -136,7 +144,7 @@ def run_upload(
         except TimeoutError:
             pass
         assert not [f for f in extra if f[0] == 0xFD and f[7] == 73], "an item was sent twice"
-    return got, out.get("result"), vehicle
+    return got, out, vehicle
 
 
 def wait_for(out: dict[str, Any], timeout: float = 10.0) -> None:
@@ -164,9 +172,9 @@ def test_each_request_answered_once_with_its_item(seed: int) -> None:
     rng = np.random.default_rng(seed)
     items = mission(40, seed)
     repeat = {int(s) for s in rng.choice(40, 5, replace=False)}
-    got, result, _ = run_upload(items, repeat)
+    got, out, _ = run_upload(items, repeat)
     assert got == {s: 2 if s in repeat else 1 for s in range(40)}
-    assert result is not None and result.acked and result.count == 40
+    assert out["result"].acked and out["result"].count == 40
 
 
 def test_signed_link_answers_every_item_signed() -> None:
@@ -176,10 +184,46 @@ def test_signed_link_answers_every_item_signed() -> None:
 
     items = mission(12, 7)
     hook = connection_signing(SigningParams(key=KEY, link_id=1))
-    got, result, vehicle = run_upload(items, {3}, signed=True, signing=hook)
+    got, out, vehicle = run_upload(items, {3}, signed=True, signing=hook)
     assert got == {s: 2 if s == 3 else 1 for s in range(12)}
-    assert result is not None and result.acked
+    assert out["result"].acked
     assert vehicle.frames and all(f[0] == 0xFD and f[2] & 0x01 for f in vehicle.frames)
+
+
+@pytest.mark.parametrize(
+    ("kinds", "fast"),
+    [
+        (frozenset({"HEARTBEAT", "MISSION_ACK"}), True),
+        (None, False),
+        (frozenset({"MISSION_REQUEST_INT"}), False),
+    ],
+)
+def test_a_tap_keeps_the_item_loop_unless_it_wants_the_requests(
+    kinds: frozenset[str] | None, fast: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A tap for other message types leaves the upload its item loop, and receives only its
+    types; a tap for everything, or for the requests, sees every request, parsed (no loop)."""
+    from mission_export.link import item_loop
+
+    served: list[int] = []
+    serve = item_loop.ItemPhase.serve
+
+    def counting(self: Any, *args: Any, **kwargs: Any) -> Any:
+        served.append(1)
+        return serve(self, *args, **kwargs)
+
+    monkeypatch.setattr(item_loop.ItemPhase, "serve", counting)
+    items = mission(30, 4)
+    got, out, _ = run_upload(items, set(), taps=(kinds,))
+    assert got == dict.fromkeys(range(30), 1) and out["result"].acked
+    assert bool(served) == fast
+    seen = []
+    while not out["taps"][0].empty():
+        seen.append(out["taps"][0].get().get_type())
+    if kinds is not None:
+        assert set(seen) <= kinds
+    if not fast:
+        assert seen.count("MISSION_REQUEST_INT") == 30
 
 
 def test_vehicle_that_goes_silent_mid_upload_times_out_naming_the_item() -> None:

@@ -413,8 +413,10 @@ def peak_norms_pair(
     """:func:`peak_norms` of the velocity and the acceleration in one pass.
 
     The same sampling and Newton refinement as two calls (results equal to
-    rounding), with the normalisation, the grid products and the Newton bases
-    shared: the limit repair asks for both after every solve.
+    rounding), with the normalisation and the grid products shared: the limit
+    repair asks for both after every solve. The Newton steps evaluate the three
+    derivatives they need by Horner's rule on the derivative polynomials, all
+    segments, axes and both norms at once.
 
     Returns
     -------
@@ -438,25 +440,23 @@ def peak_norms_pair(
     best_val = norm2[rows, best]
     s_best = np.linspace(0.0, 1.0, samples)[best]
     s = s_best.copy()
-    b2 = np.concatenate([b, b], axis=1)  # (D, 2N, 8): the segments once per derivative
-    factors = _pair_factors(n_seg)  # (3, 2N, 8): d^(k+j)/ds^(k+j) factors, k = 1 or 2
-    shifts = _pair_shifts()
-    padded = np.zeros((2 * n_seg, _NC + 4))
+    # rev[7 - p, j, axis, row]: coefficient of s^p of derivative k + j of the row's segment
+    # (k = 1 for the speed rows, 2 for the acceleration rows; zero above its degree),
+    # highest power first for Horner's rule
+    bt = b.transpose(2, 0, 1)  # (8, D, N)
+    rev = np.zeros((_NC, 3, n_axes, 2 * n_seg))
+    for j in range(3):
+        for half, k in ((slice(0, n_seg), 1 + j), (slice(n_seg, 2 * n_seg), 2 + j)):
+            rev[k:, j, :, half] = (bt[k:] * _deriv_coefficients(k)[:, None, None])[::-1]
     for _ in range(newton_steps):
-        padded[:, 4] = 1.0
-        np.cumprod(np.broadcast_to(s[:, None], (2 * n_seg, _NC - 1)), axis=1,
-                   out=padded[:, 5:])
-        bases = _shifted(padded, shifts, n_seg) * factors
-        d = np.sum(b2[None] * bases[:, None], axis=3)  # (3 derivatives, D, 2N)
+        d = _horner(rev, s)  # (3 derivatives, D, 2N)
         d0, d1, d2 = d[0], d[1], d[2]
         g = np.sum(d0 * d1, axis=0)
         gp = np.sum(d1 * d1 + d0 * d2, axis=0)
         # Only step towards a maximum (gp < 0); stay inside the segment.
         step = np.where(gp < 0, -g / np.where(gp < 0, gp, -1.0), 0.0)
         s = np.clip(s + step, 0.0, 1.0)
-    padded[:, 4] = 1.0
-    np.cumprod(np.broadcast_to(s[:, None], (2 * n_seg, _NC - 1)), axis=1, out=padded[:, 5:])
-    d0 = np.sum(b2 * (_shifted(padded, shifts[:1], n_seg) * factors[:1])[0][None], axis=2)
+    d0 = _horner(rev[:, :1], s)[0]
     refined = np.sum(d0 * d0, axis=0)
     better = refined > best_val
     peak = np.sqrt(np.where(better, refined, best_val))
@@ -471,38 +471,29 @@ def peak_norms_pair(
     )
 
 
+def _horner(rev: FloatArray, s: FloatArray) -> FloatArray:
+    """Polynomials with coefficients ``rev[p]`` (highest power first, last axis per row) at
+    ``s`` (one value per row)."""
+    out = rev[0].copy()
+    for p in range(1, rev.shape[0]):
+        out *= s
+        out += rev[p]
+    return out
+
+
+@cache
+def _deriv_coefficients(k: int) -> FloatArray:
+    """Factors ``(p + k)! / p!`` that turn ``b[p + k]`` into the s^p coefficient of the
+    k-th derivative, p = 0 .. 7 - k."""
+    return _deriv_factors(k)[0][k:].copy()
+
+
 @cache
 def _pair_grid(samples: int) -> FloatArray:
     """(8, 2S): the speed and the acceleration grid bases side by side (transposed)."""
     return np.ascontiguousarray(
         np.concatenate([_grid_basis(samples, 1), _grid_basis(samples, 2)]).T
     )
-
-
-@cache
-def _pair_shifts() -> tuple[tuple[int, int], ...]:
-    """Derivative orders ``(k + j)`` of the speed (k = 1) and accel (k = 2) rows, j = 0..2."""
-    return tuple((1 + j, 2 + j) for j in range(3))
-
-
-def _shifted(padded: FloatArray, shifts: tuple[tuple[int, int], ...], n_seg: int) -> FloatArray:
-    """Powers ``s^(p - d)`` (0 for ``p < d``) of the speed rows and the accel rows, per order."""
-    out = np.empty((len(shifts), 2 * n_seg, _NC))
-    for j, (d_speed, d_accel) in enumerate(shifts):
-        out[j, :n_seg] = padded[:n_seg, 4 - d_speed : 4 - d_speed + _NC]
-        out[j, n_seg:] = padded[n_seg:, 4 - d_accel : 4 - d_accel + _NC]
-    return out
-
-
-@cache
-def _pair_factor_rows() -> FloatArray:
-    """(3, 2, 8): factors of derivative orders ``k + j`` for k = 1, 2 and j = 0..2."""
-    return np.array([[_deriv_factors(k + j)[0] for k in (1, 2)] for j in range(3)])
-
-
-def _pair_factors(n_seg: int) -> FloatArray:
-    rows = _pair_factor_rows()
-    return np.repeat(rows, n_seg, axis=1)  # (3, 2N, 8): speed rows first, then accel rows
 
 
 def evaluate_at(

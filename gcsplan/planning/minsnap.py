@@ -165,8 +165,9 @@ def _assemble(
     Returns ``(ab, rhs)``: ``ab[_BW + i - j, j] = K[i, j]`` for ``j - _BW <= i <= j``
     (LAPACK upper band storage, bandwidth 5: 3x3 blocks on three block diagonals),
     unknown ``3 f + d`` being derivative ``d + 1`` of the ``f``-th free knot, and
-    ``rhs`` of shape ``(3 * n_free, D)``. Arrays keep the knot index last so that
-    every operation runs over long contiguous rows.
+    ``rhs`` of shape ``(3 * n_free, D)``. Only the free knots' rows are computed,
+    all derivative pairs at once (the arithmetic of each entry is the same as term
+    by term).
     """
     _, m = _hermite()
     n_seg = t.size
@@ -175,35 +176,50 @@ def _assemble(
     t_pow = _powers(t, -7, -1)  # row k holds T^(k - 7)
     s_sl, e_sl = _DERIV_LOCAL[:3], _DERIV_LOCAL[3:]
     free = ~fixed
-    n_free = int(np.count_nonzero(free))
-    pt = p.T  # (D, N + 1)
-    yt = np.where(fixed[:, None, None], y, 0.0).transpose(1, 2, 0)  # (3, D, N + 1), prescribed only
+    fi = np.flatnonzero(free)  # the free knots; only their rows and their neighbours matter
+    n_free = fi.size
+    # Each free knot i is the start of segment i (unless last) and the end of segment i - 1
+    # (unless first): the powers of those segments' times, zero where there is none.
+    t_s = np.where(fi < n_seg, t_pow[:, np.minimum(fi, n_seg - 1)], 0.0)  # (7, F)
+    t_e = np.where(fi > 0, t_pow[:, np.maximum(fi - 1, 0)], 0.0)
     ab = np.zeros((_BW + 1, 3, n_free))  # [band row, derivative within block, free knot]
-    rhs = np.zeros((3, n_axes, n_free))
-    for a in range(3):
-        # Diagonal block of each knot: as the start of segment i and as the end of segment i - 1.
-        for b in range(a, 3):
-            row = np.zeros(n_seg + 1)
-            row[:-1] += m[s_sl[a], s_sl[b]] * t_pow[a + b + 2]
-            row[1:] += m[e_sl[a], e_sl[b]] * t_pow[a + b + 2]
-            ab[_BW + a - b, b] = row[free]
-        # Coupling with the known positions and with the prescribed derivatives of neighbours.
-        full = np.zeros((n_axes, n_seg + 1))
-        full[:, :-1] -= t_pow[a + 1] * (m[s_sl[a], 0] * pt[:, :-1] + m[s_sl[a], 4] * pt[:, 1:])
-        full[:, 1:] -= t_pow[a + 1] * (m[e_sl[a], 0] * pt[:, :-1] + m[e_sl[a], 4] * pt[:, 1:])
-        for b in range(3):
-            full[:, :-1] -= m[s_sl[a], e_sl[b]] * t_pow[a + b + 2] * yt[b][:, 1:]
-            full[:, 1:] -= m[e_sl[a], s_sl[b]] * t_pow[a + b + 2] * yt[b][:, :-1]
-        rhs[a] = full[:, free]
+    # Diagonal blocks (upper triangle a <= b): as the start of one segment plus as the end of
+    # the one before.
+    da, db = _UPPER
+    ab[(_BW + da - db)[:, None], db[:, None], np.arange(n_free)[None, :]] = (
+        m[s_sl[da], s_sl[db]][:, None] * t_s[da + db + 2]
+        + m[e_sl[da], e_sl[db]][:, None] * t_e[da + db + 2]
+    )
+    # Coupling with the known positions and with the prescribed derivatives of the
+    # neighbours, all three derivative rows at once: rhs[a, axis, free knot].
+    pt = p.T  # (D, N + 1)
+    nxt, prv = np.minimum(fi + 1, n_seg), np.maximum(fi - 1, 0)
+    p_at, p_nxt, p_prv = pt[None, :, fi], pt[None, :, nxt], pt[None, :, prv]
+    col = (slice(None), None, None)
+    rhs = 0.0 - t_s[1:4, None, :] * (m[s_sl, 0][col] * p_at + m[s_sl, 4][col] * p_nxt)
+    rhs -= t_e[1:4, None, :] * (m[e_sl, 0][col] * p_prv + m[e_sl, 4][col] * p_at)
+    yt = np.where(fixed[:, None, None], y, 0.0).transpose(1, 2, 0)  # (3, D, N + 1), prescribed only
+    for b in range(3):
+        w_s = m[s_sl, e_sl[b]][:, None] * t_s[b + 2 : b + 5]  # (3 rows a, F)
+        rhs -= w_s[:, None, :] * yt[b][None, :, nxt]
+        w_e = m[e_sl, s_sl[b]][:, None] * t_e[b + 2 : b + 5]
+        rhs -= w_e[:, None, :] * yt[b][None, :, prv]
     # Off-diagonal block between consecutive free knots i, i + 1 (segment i): free numbers f, f + 1.
     both = free[:-1] & free[1:]
     if np.any(both):
-        col = np.cumsum(free)[1:][both] - 1  # free number of knot i + 1
-        for a in range(3):
-            for b in range(3):
-                ab[_BW + a - b - 3, b, col] = m[s_sl[a], e_sl[b]] * t_pow[a + b + 2][both]
+        cols = np.cumsum(free)[1:][both] - 1  # free number of knot i + 1
+        oa, ob = _FULL
+        ab[(_BW + oa - ob - 3)[:, None], ob[:, None], cols[None, :]] = (
+            m[s_sl[oa], e_sl[ob]][:, None] * t_pow[oa + ob + 2][:, both]
+        )
     ab_flat = ab.transpose(0, 2, 1).reshape(_BW + 1, 3 * n_free)
     return ab_flat, rhs.transpose(2, 0, 1).reshape(3 * n_free, n_axes)
+
+
+_UPPER = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
+"""Derivative pairs ``(a, b)``, ``a <= b``, of a diagonal block's upper triangle."""
+_FULL = (np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3))
+"""Every derivative pair ``(a, b)`` of an off-diagonal block."""
 
 
 def _solve_banded(ab: FloatArray, rhs: FloatArray, method: str) -> FloatArray:

@@ -486,7 +486,7 @@ class EdgeTable:
         n_e = u.shape[0]
         rows = np.concatenate([u, v])
         cols = np.concatenate([v, u])
-        order = np.lexsort((cols, rows))
+        order = np.argsort(rows * n_nodes + cols, kind="stable")  # by row, then column
         rows, cols = rows[order], cols[order]
         edge_of = np.concatenate([np.arange(n_e), np.arange(n_e)])[order]
         counts = np.bincount(rows, minlength=n_nodes)

@@ -229,7 +229,7 @@ class SegmentIndex:
         if n == 0 or self.polygons.size == 0:
             return empty, empty
         short = np.abs(p1 - p0).sum(axis=1) < 1e-12
-        q1 = np.where(short[:, None], p1 + np.array([1e-9, 0.0]), p1)
+        q1 = np.where(short[:, None], p1 + np.array([1e-9, 0.0]), p1) if short.any() else p1
         si, ki = self._box_candidates(p0, q1)
         if si.size == 0:
             return empty, empty

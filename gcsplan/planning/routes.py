@@ -161,22 +161,26 @@ def crossing_pairs_of(a: SegmentSet, b: SegmentSet, vertical: float
     A, B = a.rows, b.rows
     if A.shape[0] == 0 or B.shape[0] == 0:
         return _EMPTY, _EMPTY
-    # boxes overlapping in x (two broadcast comparisons), then in y on those pairs only
+    # boxes overlapping in x and y, as one (K, M) mask: the pairs gathered are fewer
     ov = A[:, _LOX, None] <= B[None, :, _HIX]
     ov &= B[None, :, _LOX] <= A[:, _HIX, None]
+    ov &= A[:, _LOY, None] <= B[None, :, _HIY]
+    ov &= B[None, :, _LOY] <= A[:, _HIY, None]
     ki, mi = np.nonzero(ov)
     if ki.size == 0:
         return _EMPTY, _EMPTY
     P, Q = A[ki].T, B[mi].T  # one row per quantity, one column per pair
-    box = (P[_LOY] <= Q[_HIY]) & (Q[_LOY] <= P[_HIY])
     w0, w1 = Q[_X0] - P[_X0], Q[_Y0] - P[_Y0]
     denom = P[_DX] * Q[_DY] - P[_DY] * Q[_DX]
-    ok = np.abs(denom) > 1e-9 * P[_LEN] * Q[_LEN] + 1e-12
-    safe = np.where(ok, denom, 1.0)
+    hit = np.abs(denom) > 1e-9 * P[_LEN] * Q[_LEN] + 1e-12
+    safe = np.where(hit, denom, 1.0)
     t = (w0 * Q[_DY] - w1 * Q[_DX]) / safe
     u = (w0 * P[_DY] - w1 * P[_DX]) / safe
     et, eu = P[_MARGIN], Q[_MARGIN]
-    hit = box & ok & (t > et) & (t < 1 - et) & (u > eu) & (u < 1 - eu)
+    hit &= t > et
+    hit &= t < 1 - et
+    hit &= u > eu
+    hit &= u < 1 - eu
     if not hit.any():
         return _EMPTY, _EMPTY
     za = P[_Z0] + t * P[_DZ]

@@ -134,18 +134,22 @@ class PolygonEdges:
         o2 = ux * (dy - ay) - uy * (dx - ax)
         o3 = vx * (ay - cy) - vy * (ax - cx)
         o4 = vx * (by - cy) - vy * (bx - cx)
-        # exact comparisons: strictly disjoint boxes cannot meet (never true for padding)
-        boxes = (
-            (np.maximum(ax, bx) >= np.minimum(cx, dx))
-            & (np.maximum(cx, dx) >= np.minimum(ax, bx))
-            & (np.maximum(ay, by) >= np.minimum(cy, dy))
-            & (np.maximum(cy, dy) >= np.minimum(ay, by))
-        )
         small = (np.abs(o1) <= tol) | (np.abs(o2) <= tol) | (np.abs(o3) <= tol) | (
             np.abs(o4) <= tol
         )
-        near = boxes & small
-        cross = boxes & ~small & ((o1 > 0) != (o2 > 0)) & ((o3 > 0) != (o4 > 0))
+        # signs beyond the bound are exact, so a proper crossing needs no box test; only an
+        # undecided determinant is checked against the boxes (strictly disjoint boxes cannot
+        # meet; never true for padding), and it is rare
+        cross = ~small & ((o1 > 0) != (o2 > 0)) & ((o3 > 0) != (o4 > 0))
+        if small.any():
+            near = small & (
+                (np.maximum(ax, bx) >= np.minimum(cx, dx))
+                & (np.maximum(cx, dx) >= np.minimum(ax, bx))
+                & (np.maximum(ay, by) >= np.minimum(cy, dy))
+                & (np.maximum(cy, dy) >= np.minimum(ay, by))
+            )
+        else:
+            near = small
         # crossing number of the first end (ray towards +x, half-open in y)
         straddle = (cy > ay) != (dy > ay)
         unsure_pip = straddle & (np.abs(o3) <= tol)

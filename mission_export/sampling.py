@@ -47,6 +47,7 @@ from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .assemble import assemble
 from .clearance import FlightClearance, PlanFields, plan_fields
+from .leg_chain import LegMemo
 from .mission import UavMission
 from .radii import acceptance_radii, switch_leads
 from .route_model import RoutePoints, fail
@@ -163,8 +164,9 @@ def uav_mission(
     for i, j in spans:
         caps[i + 1 : j + 1] = ZONE_SPEED_SHARE * s.challenging_speed
     base = pts.copy()
+    memo: LegMemo = {}  # the second timing below re-solves only the legs it changes
     pts, syncs, delay_at, stop, speed, pred = time_route(
-        plan, uav, base, radius, lead, caps, accel, params
+        plan, uav, base, radius, lead, caps, accel, params, memo
     )
     # A pass-through radius spans at most a second of flight at the leg's commanded speed (a
     # slow vehicle would otherwise switch, and cut across, long before the point).
@@ -173,7 +175,7 @@ def uav_mission(
         radius = np.where(slow, np.maximum(params.accept_radius_min, speed), radius)
         lead = np.where(slow, switch_leads(uav, base, radius, only=slow), lead)
         pts, syncs, delay_at, stop, speed, pred = time_route(
-            plan, uav, base, radius, lead, caps, accel, params
+            plan, uav, base, radius, lead, caps, accel, params, memo
         )
     for sy in syncs:
         drift = pred[sy.k] - pts.arr[sy.k]

@@ -10,16 +10,14 @@ the model loses time before them.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from gcsplan.planning.model import FleetPlan, UavPlan
 
+from .leg_chain import LegChain, LegMemo, sequential
 from .radii import turn_geometry
 from .route_model import RoutePoints, fail, stop_points
 from .sampling_params import SamplingParams
-from .speed_model import capped_leg_time, corner_speed, solve_leg
 from .sync_delays import Sync, apply_delays, sync_points
 
 __all__ = ["leg_speeds", "time_route"]
@@ -34,9 +32,12 @@ def time_route(
     caps: np.ndarray,
     accel: float,
     params: SamplingParams,
+    memo: LegMemo | None = None,
 ) -> tuple[RoutePoints, list[Sync], dict[int, Sync], list[bool], np.ndarray, np.ndarray]:
     """The route points re-timed for NAV_DELAYs (``--sync delays``), the sync points, the
-    delays by point, and :func:`_speeds` of them."""
+    delays by point, and :func:`leg_speeds` of them (``memo``: solved legs of this UAV, kept
+    across the re-timings and across calls)."""
+    memo = {} if memo is None else memo
     extra: dict[str, float] = {}
     for _ in range(6):
         pts = base.copy()
@@ -44,7 +45,7 @@ def time_route(
         if params.sync == "delays":
             apply_delays(uav, pts, syncs, params, extra)
         delay_at = {sy.k: sy for sy in syncs} if params.sync == "delays" else {}
-        stop, speed, pred = leg_speeds(uav, pts, radius, lead, caps, delay_at, accel, params)
+        stop, speed, pred = leg_speeds(uav, pts, radius, lead, caps, delay_at, accel, params, memo)
         # A UAV reaching its NAV_DELAY after the release second would wait for the next day:
         # where the speed model loses time before a sync point, plan the approach earlier.
         late = {
@@ -73,6 +74,7 @@ def leg_speeds(
     delay_at: dict[int, Sync],
     accel: float,
     params: SamplingParams,
+    memo: LegMemo | None = None,
 ) -> tuple[list[bool], np.ndarray, np.ndarray]:
     """Per point: at rest or not, the commanded speed of the leg into it (m/s), and the time
     the speed model predicts the vehicle there (s; NAV_DELAYs re-align it).
@@ -80,6 +82,8 @@ def leg_speeds(
     Legs run from switch to switch (module docstring): the leg into point ``k`` is
     ``L_k + R_{k-1} cos(theta_{k-1}) - R_k`` long along its line and is aimed at the switch
     at ``k``, ``lead`` seconds before its point's planned time, from where the model is.
+    ``memo`` keeps solved legs between calls for the same UAV and acceleration
+    (:class:`~mission_export.leg_chain.LegMemo`).
     """
     n = len(pts.arr)
     stop_mask = stop_points(pts, params.min_hold)
@@ -97,43 +101,26 @@ def leg_speeds(
     bad = np.flatnonzero((duration[1:] <= 0) & (length[1:] > 0))
     if len(bad):
         raise fail(uav, f"a leg ending at {pts.arr[bad[0] + 1]:.2f} s has no time to be flown")
-    # The sequential part runs on plain floats (numpy scalars are several times slower here).
-    stop: list[bool] = stop_mask.tolist()
-    arr, dep = pts.arr.tolist(), pts.dep.tolist()
-    r_l, ld_l, cos_l, theta_l = r.tolist(), ld.tolist(), cos.tolist(), theta.tolist()
-    length_l, dist_l = length.tolist(), dist.tolist()
-    dur_l, caps_l = duration.tolist(), caps.tolist()
-    speed = [0.0] * n
-    pred = [0.0] * n
-    clock = dep[0]
-    w = 0.0
-    for k in range(1, n):
-        rk = r_l[k]
-        if stop[k]:
-            cap_end = 0.0
-        else:
-            c = corner_speed(theta_l[k], rk, accel)
-            cap_end = math.sqrt(c * c + 2.0 * accel * rk) if math.isfinite(c) else math.inf
-        u = 0.0 if stop[k - 1] else w * max(cos_l[k - 1], 0.0)
-        # Aim at the planned switch time from where the model is: a vehicle running late
-        # (a leg it could not fly in its time) catches up on the next legs, at most twice as
-        # fast as planned on each.
-        aim = max(arr[k] - ld_l[k] - clock, 0.5 * dur_l[k])
-        if length_l[k] <= 0.0:
-            speed[k], t, w = (speed[k - 1] or 1.0), 0.0, u
-        else:
-            e = max(0.0, cap_end)
-            v, tw = solve_leg(dist_l[k], aim, u, accel, e)
-            speed[k] = min(v, caps_l[k])
-            if tw is None or speed[k] != v:  # capped (or the mean speed): model it
-                tw = capped_leg_time(dist_l[k], u, speed[k], accel, e)
-            t, w = tw
-        pred[k] = clock + t + ld_l[k]
-        sy = delay_at.get(k)
-        if sy is not None and sy.release is not None:
-            clock = max(pred[k], sy.release) + sy.residual
-        elif stop[k]:
-            clock = pred[k] + dep[k] - arr[k]
-        else:
-            clock = pred[k] - ld_l[k]
-    return stop, np.array(speed), np.array(pred)
+    release = np.full(n, np.nan)
+    residual = np.zeros(n)
+    for k, sy in delay_at.items():
+        if 0 <= k < n and sy.release is not None:
+            release[k], residual[k] = sy.release, sy.residual
+    chain = LegChain(
+        stop_mask,
+        pts.arr,
+        pts.dep,
+        r,
+        ld,
+        cos,
+        theta,
+        length,
+        dist,
+        duration,
+        np.asarray(caps, dtype=float),
+        release,
+        residual,
+        float(accel),
+    )
+    speed, pred = sequential(chain, memo)
+    return stop_mask.tolist(), speed, pred

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
@@ -21,9 +21,18 @@ from numpy.typing import NDArray
 
 from ..errors import PlanningError
 from .minsnap import solve_min_snap
-from .model import Trajectory, Waypoint
+from .model import Trajectory, Waypoint, WaypointKind
 
-__all__ = ["Knot", "assemble", "check_times", "describe", "knot_arrays", "solve_knots"]
+__all__ = [
+    "Knot",
+    "assemble",
+    "check_times",
+    "describe",
+    "knot_arrays",
+    "make_knot",
+    "make_waypoint",
+    "solve_knots",
+]
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -51,6 +60,78 @@ class Knot:
     velocity: Vec3 | None = None
     origin: Literal["plan", "collision", "ramp"] = "plan"
     acceleration: Vec3 | None = None
+
+
+_WAYPOINT_FIELDS = ("kind", "enu", "arrival", "departure", "id", "stop", "zone")
+_KNOT_FIELDS = (
+    "waypoint", "rest", "sync", "leg_limit", "leg_zone", "velocity", "origin", "acceleration"
+)
+_DIRECT = all(
+    tuple(f.name for f in fields(cls)) == names
+    and not hasattr(cls, "__post_init__")
+    and "__slots__" not in vars(cls)
+    for cls, names in ((Waypoint, _WAYPOINT_FIELDS), (Knot, _KNOT_FIELDS))
+)
+"""Whether :func:`make_waypoint` and :func:`make_knot` may fill an instance's fields directly."""
+
+_new = object.__new__
+
+
+def make_waypoint(
+    kind: WaypointKind,
+    enu: Vec3,
+    arrival: float,
+    departure: float,
+    id: str | None,
+    stop: bool,
+    zone: str | None,
+) -> Waypoint:
+    """``Waypoint(kind, enu, arrival, departure, id, stop, zone)``, built for the hot loops.
+
+    A frozen dataclass sets every field through ``object.__setattr__``; the limit repair
+    makes hundreds of knots per route, so this stores the fields in the new instance's
+    ``__dict__`` instead. The result is the same object (equal, same hash, same repr);
+    where the class has other fields, a ``__post_init__`` or slots, it is the
+    constructor itself.
+    """
+    if not _DIRECT:
+        return Waypoint(kind, enu, arrival, departure, id, stop, zone)
+    w = _new(Waypoint)
+    d = w.__dict__
+    d["kind"] = kind
+    d["enu"] = enu
+    d["arrival"] = arrival
+    d["departure"] = departure
+    d["id"] = id
+    d["stop"] = stop
+    d["zone"] = zone
+    return w
+
+
+def make_knot(
+    waypoint: Waypoint,
+    rest: bool,
+    sync: bool,
+    leg_limit: float,
+    leg_zone: str | None,
+    velocity: Vec3 | None,
+    origin: Literal["plan", "collision", "ramp"],
+    acceleration: Vec3 | None,
+) -> Knot:
+    """``Knot(...)`` with every field given, built like :func:`make_waypoint`."""
+    if not _DIRECT:
+        return Knot(waypoint, rest, sync, leg_limit, leg_zone, velocity, origin, acceleration)
+    k = _new(Knot)
+    d = k.__dict__
+    d["waypoint"] = waypoint
+    d["rest"] = rest
+    d["sync"] = sync
+    d["leg_limit"] = leg_limit
+    d["leg_zone"] = leg_zone
+    d["velocity"] = velocity
+    d["origin"] = origin
+    d["acceleration"] = acceleration
+    return k
 
 
 def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:

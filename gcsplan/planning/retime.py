@@ -19,24 +19,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
-from .knots import Knot, Vec3, knot_arrays
-from .model import Waypoint
+from .knots import Knot, Vec3, knot_arrays, make_knot, make_waypoint
 from .speed_profile import (
     RAMP_MEAN,
     KnotPlan,
     Profile,
     corner_limits,
     corner_speeds,
+    padded_total,
     place_knots,
     profile,
     profile_of_floats,
+    profile_of_rows,
+    profile_rows,
 )
 
 __all__ = [
@@ -275,21 +277,22 @@ def _faster_stops(
     ]
     if not cand:
         return (), None
-    kc, tn = knot_caps.copy(), turn.copy()
-    kept = profile(length, caps, kc, acc, tn)
-    best = _duration(kept)
+    # Trials compare durations only; the profile kept is built once, at the end.
+    ln = length.tolist()
+    kept = profile_rows(ln, cl, kl, acc, tl)
+    best = padded_total(kept[3], MIN_LEG_TIME)
     stops = []
     for j in cand:
-        old = kc[j], tn[j]
-        kc[j], tn[j] = 0.0, 0.0
-        trial = profile(length, caps, kc, acc, tn)
-        d = _duration(trial)
+        old = kl[j], tl[j]
+        kl[j], tl[j] = 0.0, 0.0
+        trial = profile_rows(ln, cl, kl, acc, tl)
+        d = padded_total(trial[3], MIN_LEG_TIME)
         if d < best:
             best, kept = d, trial
             stops.append(j)
         else:
-            kc[j], tn[j] = old
-    return tuple(stops), kept
+            kl[j], tl[j] = old
+    return tuple(stops), profile_of_rows(kept, acc)
 
 
 def _fill(make: Callable[[float], Profile], total: float) -> Profile:
@@ -324,22 +327,14 @@ def _vec(v: FloatArray) -> Vec3:
     return (x, y, z)
 
 
-_PLAIN = tuple(f.name for f in fields(Waypoint)) == (
-    "kind", "enu", "arrival", "departure", "id", "stop", "zone"
-) and tuple(f.name for f in fields(Knot)) == (
-    "waypoint", "rest", "sync", "leg_limit", "leg_zone", "velocity", "origin", "acceleration"
-)
-"""Whether waypoints and knots have the fields :func:`_retimed` copies one by one."""
-
-
 def _retimed(k: Knot, arrival: float, departure: float) -> Knot:
     """``k`` with new waypoint times (built directly: ``dataclasses.replace`` costs several
     times as much, and this runs for every knot of every re-timed interval)."""
     w = k.waypoint
-    if not _PLAIN:
-        return replace(k, waypoint=replace(w, arrival=arrival, departure=departure))
-    w = Waypoint(w.kind, w.enu, arrival, departure, w.id, w.stop, w.zone)
-    return Knot(w, k.rest, k.sync, k.leg_limit, k.leg_zone, k.velocity, k.origin, k.acceleration)
+    w = make_waypoint(w.kind, w.enu, arrival, departure, w.id, w.stop, w.zone)
+    return make_knot(
+        w, k.rest, k.sync, k.leg_limit, k.leg_zone, k.velocity, k.origin, k.acceleration
+    )
 
 
 def build_interval(
@@ -379,10 +374,12 @@ def build_interval(
             while r < m and legs[r] == j - 1:
                 when = t0 + times_l[r] + h
                 x, y, z = pos_l[r]
-                w = Waypoint("vertex", (x, y, z), when, when, zone=zone)
+                w = make_waypoint("vertex", (x, y, z), when, when, None, False, zone)
                 vx, vy, vz = vel_l[r]
                 ax, ay, az = acc_l[r]
-                out.append(Knot(w, False, False, limit, zone, (vx, vy, vz), "ramp", (ax, ay, az)))
+                out.append(
+                    make_knot(w, False, False, limit, zone, (vx, vy, vz), "ramp", (ax, ay, az))
+                )
                 r += 1
         kj = sub[j]
         if j in plan.stops:

@@ -38,12 +38,16 @@ __all__ = [
     "TURN_FACTOR",
     "KnotPlan",
     "Profile",
+    "ProfileRows",
     "corner_limits",
     "corner_speeds",
     "numpy_sum",
+    "padded_total",
     "place_knots",
     "profile",
     "profile_of_floats",
+    "profile_of_rows",
+    "profile_rows",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -170,7 +174,7 @@ class Profile:
         ``np.sum(np.maximum(leg_times, floor))``."""
         if self.times is None:
             return float(np.sum(np.maximum(self.leg_times, floor)))
-        return numpy_sum([max(t, floor) for t in self.times])
+        return padded_total(list(self.times), floor)
 
     @property
     def duration(self) -> float:
@@ -222,6 +226,19 @@ def profile_of_floats(
     ln: list[float], v: list[float], cap: list[float], accel: float, tc: list[float]
 ) -> Profile:
     """:func:`profile` of lengths, caps, knot caps and turning coefficients given as lists."""
+    return profile_of_rows(profile_rows(ln, v, cap, accel, tc), accel)
+
+
+ProfileRows = tuple[list[float], list[float], list[tuple[float, ...]], list[float]]
+"""A profile as plain floats: knot speeds, zones, per leg ``(cruise, d_in, d_cruise, d_out,
+t_in, t_cruise, t_out)``, and leg durations."""
+
+
+def profile_rows(
+    ln: list[float], v: list[float], cap: list[float], accel: float, tc: list[float]
+) -> ProfileRows:
+    """The numbers of :func:`profile_of_floats` without the :class:`Profile` (for searches
+    that compare many profiles by their duration, :func:`padded_total`, and keep one)."""
     n = len(ln)
     uu = cap[:]
     dd = [
@@ -248,12 +265,24 @@ def profile_of_floats(
         t_a, t_c, t_b = abs(c - u0) / accel, d_c / c if c > 0 else 0.0, abs(c - u1) / accel
         legs.append((c, d_a, d_c, d_b, t_a, t_c, t_b))
         times.append(tz[i] + t_a + t_c + t_b + tz[i + 1])  # the order of Profile.leg_times
+    return uu, zn, legs, times
+
+
+def profile_of_rows(rows: ProfileRows, accel: float) -> Profile:
+    """The :class:`Profile` of :func:`profile_rows` (``accel`` the mean ramp acceleration)."""
+    uu, zn, legs, times = rows
+    n = len(legs)
     cols = np.array(legs, dtype=float).reshape(n, 7).T
     cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out = cols
     u, zone = np.array(uu), np.array(zn)
     return Profile(
         u, zone, cruise, d_in, d_cruise, d_out, t_in, t_cruise, t_out, accel, tuple(times)
     )
+
+
+def padded_total(times: list[float], floor: float) -> float:
+    """:meth:`Profile.padded_duration` of leg durations given as floats."""
+    return numpy_sum([max(t, floor) for t in times])
 
 
 def numpy_sum(values: list[float]) -> float:

@@ -9,13 +9,22 @@ import shapely
 from shapely.geometry import LineString, Polygon, box
 
 from gcsplan.planning.deconflict import _evaluate
-from gcsplan.planning.knots import Knot, knot_arrays
+from gcsplan.planning.knots import Knot, knot_arrays, make_knot, make_waypoint
 from gcsplan.planning.legs import RawWaypoint, _zone_crossings
 from gcsplan.planning.minsnap import solve_min_snap
 from gcsplan.planning.model import Trajectory, Waypoint
 from gcsplan.planning.obstacles import ObstacleField
 from gcsplan.planning.slots import slot_positions
-from gcsplan.planning.speed_profile import Profile, corner_limits, corner_speeds, numpy_sum, profile
+from gcsplan.planning.speed_profile import (
+    Profile,
+    corner_limits,
+    corner_speeds,
+    numpy_sum,
+    padded_total,
+    profile,
+    profile_of_rows,
+    profile_rows,
+)
 
 SEEDS = range(12)
 
@@ -204,3 +213,44 @@ def test_place_knots_on_plain_floats_matches_the_array_formulas(seed: int) -> No
     again = place_knots(pts, prof, total, 1.0, 1e-3, length)
     for f in ("knot_times", "legs", "positions", "times", "velocities", "accelerations"):
         assert getattr(again, f).tobytes() == getattr(kp, f).tobytes()
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_direct_knot_construction_equals_the_constructors(seed: int) -> None:
+    """make_waypoint and make_knot build objects equal to (and hashing like) the dataclasses'."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        enu = tuple(float(c) for c in rng.normal(size=3))
+        t = float(rng.uniform(0.0, 100.0))
+        zone = None if rng.random() < 0.5 else "z1"
+        args = ("vertex", enu, t, t + float(rng.uniform(0, 5)), None, bool(rng.random() < 0.5),
+                zone)
+        w, fast_w = Waypoint(*args), make_waypoint(*args)
+        assert fast_w == w and hash(fast_w) == hash(w) and repr(fast_w) == repr(w)
+        vel = tuple(float(c) for c in rng.normal(size=3))
+        kargs = (w, False, bool(rng.random() < 0.5), float(rng.uniform(1, 10)), zone, vel,
+                 "ramp", None if rng.random() < 0.3 else vel)
+        k, fast_k = Knot(*kargs), make_knot(*kargs)  # type: ignore[arg-type]
+        assert fast_k == k and hash(fast_k) == hash(k) and repr(fast_k) == repr(k)
+        with pytest.raises(AttributeError):
+            fast_k.rest = True  # type: ignore[misc]  # still frozen
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_profile_rows_give_the_profile_and_its_duration(seed: int) -> None:
+    """profile_rows + profile_of_rows is profile_of_floats, and padded_total its padded duration."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 30))
+    ln = rng.uniform(0.0, 60.0, n).tolist()
+    caps = rng.uniform(1.0, 10.0, n).tolist()
+    kc = (rng.uniform(0.0, 10.0, n + 1) * (rng.random(n + 1) < 0.7)).tolist()
+    tc = (rng.uniform(0.0, 0.4, n + 1) * (rng.random(n + 1) < 0.5)).tolist()
+    acc = float(rng.uniform(0.3, 3.0))
+    rows = profile_rows(ln, caps, kc, acc, tc)
+    whole = profile(np.array(ln), np.array(caps), np.array(kc), acc, np.array(tc))
+    again = profile_of_rows(rows, acc)
+    for name in ("speed", "zone", "cruise", "d_in", "d_cruise", "d_out", "t_in", "t_cruise",
+                 "t_out", "leg_times"):
+        assert getattr(again, name).tobytes() == getattr(whole, name).tobytes()
+    floor = float(rng.uniform(0.0, 0.5))
+    assert padded_total(rows[3], floor) == float(np.sum(np.maximum(whole.leg_times, floor)))

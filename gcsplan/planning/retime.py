@@ -30,10 +30,12 @@ from .knots import Knot, Vec3, knot_arrays, make_knot, make_waypoint
 from .speed_profile import (
     RAMP_MEAN,
     KnotPlan,
+    KnotRows,
     Profile,
     corner_limits,
     corner_speeds,
     padded_total,
+    place_knot_rows,
     place_knots,
     profile,
     profile_of_floats,
@@ -137,6 +139,15 @@ class IntervalPlan:
         if not math.isfinite(self.sigma):
             return KnotPlan.empty(np.zeros(len(self.sub)), self.sigma)
         return place_knots(
+            self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME, self.lengths
+        )
+
+    @cached_property
+    def knot_rows(self) -> KnotRows:
+        """:attr:`knots` as plain floats (what :func:`build_interval` reads)."""
+        if not math.isfinite(self.sigma):
+            return [0.0] * len(self.sub), [], [], [], [], [], self.sigma
+        return place_knot_rows(
             self.points, self.prof, self.total, self.min_cruise, MIN_LEG_TIME, self.lengths
         )
 
@@ -346,23 +357,21 @@ def build_interval(
     and ``end_velocity`` (m/s) are prescribed at the ends when given.
     """
     sub = plan.sub
-    kp = plan.knots
+    knot_times, legs, pos_l, times_l, vel_l, acc_l, sigma = plan.knot_rows
     if plan.arrival is None or plan.departure is None:
         _, arr, dep = knot_arrays(sub)
     else:
         arr, dep = plan.arrival, plan.departure
-    hold = dep - arr
-    h_incl = np.concatenate([[0.0], np.cumsum(hold[1:])]).tolist()  # holds of knots 1..j
-    hold_l = hold.tolist()
-    knot_times = kp.knot_times.tolist()
+    hold_l = (dep - arr).tolist()
+    h_incl = [0.0]  # holds of knots 1..j (added in sequence, as np.cumsum does)
+    acc = 0.0
+    for h in hold_l[1:]:
+        acc += h
+        h_incl.append(acc)
     t0 = float(dep[0])
     # The ends' prescribed speeds hold for this pass only: set (or clear) them anew.
     first = sub[0] if sub[0].rest else replace(sub[0], velocity=start_velocity, acceleration=None)
     out = [first]
-    # one conversion of the inserted knots to plain floats, grouped by leg
-    legs = kp.legs.tolist()
-    pos_l, vel_l, acc_l = kp.positions.tolist(), kp.velocities.tolist(), kp.accelerations.tolist()
-    times_l = kp.times.tolist()
     m = len(legs)
     r = 0
     last = len(sub) - 1
@@ -373,13 +382,8 @@ def build_interval(
             limit, zone = k.leg_limit, k.leg_zone
             while r < m and legs[r] == j - 1:
                 when = t0 + times_l[r] + h
-                x, y, z = pos_l[r]
-                w = make_waypoint("vertex", (x, y, z), when, when, None, False, zone)
-                vx, vy, vz = vel_l[r]
-                ax, ay, az = acc_l[r]
-                out.append(
-                    make_knot(w, False, False, limit, zone, (vx, vy, vz), "ramp", (ax, ay, az))
-                )
+                w = make_waypoint("vertex", pos_l[r], when, when, None, False, zone)
+                out.append(make_knot(w, False, False, limit, zone, vel_l[r], "ramp", acc_l[r]))
                 r += 1
         kj = sub[j]
         if j in plan.stops:
@@ -393,7 +397,7 @@ def build_interval(
             # A pinned collision vertex keeps its straight leg and takes the profile's speed.
             d = np.subtract(sub[j + 1].waypoint.enu, sub[j - 1].waypoint.enu)
             d = d / max(float(np.linalg.norm(d)), 1e-12)
-            kj = replace(kj, velocity=_vec(d * float(plan.prof.speed[j]) * kp.sigma))
+            kj = replace(kj, velocity=_vec(d * float(plan.prof.speed[j]) * sigma))
         out.append(kj)
     return out
 

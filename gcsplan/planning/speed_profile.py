@@ -37,12 +37,14 @@ __all__ = [
     "RAMP_MEAN",
     "TURN_FACTOR",
     "KnotPlan",
+    "KnotRows",
     "Profile",
     "ProfileRows",
     "corner_limits",
     "corner_speeds",
     "numpy_sum",
     "padded_total",
+    "place_knot_rows",
     "place_knots",
     "profile",
     "profile_of_floats",
@@ -389,6 +391,42 @@ def place_knots(
 ) -> KnotPlan:
     """Stretch ``prof`` to last ``total`` seconds; knot times and the knots to insert.
 
+    See :func:`place_knot_rows` (the same, as plain floats).
+    """
+    knot_times, on_leg, where, when, vel, accel, sigma = place_knot_rows(
+        points, prof, total, min_cruise, min_leg_time, lengths
+    )
+    if not on_leg:
+        return KnotPlan.empty(np.array(knot_times), sigma)
+    return KnotPlan(
+        np.array(knot_times),
+        np.array(on_leg, dtype=np.intp),
+        np.array(where),
+        np.array(when),
+        np.array(vel),
+        np.array(accel),
+        sigma,
+    )
+
+
+Vec3 = tuple[float, float, float]
+KnotRows = tuple[
+    list[float], list[int], list[Vec3], list[float], list[Vec3], list[Vec3], float
+]
+""":class:`KnotPlan` as plain floats: ``(knot_times, legs, positions, times, velocities,
+accelerations, sigma)``."""
+
+
+def place_knot_rows(
+    points: FloatArray,
+    prof: Profile,
+    total: float,
+    min_cruise: float,
+    min_leg_time: float,
+    lengths: list[float] | None = None,
+) -> KnotRows:
+    """Stretch ``prof`` to last ``total`` seconds; knot times and the knots to insert.
+
     On every leg, knots go at the edges of the turning zones, at the phase changes
     of its ramps and at both ends of its cruise (one knot at the speed peak or dip
     when it cruises less than ``min_cruise`` metres): each with its velocity and
@@ -468,15 +506,4 @@ def place_knots(
                 vel.append((ex * vs, ey * vs, ez * vs))
                 accel.append((ex * as_, ey * as_, ez * as_))
             last = group[-1][0]
-    knot_times = np.array([x / sigma for x in start_l])
-    if not on_leg:
-        return KnotPlan.empty(knot_times, sigma)
-    return KnotPlan(
-        knot_times,
-        np.array(on_leg, dtype=np.intp),
-        np.array(where),
-        np.array(when),
-        np.array(vel),
-        np.array(accel),
-        sigma,
-    )
+    return [x / sigma for x in start_l], on_leg, where, when, vel, accel, sigma

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
 import pytest
 
 from mission_export.autopilot import Fleet, FlightMode, VehicleParams
@@ -116,5 +117,56 @@ def test_a_vehicle_off_its_track_start_grounds_the_fleet() -> None:
         for v in fleet.vehicles:
             with v.lock:
                 assert not v.armed and not any(k == "armed" for _, k, _ in v.events), v.sysid
+    finally:
+        fleet.stop()
+
+
+def test_ardupilot_vehicles_are_taken_off_as_their_tracks_leave_the_ground() -> None:
+    """ArduPilot fleet (armed in GUIDED on the ground it follows no setpoint): each vehicle
+    gets one takeoff command, about takeoff_lead before its track (climbing from t = 2 s or
+    4 s) rises liftoff_height, and from then on follows its track; it left the ground no
+    earlier than the lead before its track did, and flew within 0.5 m of the track's height.
+    A vehicle whose takeoff is refused is reported lost with the refusal, stays on the
+    ground, and the others fly on."""
+    fleet = Fleet.launch(3, VehicleParams(flavour="ardupilot", trace_interval=0.05), speedup=10.0)
+    try:
+        refuse = fleet.by_sysid(3)
+        with refuse.lock:
+            refuse.commands[M.MAV_CMD_NAV_TAKEOFF] = lambda v, c: (
+                M.MAV_RESULT_DENIED,
+                "takeoff denied: test",
+            )
+        late = (0, 2.0, 4.0)
+        tracks = [
+            track_through(
+                i + 1, [(0, 0, 0), (0, 0, 0), (0, 0, -6), (0, 0, -6)], [1.0 + late[i], 4.0, 3.0]
+            )
+            for i in range(3)
+        ]
+        t0: list[float] = []
+        params = StreamParams(end_settle=30.0)  # they hover at the end; no landing needed
+        streamer = FleetStreamer(tracks, fleet.urls, params, fleet.clock, on_start=t0.append)
+        report = streamer.run()
+        outcome = {v.sysid: v for v in report.vehicles}
+        assert outcome[3].lost is not None and "takeoff denied: test" in outcome[3].lost
+        for sysid in (1, 2):
+            assert outcome[sysid].lost is None, outcome[sysid]
+            takeoffs = [e for e in outcome[sysid].events if "takeoff to" in e]
+            assert len(takeoffs) == 1, outcome[sysid].events
+        for v, track in zip(fleet.vehicles, tracks, strict=True):
+            with v.lock:
+                trace = np.array([(row[0], row[3]) for row in v.trace])  # boot s, up m
+            if v.sysid == 3:
+                assert trace[:, 1].max() == 0.0
+                continue
+            # Boot time of mission time 0: the streamer's t = 0 on the fleet clock.
+            boot0 = t0[0] - (fleet.clock.monotonic() - v.now())
+            tau = trace[:, 0] - boot0
+            up = -track.rows(np.clip(tau, track.start, track.end))[:, 2]
+            lift, _ = streamer.sessions[v.sysid - 1].liftoff(params.liftoff_height)
+            first_up = tau[np.argmax(trace[:, 1] > 0.05)]
+            assert first_up >= lift - params.takeoff_lead - 0.2, (v.sysid, first_up, lift)
+            flying = (tau >= 0) & (tau <= track.end)
+            assert np.max(np.abs(trace[flying, 1] - up[flying])) < 0.5, v.sysid
     finally:
         fleet.stop()

@@ -12,9 +12,11 @@ Behaviour after PX4's offboard mode (docs.px4.io, "Offboard Mode"):
   ``loss_action`` mode (PX4 ``COM_OBL_RC_ACT``; HOLD: brake to a stop and hover there).
 
 ArduPilot flavour: its "offboard" is GUIDED (same custom mode). Setpoints that arrive in GUIDED
-while armed are followed, and a lost stream stops the vehicle and hovers, still in GUIDED
-(ArduCopter's guided timeout), with the same STATUSTEXT. Simplification: the simulated ArduPilot
-also climbs off the ground on setpoints (ArduCopter wants a NAV_TAKEOFF first).
+while armed and off the ground are followed (on the ground ArduCopter spins its motors idle
+and waits for MAV_CMD_NAV_TAKEOFF; a setpoint during the takeoff climb replaces the takeoff's
+target; following setpoints down to the ground ends the following until the next takeoff),
+and a lost stream stops the vehicle and hovers, still in GUIDED (ArduCopter's guided
+timeout), with the same STATUSTEXT.
 
 Only MAV_FRAME_LOCAL_NED is accepted (metres NED about home, converted with
 :func:`gcsplan.geodesy.ned_to_enu`); an axis whose type_mask bit is set (or whose value is NaN)
@@ -191,6 +193,7 @@ class OffboardController:
             self.in_guided
             and v.mode == FlightMode.GUIDED
             and v.armed
+            and v.in_air
             and not isinstance(v.task, SetpointTask)
         ):
             v.task = SetpointTask(self)
@@ -284,6 +287,10 @@ class OffboardController:
     # ----------------------------------------------------------------- failsafe
     def _check_loss(self, v: Vehicle, t: float) -> None:
         if not (v.armed and self.following()) or self.last is None:
+            return
+        if self.in_guided and v.mode == FlightMode.GUIDED and not v.in_air:
+            x, y, _ = v.pm.position  # touched down: it sits on the ground, setpoints wait
+            v.task = Hover((x, y, 0.0))
             return
         silent = t - self.last.t
         if silent <= self.params.loss_timeout:

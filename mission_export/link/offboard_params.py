@@ -48,6 +48,11 @@ class StreamParams:
         (LOCAL_POSITION_NED) and the first setpoint of its track before engaging; farther, and
         nobody takes off (the track would be flown shifted from where the plan put it).
         0 skips the check.
+    liftoff_height, takeoff_lead : float
+        ArduPilot (armed in GUIDED on the ground it follows no setpoint): ``takeoff_lead``
+        seconds before its track first rises ``liftoff_height`` metres (> 0.5) above its
+        start, a MAV_CMD_NAV_TAKEOFF to that height; its setpoints hold it there until the
+        track gets there, and take over from then on.
     switch_interval : float or None
         While streaming, the interpreter's thread switch interval is at most this (real
         seconds; Python's default 5 ms is longer than a tick at high rates or speedups, so
@@ -66,6 +71,8 @@ class StreamParams:
     end_settle: float = 1.0
     finish_timeout: float = 30.0
     start_tolerance: float = 2.0
+    liftoff_height: float = 0.6
+    takeoff_lead: float = 1.0
     switch_interval: float | None = 0.0005
     connection: ConnectionParams = field(default_factory=ConnectionParams)
 
@@ -74,10 +81,24 @@ class StreamParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"stream {name}: expected a number > 0, got {value!r}")
-        for name in ("prestream", "start_delay", "end_settle", "start_tolerance"):
+        for name in (
+            "prestream",
+            "start_delay",
+            "end_settle",
+            "start_tolerance",
+            "takeoff_lead",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ParameterError(f"stream {name}: expected a number >= 0, got {value!r}")
+        if not (
+            isinstance(self.liftoff_height, int | float)
+            and math.isfinite(self.liftoff_height)
+            and self.liftoff_height > 0.5
+        ):
+            raise ParameterError(
+                f"stream liftoff_height: expected metres > 0.5, got {self.liftoff_height!r}"
+            )
         if not (isinstance(self.command_retries, int) and self.command_retries >= 0):
             raise ParameterError(
                 f"stream command_retries: expected >= 0, got {self.command_retries!r}"

@@ -165,9 +165,35 @@ class Phases:
                     s.phase = Phase.FAILED
                 return
             for s in active:
+                if s.phase is Phase.FLYING and s.flavour.takeoff_first and not s.takeoff_sent:
+                    self._lift_off(s, tau)
                 if s.phase is Phase.FLYING and tau > s.track.end + self.p.end_settle:
                     self._end(s)
             self._pause()
+
+    def _lift_off(self, s: VehicleSession, tau: float) -> None:
+        """The takeoff command of a vehicle that needs one (none if it is already flying):
+        ``takeoff_lead`` before its track rises ``liftoff_height`` above its start, to that
+        height, where its setpoints hold it until the track gets there."""
+        p = self.p
+        if s.liftoff_plan is None:
+            s.liftoff_plan = s.liftoff(p.liftoff_height)
+        at, down = s.liftoff_plan
+        if tau < at - p.takeoff_lead:
+            return
+        s.takeoff_sent = True
+        pos = s.telemetry.position
+        if pos is not None and pos[2] < down + p.liftoff_height - 0.5:
+            return  # already more than 0.5 m above its start
+        s.floor = (down, at)
+        self._pending[id(s)] = self._pool.submit(self._take_off, s, -down)
+
+    def _take_off(self, s: VehicleSession, altitude: float) -> None:
+        try:
+            s.take_off(altitude, self.p.command_timeout, self.p.command_retries)
+            self._event(s, f"takeoff to {altitude:.1f} m, where its track takes over")
+        except GcsplanError as exc:
+            s.takeoff_failed = str(exc)  # the main thread's _check reports the loss
 
     def _look(self) -> None:
         tau = self.mission_time()
@@ -202,6 +228,11 @@ class Phases:
         why = None
         if s.lost and s.lost.startswith("no heartbeat") and not s.reported:
             why = s.lost
+        elif s.takeoff_failed and not s.reported:
+            why = f"its takeoff failed ({s.takeoff_failed}); it stays on the ground"
+            s.lost = why
+            s.streaming = False
+            s.phase = Phase.FAILED
         elif s.seen_offboard and not (s.in_offboard and tel.armed) and not s.reported:
             why = f"left offboard by itself (now {s.mode_name}{'' if tel.armed else ', disarmed'})"
             s.lost = why

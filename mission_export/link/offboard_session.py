@@ -8,11 +8,14 @@ the simulated vehicle, so tests against it check two independent tables):
   mode 6, HOLD is AUTO (4) / LOITER (3), LAND is AUTO (4) / LAND (6). MAV_CMD_DO_SET_MODE takes
   main and sub mode in param2 and param3.
 - ArduPilot Copter: ``custom_mode`` is the mode number; it takes setpoints in GUIDED (4), holds
-  in LOITER (5) and lands in LAND (9). MAV_CMD_DO_SET_MODE takes the number in param2.
+  in LOITER (5) and lands in LAND (9). MAV_CMD_DO_SET_MODE takes the number in param2. Armed in
+  GUIDED on the ground it follows no setpoint until a MAV_CMD_NAV_TAKEOFF (param7: metres above
+  home) has lifted it off; from then on the setpoints replace the takeoff's target.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -44,6 +47,9 @@ class GroundFlavour:
     land: tuple[float, float]
     names: dict[int, str]
     px4_encoding: bool
+    takeoff_first: bool = False
+    """Whether setpoints lift the vehicle off the ground only after a MAV_CMD_NAV_TAKEOFF
+    (ArduCopter in GUIDED)."""
 
     def mode_of(self, custom_mode: int) -> tuple[float, float]:
         """(param2, param3) of DO_SET_MODE that a ``custom_mode`` corresponds to."""
@@ -102,6 +108,7 @@ ARDUPILOT_GROUND = GroundFlavour(
         | {(5, 0): "LOITER", (6, 0): "RTL", (9, 0): "LAND", (16, 0): "POSHOLD", (17, 0): "BRAKE"}
     ),
     px4_encoding=False,
+    takeoff_first=True,
 )
 
 
@@ -183,6 +190,15 @@ class VehicleSession:
         """Whether a heartbeat since engaging said offboard and armed."""
         self.reported = False
         self.end_action = "land"
+        self.takeoff_sent = False
+        """Whether the takeoff command of :meth:`liftoff` was sent (or found unneeded)."""
+        self.takeoff_failed: str | None = None
+        """Why that command failed, once it did."""
+        self.liftoff_plan: tuple[float, float] | None = None
+        """:meth:`liftoff`, once worked out."""
+        self.floor: tuple[float, float] | None = None
+        """(NED down m, until mission time s): setpoints below that height before that time
+        are held at it (the takeoff's height, until the track is there)."""
         self._first = track.rows([track.start])[0].tolist()
         self._block: tuple[int, int] | None = None
         self._rows: list[list[float]] = []
@@ -194,14 +210,23 @@ class VehicleSession:
         if self.hold_row is not None:
             return self.hold_row.tolist()
         if k0 is None:
-            return self._first
+            return self._floored(self._first, -math.inf)
         j = k - k0
         block = j // _BLOCK
         if self._block != (k0, block):
             times = (block * _BLOCK + np.arange(_BLOCK)) / rate
             self._rows = self.track.rows(np.maximum(times, self.track.start)).tolist()
             self._block = (k0, block)
-        return self._rows[j - block * _BLOCK]
+        return self._floored(self._rows[j - block * _BLOCK], j / rate)
+
+    def _floored(self, row: list[float], t: float) -> list[float]:
+        """``row`` held at :attr:`floor` (mission time ``t``)."""
+        floor = self.floor
+        if floor is None or t >= floor[1] or row[2] <= floor[0]:
+            return row
+        out = list(row)
+        out[2] = floor[0]  # the track's velocity and acceleration kept: it joins it smoothly
+        return out
 
     def hold_here(self) -> None:
         """Stream a constant setpoint at the last reported position (at rest) from now on."""
@@ -287,6 +312,26 @@ class VehicleSession:
     def arm(self, timeout: float, retries: int, arm: bool = True) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM."""
         self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0,), timeout, retries)
+
+    def liftoff(self, height: float) -> tuple[float, float]:
+        """(mission time s, NED down m) at which the track first rises ``height`` metres above
+        its start, and that down; time ``inf`` for a track that never does."""
+        sp = self.track.setpoints
+        down = float(sp.pos[0, 2]) - height
+        above = sp.pos[:, 2] <= down
+        if not above.any():
+            return math.inf, down
+        return float(sp.t[int(np.argmax(above))]), down
+
+    def take_off(self, altitude: float, timeout: float, retries: int) -> None:
+        """MAV_CMD_NAV_TAKEOFF to ``altitude`` metres above home; raises CommandError or
+        TransferTimeout."""
+        self.command(
+            M.MAV_CMD_NAV_TAKEOFF,
+            (0.0, 0.0, 0.0, math.nan, math.nan, math.nan, altitude),
+            timeout,
+            retries,
+        )
 
     def close(self) -> None:
         """Stop receiving this vehicle's messages."""

@@ -270,14 +270,32 @@ def test_lost_stream_triggers_the_failsafe(harness: Any, action: str, mode: Flig
 
 
 def test_ardupilot_guided_follows_setpoints_and_stops_on_loss(harness: Any) -> None:
-    """ArduPilot: in GUIDED, armed, setpoints are followed; a lost stream stops the vehicle in
-    GUIDED (no mode change) and says so."""
+    """ArduPilot: in GUIDED, armed and taken off, setpoints are followed; a lost stream stops
+    the vehicle in GUIDED (no mode change) and says so."""
     h = harness(flavour="ardupilot")
     assert h.v.set_mode(FlightMode.GUIDED) is None and h.v.arm() is None
+    assert h.v.takeoff(2.0) is None
     h.run(15.0, still((5, 5, 8)))
     assert math.dist(h.v.pm.position, (5, 5, 8)) < 0.1
     h.run(3.0)
     assert h.v.mode == FlightMode.GUIDED and any(t.startswith("Offboard lost") for t in h.texts)
+
+
+def test_ardupilot_guided_waits_on_the_ground_for_a_takeoff(harness: Any) -> None:
+    """ArduPilot: armed in GUIDED on the ground, setpoints above it are not followed; after a
+    takeoff command it climbs, and once off the ground follows them (the takeoff's target
+    replaced); following them down to the ground ends the following until the next takeoff."""
+    h = harness(flavour="ardupilot")
+    assert h.v.set_mode(FlightMode.GUIDED) is None and h.v.arm() is None
+    h.run(3.0, still((4, 0, 6)))
+    assert h.v.pm.position[2] < 0.01 and h.v.armed
+    assert h.v.takeoff(2.0) is None
+    h.run(15.0, still((4, 0, 6)))
+    assert math.dist(h.v.pm.position, (4, 0, 6)) < 0.1  # past the takeoff's 2 m, to 6 m
+    h.run(15.0, still((4, 0, 0)))
+    assert h.v.pm.position[2] < 0.01
+    h.run(3.0, still((4, 0, 6)))
+    assert h.v.pm.position[2] < 0.01 and h.v.mode == FlightMode.GUIDED
 
 
 def test_offboard_params_checks() -> None:

@@ -69,6 +69,36 @@ class _Sink:
         self.mav.send(msg)
 
 
+def test_takeoff_floor_holds_rows_at_its_height_until_the_track_gets_there() -> None:
+    """After a takeoff to 0.6 m (floor), rows below that height before the track reaches it
+    are held there with the track's velocity and acceleration; the rest are the track's."""
+    from mission_export.link.offboard_session import VehicleSession
+
+    track = track_through(1, [(0, 0, 0), (0, 0, 0), (0, 0, -10)], [2.0, 5.0])
+    session = VehicleSession.__new__(VehicleSession)
+    session.__dict__.update(
+        track=track,
+        hold_row=None,
+        _first=track.rows([track.start])[0].tolist(),
+        _block=None,
+        _rows=[],
+        floor=None,
+    )
+    at, down = session.liftoff(0.6)
+    assert down == -0.6 and 2.0 < at < 7.0
+    assert -track.rows([at])[0][2] >= 0.6 > -track.rows([at - 0.05])[0][2]
+    session.floor = (down, at)
+    rate = 20.0
+    for k in range(0, 160):
+        got = session.row(k, 0, rate)
+        want = track.rows([k / rate])[0].tolist()
+        if k / rate < at:
+            want[2] = min(want[2], -0.6)  # NED: no lower than 0.6 m up
+        assert got == want, k
+    assert sum(session.row(k, 0, rate)[2] == -0.6 for k in range(160)) >= 50
+    assert session.row(0, None, rate)[2] == -0.6  # before t = 0 too
+
+
 def test_setpoint_messages_carry_the_track_at_mission_time() -> None:
     """Each tick sends SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with the type
     mask, addressed to the vehicle, holding the track's row at (k - k0) / rate (float32),
@@ -91,6 +121,7 @@ def test_setpoint_messages_carry_the_track_at_mission_time() -> None:
         _first=track.rows([track.start])[0].tolist(),
         _block=None,
         _rows=[],
+        floor=None,
     )
     streamer.sessions = [session]
     streamer.k0 = 100

@@ -138,6 +138,12 @@ class EdgeTable:
         """The polylines of many point pairs end to end, (sum K, 3) ENU m, and their
         sizes: ``path(i, j)`` for each ``(i, j)`` of ``keys`` in turn. Polylines not yet
         built are converted to arrays together."""
+        parts = self.polylines(keys)
+        return np.concatenate(parts), [p.shape[0] for p in parts]
+
+    def polylines(self, keys: Sequence[tuple[int, int]]) -> list[FloatArray]:
+        """``path(i, j)`` for each ``(i, j)`` of ``keys``; the polylines not yet built are
+        converted to arrays together (one conversion of their floats)."""
         cache = self._cache
         missing: dict[tuple[int, int], None] = {}
         for i, j in keys:
@@ -147,13 +153,14 @@ class EdgeTable:
                     missing[low] = None
         if len(missing) > 1:
             built = [self._rows(a, b) for a, b in missing]
-            flat = np.array([row for rows in built for row in rows])
+            n = sum(len(rows) for rows in built)
+            flat = np.fromiter(itertools.chain.from_iterable(itertools.chain.from_iterable(built)),
+                               dtype=float, count=3 * n).reshape(n, 3)
             lo = 0
             for key, rows in zip(missing, built, strict=True):
                 cache[key] = flat[lo : lo + len(rows)]
                 lo += len(rows)
-        parts = [self.path(i, j) for i, j in keys]
-        return np.concatenate(parts), [p.shape[0] for p in parts]
+        return [self.path(i, j) for i, j in keys]
 
     def add_points(
         self,

@@ -166,13 +166,18 @@ def all_face_candidates(
     pts, owner, count = [], [], []
     footprints = {z.id: z.footprint for z in zones}
     shrunk: dict[str, object] = {}  # the footprints a metre in, for top faces only
+    spread: dict[int, FloatArray] = {}  # father count -> offsets along the face, m
     for f, (_, _, _, centre, direction, fa, fb, needed) in enumerate(faces):
+        if fa is not None and fb is not None:
+            dd = fb - fa
+            dd2 = float(dd @ dd)
         for c in range(1, max(needed, 1) + 1):
-            offs = (np.arange(c) - (c - 1) / 2.0) * spacing
+            offs = spread.get(c)
+            if offs is None:
+                offs = spread[c] = (np.arange(c) - (c - 1) / 2.0) * spacing
             xy = centre[None, :2] + offs[:, None] * direction[None, :]
             if fa is not None and fb is not None:
-                dd = fb - fa
-                sp = (xy - fa) @ dd / float(dd @ dd)
+                sp = (xy - fa) @ dd / dd2
                 if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
                     break
             else:  # over the top: every point at least a metre inside the footprint

@@ -752,8 +752,7 @@ class Routes:
         """(P, E) Euclidean distance from points to the polylines of edges (point pairs)."""
         if not edges:
             return np.zeros((pts.shape[0], 0))
-        polys = [self.table.path(a, b) for a, b in edges]
-        return _point_polyline_distances(pts, polys)
+        return _point_polyline_distances(pts, self.table.polylines(edges))
 
     def target_edge_distances(self, targets: Sequence[int], edges: Sequence[tuple[int, int]]
                               ) -> FloatArray:

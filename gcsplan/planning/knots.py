@@ -14,7 +14,8 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Literal
+from operator import attrgetter
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,10 +26,12 @@ from .model import Trajectory, Waypoint, WaypointKind
 
 __all__ = [
     "Knot",
+    "KnotColumns",
     "assemble",
     "check_times",
     "describe",
     "knot_arrays",
+    "knot_columns",
     "make_knot",
     "make_waypoint",
     "solve_knots",
@@ -143,6 +146,36 @@ def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArr
     arr = np.fromiter((w.arrival for w in ws), float, n)
     dep = np.fromiter((w.departure for w in ws), float, n)
     return p.reshape(n, 3), arr, dep
+
+
+class KnotColumns(NamedTuple):
+    """What the solve and the checks read of every knot, as arrays: ``rest`` (K,), ``moving``
+    (K,) (a prescribed velocity and not at rest), ``velocity`` and ``acceleration`` (K, 3)
+    (m/s, m/s^2; zero where None) and the legs' speed ``limits`` (K-1,) m/s."""
+
+    rest: NDArray[np.bool_]
+    moving: NDArray[np.bool_]
+    velocity: FloatArray
+    acceleration: FloatArray
+    limits: FloatArray
+
+
+_REST, _LIMIT = attrgetter("rest"), attrgetter("leg_limit")
+_VELOCITY, _ACCELERATION = attrgetter("velocity"), attrgetter("acceleration")
+_ZERO = (0.0, 0.0, 0.0)
+
+
+def knot_columns(knots: Sequence[Knot]) -> KnotColumns:
+    """:class:`KnotColumns` of the knots, in one pass per attribute."""
+    n = len(knots)
+    rest = np.fromiter(map(_REST, knots), bool, n)
+    vels = list(map(_VELOCITY, knots))
+    has_v = np.fromiter((v is not None for v in vels), bool, n)
+    vel = np.fromiter(itertools.chain.from_iterable([v or _ZERO for v in vels]), float, 3 * n)
+    accs = [a or _ZERO for a in map(_ACCELERATION, knots)]
+    acc = np.fromiter(itertools.chain.from_iterable(accs), float, 3 * n)
+    limits = np.fromiter(map(_LIMIT, knots[: n - 1]), float, max(n - 1, 0))
+    return KnotColumns(rest, has_v & ~rest, vel.reshape(n, 3), acc.reshape(n, 3), limits)
 
 
 def describe(knot: Knot, index: int) -> str:

@@ -22,7 +22,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PlanningError
-from .knots import Knot, Vec3, assemble, check_times, describe, knot_arrays
+from .knots import (
+    Knot,
+    KnotColumns,
+    Vec3,
+    assemble,
+    check_times,
+    describe,
+    knot_arrays,
+    knot_columns,
+)
 from .minsnap import peak_norms_pair, solve_min_snap
 from .model import Trajectory
 from .retime import (
@@ -47,7 +56,8 @@ FloatArray = NDArray[np.float64]
 class Solved:
     """A solved route: its trajectory, the motion legs' polynomials and peaks.
 
-    ``points`` (K, 3) m, ``arrival`` and ``departure`` (K,) s are the knots' own.
+    ``points`` (K, 3) m, ``arrival`` and ``departure`` (K,) s and ``columns`` are the
+    knots' own.
     """
 
     trajectory: Trajectory
@@ -60,6 +70,7 @@ class Solved:
     points: FloatArray | None = None
     arrival: FloatArray | None = None
     departure: FloatArray | None = None
+    columns: KnotColumns | None = None
 
 
 def solve_route(
@@ -70,28 +81,35 @@ def solve_route(
     ``(trajectory, coefficients (3, K-1, 8), leg durations (K-1,), (points, arrival,
     departure))``; raises the same :class:`PlanningError` on knots out of time order.
     """
+    traj, coef, tau, arrays, _ = _solve_route(knots, uav)
+    return traj, coef, tau, arrays
+
+
+def _solve_route(
+    knots: Sequence[Knot], uav: int
+) -> tuple[
+    Trajectory, FloatArray, FloatArray, tuple[FloatArray, FloatArray, FloatArray], KnotColumns
+]:
     p, arr, dep = knot_arrays(knots)
     if len(knots) < 2 or not (np.all(arr[1:] - dep[:-1] > 0) and np.all(dep >= arr)):
         check_times(knots, uav)  # raises, naming the UAV and the waypoints
     tau = arr[1:] - dep[:-1]
     hold = dep - arr
-    fixed = np.fromiter((k.rest or k.velocity is not None for k in knots), bool, len(knots))
+    cols = knot_columns(knots)
+    fixed = cols.rest | cols.moving  # at rest, or with a prescribed velocity
     deriv = np.zeros((len(knots), 3, 3))
-    moving = [i for i, k in enumerate(knots) if k.velocity is not None and not k.rest]
-    if moving:
-        deriv[moving, 0] = [knots[i].velocity for i in moving]
-        accelerating = [i for i in moving if knots[i].acceleration is not None]
-        if accelerating:
-            deriv[accelerating, 1] = [knots[i].acceleration for i in accelerating]
+    if np.any(cols.moving):
+        deriv[cols.moving, 0] = cols.velocity[cols.moving]
+        deriv[cols.moving, 1] = cols.acceleration[cols.moving]  # zero where none is given
     coef = solve_min_snap(tau, p, fixed, deriv)
-    return assemble(p, arr, hold, coef, tau), coef, tau, (p, arr, dep)
+    return assemble(p, arr, hold, coef, tau), coef, tau, (p, arr, dep), cols
 
 
 def solve(knots: Sequence[Knot], uav: int, samples: int) -> Solved:
     """Solve the route and find each leg's largest speed and acceleration."""
-    traj, coef, tau, (p, arr, dep) = solve_route(knots, uav)
+    traj, coef, tau, (p, arr, dep), cols = _solve_route(knots, uav)
     v, vt, a, at = peak_norms_pair(coef, tau, samples)
-    return Solved(traj, coef, tau, v, vt, a, at, p, arr, dep)
+    return Solved(traj, coef, tau, v, vt, a, at, p, arr, dep, cols)
 
 
 def _vec(v: FloatArray) -> Vec3:

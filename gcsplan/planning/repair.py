@@ -22,7 +22,6 @@ naming the UAV, the place or time, the limit and the value.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -30,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import PlanningError
-from .knots import Knot, Vec3, check_times, describe, knot_arrays
+from .knots import Knot, KnotColumns, Vec3, check_times, describe, knot_arrays, knot_columns
 from .limits import Retimer, Solved, solve
 from .minsnap import evaluate_at
 from .model import Trajectory, Waypoint
@@ -79,29 +78,32 @@ class FitResult:
 
 
 # ---------------------------------------------------------------------------- collisions
-def _straight_legs(knots: Sequence[Knot], points: FloatArray | None = None) -> NDArray[np.bool_]:
+def _straight_legs(
+    knots: Sequence[Knot], points: FloatArray | None = None, columns: KnotColumns | None = None
+) -> NDArray[np.bool_]:
     """Legs flown exactly along their straight line: both ends fixed, velocities along it.
 
-    ``points`` (K, 3) m are the knots' positions if the caller has them.
+    ``points`` (K, 3) m and ``columns`` are the knots' positions and columns if the caller
+    has them.
     """
     p = knot_arrays(knots)[0] if points is None else points
+    c = knot_columns(knots) if columns is None else columns
     d = np.diff(p, axis=0)
     n = np.linalg.norm(d, axis=1)
-    count = len(knots)
-    rest = np.fromiter((k.rest for k in knots), bool, count)
-    has_v = np.fromiter((k.velocity is not None and not k.rest for k in knots), bool, count)
-    zero = (0.0, 0.0, 0.0)
-    vel = np.fromiter(
-        itertools.chain.from_iterable(k.velocity or zero for k in knots), float, 3 * count
-    ).reshape(count, 3)
-    acc = np.fromiter(
-        itertools.chain.from_iterable(k.acceleration or zero for k in knots), float, 3 * count
-    ).reshape(count, 3)
     u = d / np.maximum(n, 1e-300)[:, None]
     # velocity and acceleration at both ends of every leg against its direction, at once
+    vel, acc = c.velocity, c.acceleration
     w = np.concatenate([vel[:-1], acc[:-1], vel[1:], acc[1:]])
-    off = np.linalg.norm(np.cross(w, np.concatenate([u, u, u, u])), axis=1)
-    along = (off <= 1e-9 * (1.0 + np.linalg.norm(w, axis=1))).reshape(4, count - 1)
+    uu = np.concatenate([u, u, u, u])
+    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
+    u0, u1, u2 = uu[:, 0], uu[:, 1], uu[:, 2]
+    cross = np.empty_like(w)  # np.cross, term by term
+    cross[:, 0] = w1 * u2 - w2 * u1
+    cross[:, 1] = w2 * u0 - w0 * u2
+    cross[:, 2] = w0 * u1 - w1 * u0
+    off = np.linalg.norm(cross, axis=1)
+    along = (off <= 1e-9 * (1.0 + np.linalg.norm(w, axis=1))).reshape(4, len(knots) - 1)
+    rest, has_v = c.rest, c.moving
     start_ok = rest[:-1] | (has_v[:-1] & along[0] & along[1])
     end_ok = rest[1:] | (has_v[1:] & along[2] & along[3])
     return (n > 0) & start_ok & end_ok
@@ -116,7 +118,7 @@ def _collisions(
     clear, and are not sampled. Samples deeper than half the tolerance count, so
     that the depth between samples stays within it.
     """
-    legs = np.flatnonzero(~_straight_legs(knots, sol.points))
+    legs = np.flatnonzero(~_straight_legs(knots, sol.points, sol.columns))
     if legs.size == 0:
         return []
     path = sol.speed[legs] * sol.tau[legs]  # bounds the arc length of each leg
@@ -270,7 +272,7 @@ def fit_route(
         route = retimer.run(route, None, np.ones(len(route) - 1, dtype=bool))
     for passes in range(1, max_passes + 1):
         sol = solve(route, uav, prm.peak_samples)
-        lim = np.array([k.leg_limit for k in route[:-1]])
+        lim = sol.columns.limits if sol.columns is not None else knot_columns(route).limits
         bad = (sol.speed > lim) | (sol.accel > max_acceleration)
         if np.any(bad):
             # Limits first: a re-timed trajectory follows its legs closely, so what is

@@ -9,11 +9,12 @@ import shapely
 from shapely.geometry import LineString, Polygon, box
 
 from gcsplan.planning.deconflict import _evaluate
-from gcsplan.planning.knots import Knot, knot_arrays, make_knot, make_waypoint
+from gcsplan.planning.knots import Knot, knot_arrays, knot_columns, make_knot, make_waypoint
 from gcsplan.planning.legs import RawWaypoint, _zone_crossings
 from gcsplan.planning.minsnap import solve_min_snap
 from gcsplan.planning.model import Trajectory, Waypoint
 from gcsplan.planning.obstacles import ObstacleField
+from gcsplan.planning.repair import _straight_legs
 from gcsplan.planning.slots import slot_positions
 from gcsplan.planning.speed_profile import (
     Profile,
@@ -254,3 +255,57 @@ def test_profile_rows_give_the_profile_and_its_duration(seed: int) -> None:
         assert getattr(again, name).tobytes() == getattr(whole, name).tobytes()
     floor = float(rng.uniform(0.0, 0.5))
     assert padded_total(rows[3], floor) == float(np.sum(np.maximum(whole.leg_times, floor)))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_knot_columns_match_the_knots(seed: int) -> None:
+    """knot_columns reads rest, prescribed velocities and accelerations, and leg limits of
+    every knot (zeros where none is given; moving only where not at rest)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    knots = []
+    for i in range(n):
+        w = Waypoint("vertex", tuple(float(c) for c in rng.normal(size=3)), float(i), float(i))
+        vel = tuple(float(c) for c in rng.normal(size=3)) if rng.random() < 0.6 else None
+        acc = tuple(float(c) for c in rng.normal(size=3)) if rng.random() < 0.5 else None
+        knots.append(Knot(w, bool(rng.random() < 0.3), False, float(rng.uniform(1, 9)),
+                          velocity=vel, acceleration=acc))  # type: ignore[arg-type]
+    cols = knot_columns(knots)
+    for i, k in enumerate(knots):
+        assert cols.rest[i] == k.rest
+        assert cols.moving[i] == (k.velocity is not None and not k.rest)
+        assert tuple(cols.velocity[i]) == (k.velocity or (0.0, 0.0, 0.0))
+        assert tuple(cols.acceleration[i]) == (k.acceleration or (0.0, 0.0, 0.0))
+    assert cols.limits.tolist() == [k.leg_limit for k in knots[:-1]]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_straight_legs_cross_products_match_numpy(seed: int) -> None:
+    """_straight_legs finds a leg straight exactly where np.cross says its end velocities and
+    accelerations lie along it."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 25))
+    pts = rng.uniform(-20.0, 20.0, (n, 3))
+    knots = []
+    for i in range(n):
+        w = Waypoint("vertex", tuple(float(c) for c in pts[i]), float(i), float(i))
+        d = pts[min(i + 1, n - 1)] - pts[max(i - 1, 0)]
+        along = rng.random() < 0.7
+        v = d * rng.uniform(0.1, 2.0) if along else rng.normal(size=3)
+        a = d * rng.uniform(-1.0, 1.0) if along else rng.normal(size=3)
+        rest = bool(rng.random() < 0.3)
+        knots.append(Knot(w, rest, False, 5.0, velocity=None if rest else tuple(v.tolist()),
+                          acceleration=None if rest else tuple(a.tolist())))
+    got = _straight_legs(knots)
+    p, _, _ = knot_arrays(knots)
+    for i in range(n - 1):
+        u = (p[i + 1] - p[i]) / np.linalg.norm(p[i + 1] - p[i])
+
+        def ok(k: Knot, u: np.ndarray = u) -> bool:
+            if k.rest:
+                return True
+            w = np.array([k.velocity, k.acceleration or (0.0, 0.0, 0.0)])
+            off = np.linalg.norm(np.cross(w, np.array([u, u])), axis=1)
+            return bool(np.all(off <= 1e-9 * (1.0 + np.linalg.norm(w, axis=1))))
+
+        assert got[i] == (ok(knots[i]) and ok(knots[i + 1]))

@@ -30,6 +30,7 @@ COMMANDS = (
     "autopilot",
     "gnss",
     "keygen",
+    "install_key",
 )
 
 

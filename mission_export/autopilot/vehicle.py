@@ -38,7 +38,7 @@ from gcsplan.geodesy import LocalFrame
 from ..clock import Clock, SystemClock
 from ..items import MissionType
 from ..link.mav import mavlink
-from ..link.signing import enable_vehicle_signing
+from ..link.signing import enable_vehicle_signing, setup_vehicle_signing
 from .commands import DEFAULT_COMMANDS, CommandHandler, CommandRequest
 from .control import FlightControl
 from .dynamics import PointMass
@@ -131,6 +131,7 @@ class Vehicle(FlightControl, MavPeer):
                 "SET_MODE": self._on_set_mode,
                 "MISSION_SET_CURRENT": self._on_mission_set_current,
                 "TIMESYNC": self._on_timesync,
+                "SETUP_SIGNING": self._on_setup_signing,
             }
         )
         for name in MissionStore._dispatch:
@@ -304,6 +305,11 @@ class Vehicle(FlightControl, MavPeer):
         )
 
     # ----------------------------------------------------------------- message handlers
+    def _on_setup_signing(self, msg: Any) -> None:
+        done = setup_vehicle_signing(self, msg)
+        if done is not None:
+            self._event("signing", done)
+
     def _on_heartbeat(self, msg: Any) -> None:
         if msg.type == M.MAV_TYPE_GCS:
             if msg.get_srcSystem() not in self.gcs_seen:

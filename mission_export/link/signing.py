@@ -76,6 +76,7 @@ __all__ = [
     "key_fingerprint",
     "read_key",
     "resolve_key",
+    "setup_vehicle_signing",
     "signing_timestamp",
     "write_key",
 ]
@@ -287,3 +288,37 @@ def enable_vehicle_signing(
     vehicle.signer = signer
     vehicle.log.info("signing on: link id %d, key %s", params.link_id, key_fingerprint(params.key))
     return signer
+
+
+def _disable_vehicle_signing(vehicle: Any) -> None:
+    signer = getattr(vehicle, "signer", None)
+    if signer is None:
+        return
+    if signer.inbound_filter in vehicle.inbound_filters:
+        vehicle.inbound_filters.remove(signer.inbound_filter)
+    vehicle.mav.signing = mavlink.MAVLinkSigning()
+    vehicle.mav.__dict__.pop("check_signature", None)  # pymavlink's own again
+    vehicle.signer = None
+
+
+def setup_vehicle_signing(vehicle: Any, msg: Any) -> str | None:
+    """A simulated vehicle's handling of SETUP_SIGNING (common.xml): the 32-byte
+    ``secret_key`` becomes its key (all zeros: signing off), its outgoing timestamps start no
+    earlier than ``initial_timestamp``; returns what it did, or None if the message was for
+    another system. On a vehicle that signs, the message got here only if it verified with
+    the old key (its inbound filter refuses the rest); one that does not sign takes it from
+    anyone, as over the trusted link (USB) the autopilots expect it on."""
+    if int(msg.target_system) not in (0, vehicle.sysid):
+        return None
+    key = bytes(msg.secret_key)
+    old = getattr(vehicle, "signer", None)
+    link_id = old.params.link_id if old is not None else 0
+    _disable_vehicle_signing(vehicle)
+    if key == bytes(KEY_BYTES):
+        vehicle.log.info("signing off (SETUP_SIGNING with an all-zero key)")
+        return "signing off"
+    signer = enable_vehicle_signing(vehicle, SigningParams(key=key, link_id=link_id))
+    signer._mav.signing.timestamp = max(
+        signer._mav.signing.timestamp, int(msg.initial_timestamp)
+    )
+    return f"signing key {key_fingerprint(key)} installed"

@@ -137,6 +137,10 @@ class _Search:
         self._pairs: NDArray[np.intp] | None = None
         self._unit_cache: dict[tuple[int, tuple[int, ...]], tuple[list[_Unit], list[_Unit]]] = {}
         self._prefix: list[FloatArray] = []
+        # per-route pieces of the candidate arrays, kept while the route is unchanged
+        self._prefix_cache: dict[tuple[int, ...], FloatArray] = {}
+        self._opt_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
+        self._star_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
 
     # -------------------------------------------------------------- objective
     def _key(self, lengths: FloatArray) -> tuple[float, float]:
@@ -210,8 +214,13 @@ class _Search:
 
     def _route_prefix(self, route: list[int]) -> FloatArray:
         """Cumulative edge length (m) at each point of a route, 0 at its first point."""
-        ra = np.asarray(route)
-        return np.concatenate([[0.0], np.cumsum(self.d[ra[:-1], ra[1:]])])
+        key = tuple(route)
+        hit = self._prefix_cache.get(key)
+        if hit is None:
+            ra = np.asarray(route)
+            hit = self._prefix_cache[key] = np.concatenate([[0.0],
+                                                            np.cumsum(self.d[ra[:-1], ra[1:]])])
+        return hit
 
     def _units(self) -> list[_Unit]:
         """:func:`_units` of the current routes, each route's part kept while it is unchanged."""
@@ -311,18 +320,14 @@ class _Search:
         # by route and in (gi, gj) order
         cols: list[list[NDArray[np.intp]]] = [[] for _ in range(7)]
         for h, route in enumerate(r.routes):
-            gaps = r.open_gaps(route)
-            if len(gaps) < 2:
-                continue
-            g = np.asarray(gaps, dtype=np.intp)
-            gi, gj = np.nonzero(g[None, :] > g[:, None] + 1)
-            if gi.size == 0:
-                continue
-            i, j = g[gi], g[gj] - 1
-            ra = np.asarray(route, dtype=np.intp)
-            for col, x in zip(cols, (np.full(i.size, h, dtype=np.intp), i, j, ra[i - 1], ra[i],
-                                     ra[j], ra[j + 1]), strict=True):
-                col.append(x)
+            key = (h, tuple(route))
+            if key in self._opt_cache:
+                part = self._opt_cache[key]
+            else:
+                part = self._opt_cache[key] = self._two_opt_part(h, route)
+            if part is not None:
+                for col, x in zip(cols, part, strict=True):
+                    col.append(x)
         if not cols[0]:
             return np.zeros(0), np.zeros(0), None
         h_arr, i_arr, j_arr, a, b, c, e = (np.concatenate(col) for col in cols)
@@ -335,21 +340,43 @@ class _Search:
 
         return np.maximum(rest, new), L.sum() + delta, make
 
+    def _two_opt_part(self, h: int, route: list[int]) -> tuple[NDArray[np.intp], ...] | None:
+        """Route ``h``'s 2-opt columns: UAV, i, j and the points around both cuts."""
+        gaps = self.r.open_gaps(route)
+        if len(gaps) < 2:
+            return None
+        g = np.asarray(gaps, dtype=np.intp)
+        gi, gj = np.nonzero(g[None, :] > g[:, None] + 1)
+        if gi.size == 0:
+            return None
+        i, j = g[gi], g[gj] - 1
+        ra = np.asarray(route, dtype=np.intp)
+        return (np.full(i.size, h, dtype=np.intp), i, j, ra[i - 1], ra[i], ra[j], ra[j + 1])
+
+    def _star_part(self, h: int, rt: list[int]) -> tuple[NDArray[Any], ...] | None:
+        """Route ``h``'s 2-opt* columns, one row per open gap (see :meth:`_two_opt_star`)."""
+        gaps = self.r.open_gaps(rt)
+        if not gaps:
+            return None
+        g = np.asarray(gaps, dtype=np.intp)
+        pref, ra = self._prefix[h], np.asarray(rt, dtype=np.intp)
+        return (np.full(g.size, h, dtype=np.intp), g, pref[g - 1], pref[g], ra[g - 1], ra[g],
+                np.full(g.size, len(rt) - 1, dtype=np.intp))
+
     def _two_opt_star(self):
         r, d, L = self.r, self.d, self.r.lengths
         # per open gap of every route, in route then gap order: its UAV, position, the
         # prefix lengths before and after it, the points around it, the route's last index
         cols: list[list[NDArray[Any]]] = [[] for _ in range(7)]
         for h, rt in enumerate(r.routes):
-            gaps = r.open_gaps(rt)
-            if not gaps:
-                continue
-            g = np.asarray(gaps, dtype=np.intp)
-            pref, ra = self._prefix[h], np.asarray(rt, dtype=np.intp)
-            for col, x in zip(cols, (np.full(g.size, h, dtype=np.intp), g, pref[g - 1], pref[g],
-                                     ra[g - 1], ra[g], np.full(g.size, len(rt) - 1,
-                                                               dtype=np.intp)), strict=True):
-                col.append(x)
+            key = (h, tuple(rt))
+            if key in self._star_cache:
+                part = self._star_cache[key]
+            else:
+                part = self._star_cache[key] = self._star_part(h, rt)
+            if part is not None:
+                for col, x in zip(cols, part, strict=True):
+                    col.append(x)
         if not cols[0]:
             return np.zeros(0), np.zeros(0), None
         ow, gp, pb, pa, nb, na, ln = (np.concatenate(col) for col in cols)

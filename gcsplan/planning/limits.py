@@ -39,6 +39,7 @@ from .retime import (
     IntervalPlan,
     build_interval,
     plan_interval,
+    route_arrays,
     route_speed_caps,
     straight_through,
     tighten,
@@ -50,6 +51,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Retimer", "Solved", "limit_error", "solve", "solve_route"]
 
 FloatArray = NDArray[np.float64]
+RouteArrays = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+""":func:`~gcsplan.planning.retime.route_arrays` of a route."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,7 @@ class Retimer:
         self.designs: dict[int, Design] = {}
         self.tries: dict[int, int] = {}
         self.caps: dict[int, float] = {}  # route-wide speed caps of this pass, by knot
+        self._arrays: tuple[list[Knot], RouteArrays] | None = None  # of the route planned now
         self.stops = 0  # flown-through waypoints made stops
 
     def _plan(
@@ -185,6 +189,7 @@ class Retimer:
         end: float | None = None,
         fill: bool = True,
     ) -> IntervalPlan:
+        known = self._arrays
         return plan_interval(
             route,
             a,
@@ -197,6 +202,7 @@ class Retimer:
             end,
             fill,
             (self.caps.get(a), self.caps.get(b)),
+            known[1] if known is not None and known[0] is route else None,
         )
 
     def plan(
@@ -399,6 +405,9 @@ class Retimer:
         route = list(route)
         intervals = _intervals(route)
         self.caps = route_speed_caps(route, self.amax)
+        # positions and times stay as they are until the plans are built (stops only change
+        # rest flags)
+        self._arrays = (route, route_arrays(route))
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
         for q in violating:
             if self.tries.get(q, 0) >= 1 and sol is not None:
@@ -427,6 +436,7 @@ class Retimer:
             direction = straight_through(route, b)
             assert direction is not None  # only straight-through points are shared
             shared[b] = _vec(direction * u)
+        self._arrays = None
         for q in sorted(plans, reverse=True):  # back to front: earlier indices stay valid
             pl = plans[q]
             new = build_interval(pl, shared.get(pl.first), shared.get(pl.last))

@@ -50,6 +50,7 @@ __all__ = [
     "build_interval",
     "plan_interval",
     "required_time",
+    "route_arrays",
     "route_speed_caps",
     "straight_through",
     "tighten",
@@ -174,6 +175,7 @@ def plan_interval(
     end_speed: float | None = None,
     fill: bool = True,
     end_caps: tuple[float | None, float | None] = (None, None),
+    arrays: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
 ) -> IntervalPlan:
     """The speed profile of knots ``first..last`` at ``design``, filling the interval's time.
 
@@ -185,20 +187,27 @@ def plan_interval(
     False the given end speeds are only checked, not filled to (for sweeps that
     only read ``top_start`` / ``top_end``). ``end_caps`` (m/s) bound the speed at
     the two ends further, e.g. by what the rest of the route allows there.
+    ``arrays`` are :func:`route_arrays` of ``knots`` if the caller has them.
     """
     keep = [first, *(i for i in range(first + 1, last) if knots[i].origin != "ramp"), last]
     sub = tuple(knots[i] for i in keep)
-    caps = np.array([k.leg_limit for k in sub[:-1]]) * design.speed
     peak_acc = design.accel * max_acceleration
     # Turn angles at the interval's ends involve the legs just outside it.
     lo = [knots[first - 1]] if first > 0 else []
     hi = [knots[last + 1]] if last + 1 < len(knots) else []
     ext = [*lo, *sub, *hi]
-    pe, arr_e, dep_e = knot_arrays(ext)  # one pass over the knots, the interval's rows sliced out
     inner = slice(len(lo), len(lo) + len(sub))
+    if arrays is not None and len(keep) == last - first + 1:  # no ramp knot dropped
+        rows = slice(first - len(lo), last + 1 + len(hi))
+        pe, arr_e, dep_e = arrays[0][rows], arrays[1][rows], arrays[2][rows]
+        length = arrays[3][first:last]
+    else:  # one pass over the knots, the interval's rows sliced out
+        pe, arr_e, dep_e = knot_arrays(ext)
+        length = np.linalg.norm(np.diff(pe[inner], axis=0), axis=1)
     p, arr, dep = pe[inner], arr_e[inner], dep_e[inner]
     hold = dep - arr
     ce = np.array([k.leg_limit for k in ext[:-1]]) * design.speed
+    caps = ce[len(lo) : len(lo) + len(sub) - 1]
     re = [k.rest for k in ext]
     knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
     cut = slice(len(lo), len(lo) + len(sub))
@@ -206,7 +215,6 @@ def plan_interval(
     for end, cap in zip((0, -1), end_caps, strict=True):
         if cap is not None:
             knot_caps[end] = min(knot_caps[end], cap)
-    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
     acc = RAMP_MEAN * peak_acc
     have = float(arr[-1] - dep[0] - np.sum(hold[1:-1]))
     exact = start_speed is not None or end_speed is not None
@@ -436,6 +444,13 @@ def required_time(
     caps = np.asarray(speed_limits, dtype=float).tolist()
     length, knot_caps, turn = corner_speeds(points, rest, caps, max_acceleration)
     return _duration(profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn))
+
+
+def route_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Positions (K, 3) m, arrival and departure (K,) s of the knots, and the lengths
+    (K-1,) m of their legs: what :func:`plan_interval` reads of a route."""
+    p, arr, dep = knot_arrays(knots)
+    return p, arr, dep, np.linalg.norm(np.diff(p, axis=0), axis=1)
 
 
 def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int, float]:

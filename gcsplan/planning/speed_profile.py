@@ -231,7 +231,10 @@ def profile_of_floats(
     return profile_of_rows(profile_rows(ln, v, cap, accel, tc), accel)
 
 
-ProfileRows = tuple[list[float], list[float], list[tuple[float, ...]], list[float]]
+ProfileRows = tuple[
+    list[float], list[float], list[tuple[float, float, float, float, float, float, float]],
+    list[float],
+]
 """A profile as plain floats: knot speeds, zones, per leg ``(cruise, d_in, d_cruise, d_out,
 t_in, t_cruise, t_out)``, and leg durations."""
 

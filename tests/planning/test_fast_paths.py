@@ -15,6 +15,7 @@ from gcsplan.planning.minsnap import solve_min_snap
 from gcsplan.planning.model import Trajectory, Waypoint
 from gcsplan.planning.obstacles import ObstacleField
 from gcsplan.planning.repair import _straight_legs
+from gcsplan.planning.retime import Design, plan_interval, route_arrays
 from gcsplan.planning.slots import slot_positions
 from gcsplan.planning.speed_profile import (
     Profile,
@@ -309,3 +310,36 @@ def test_straight_legs_cross_products_match_numpy(seed: int) -> None:
             return bool(np.all(off <= 1e-9 * (1.0 + np.linalg.norm(w, axis=1))))
 
         assert got[i] == (ok(knots[i]) and ok(knots[i + 1]))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_plan_interval_with_route_arrays_is_the_same_plan(seed: int) -> None:
+    """plan_interval given the route's arrays (sliced) plans exactly what it plans reading the
+    knots, with and without ramp knots inside the interval."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(4, 20))
+    pts = np.cumsum(rng.uniform(-15.0, 15.0, (n, 3)), axis=0)
+    t = np.cumsum(rng.uniform(3.0, 12.0, n))
+    knots = []
+    for i in range(n):
+        hold = float(rng.uniform(0, 4)) if rng.random() < 0.3 else 0.0
+        w = Waypoint("corner", tuple(pts[i].tolist()), float(t[i]), float(t[i]) + hold)
+        ramp = 0 < i < n - 1 and rng.random() < 0.2
+        knots.append(Knot(w, i in (0, n - 1) or rng.random() < 0.2, False, 6.0,
+                          origin="ramp" if ramp else "plan"))
+        t[i + 1 :] += hold
+    arrays = route_arrays(knots)
+    for _ in range(5):
+        a = int(rng.integers(0, n - 2))
+        b = int(rng.integers(a + 1, n))
+        design = Design(float(rng.uniform(0.5, 1)), float(rng.uniform(0.5, 1)))
+        end = (None, 3.0) if rng.random() < 0.3 else (None, None)
+        plain = plan_interval(knots, a, b, b == n - 1, design, 2.0, 1.0, end_caps=end)
+        fast = plan_interval(knots, a, b, b == n - 1, design, 2.0, 1.0, end_caps=end,
+                             arrays=arrays)
+        for f in ("sub", "have", "need", "top_start", "top_end", "total", "sigma", "stops",
+                  "lengths"):
+            assert getattr(fast, f) == getattr(plain, f)
+        for f in ("points", "arrival", "departure"):
+            assert getattr(fast, f).tobytes() == getattr(plain, f).tobytes()
+        assert fast.prof.leg_times.tobytes() == plain.prof.leg_times.tobytes()

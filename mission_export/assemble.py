@@ -15,7 +15,8 @@ from gcsplan.geodesy import deg_to_e7
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .fence import fence_polygons
-from .items import MavCmd, MavFrame, MissionItem, SpeedType, wire_float, wire_floats
+from .items import MavCmd, MavFrame, wire_float, wire_floats
+from .leg_items import ItemBuilder, LegValues, accept_radii, add_delay_leg, add_legs, label
 from .mission import SyncPoint, UavMission, home_item
 from .route_points import RoutePoints
 from .sampling_params import SamplingParams
@@ -23,95 +24,11 @@ from .sync_delays import Sync
 
 __all__ = ["assemble"]
 
-#: Seconds of flight a stop's acceptance radius spans at most (the vehicle may count as
-#: arrived that much early where it approaches slowly).
-_STOP_LEAD_S = 0.5
-
 
 def _alt(z: np.ndarray | float, params: SamplingParams, home_z: float, ground: float) -> np.ndarray:
     if params.alt_frame == "relative":
         return np.asarray(z, dtype=float) - home_z
     return ground + np.asarray(z, dtype=float)
-
-
-class _Builder:
-    """Appends items with their times, labels and positions.
-
-    :meth:`add` takes values as they go on the wire (float32-exact params and z, see
-    :func:`~mission_export.items.wire_float`); :meth:`add_item` rounds an item's own.
-    """
-
-    _NAN3 = (math.nan, math.nan, math.nan)
-
-    def __init__(self) -> None:
-        self.items: list[MissionItem] = []
-        self.arr: list[float] = []
-        self.dep: list[float] = []
-        self.labels: list[str] = []
-        self.enu: list[tuple[float, float, float]] = []
-
-    def add(
-        self,
-        frame: int,
-        command: int,
-        params: tuple[float, float, float, float],
-        xyz: tuple[int, int, float],
-        arr: float,
-        dep: float,
-        label: str,
-        enu: tuple[float, float, float] | None = None,
-        autocontinue: int = 1,
-    ) -> int:
-        seq = len(self.items)
-        self.items.append(
-            MissionItem.of(
-                seq,
-                frame,
-                command,
-                int(seq == 0),
-                autocontinue,
-                params[0],
-                params[1],
-                params[2],
-                params[3],
-                xyz[0],
-                xyz[1],
-                xyz[2],
-            )
-        )
-        self.arr.append(float(arr))
-        self.dep.append(float(dep))
-        self.labels.append(label)
-        self.enu.append(self._NAN3 if enu is None else enu)
-        return seq
-
-    def add_item(
-        self, item: MissionItem, arr: float, dep: float, label: str, enu: np.ndarray | None = None
-    ) -> int:
-        return self.add(
-            item.frame,
-            item.command,
-            (
-                wire_float(item.param1),
-                wire_float(item.param2),
-                wire_float(item.param3),
-                wire_float(item.param4),
-            ),
-            (item.x, item.y, wire_float(item.z)),
-            arr,
-            dep,
-            label,
-            None if enu is None else (float(enu[0]), float(enu[1]), float(enu[2])),
-            item.autocontinue,
-        )
-
-
-def _label(tags: list[tuple[str, str | None, str | None]]) -> str:
-    parts = []
-    for kind, ident, zone in tags:
-        name = ident if ident is not None else zone
-        parts.append(kind if name is None else f"{kind} {name}")
-    return "+".join(dict.fromkeys(parts))
 
 
 def assemble(
@@ -144,130 +61,58 @@ def assemble(
     )
     yaw = wire_float(math.nan if params.firmware == "px4" else 0.0)
     home_amsl = float(np.float32(s.ground_alt_amsl + home[2]))
-    b = _Builder()
+    b = ItemBuilder()
     if params.firmware == "ardupilot":
         b.add_item(home_item((hx, hy), home_amsl), 0.0, 0.0, "home", home)
     # Everything per point as plain Python values, rounded once as the wire carries them.
-    x_l, y_l = xs.tolist(), ys.tolist()
     z_l = wire_floats(alt)
-    p_l = [tuple(q) for q in pts.p.tolist()]
-    arr_l, dep_l = pts.arr.tolist(), pts.dep.tolist()
-    speed_l = speed.tolist()
-    speed_w = wire_floats(speed)
-    radius_l = radius.tolist()
-    wp_cmd = int(MavCmd.NAV_WAYPOINT)
-    mission_frame = int(MavFrame.MISSION)
-
-    def waypoint(k: int, hold: float, radius: float, arr: float, dep: float, label: str) -> int:
-        return b.add(
-            nav_frame,
-            wp_cmd,
-            (wire_float(hold), wire_float(radius), 0.0, yaw),
-            (x_l[k], y_l[k], z_l[k]),
-            arr,
-            dep,
-            label,
-            p_l[k],
-        )
-
+    v = LegValues(
+        xs.tolist(),
+        ys.tolist(),
+        z_l,
+        wire_floats(speed),
+        accept_radii(pts, stop, speed, radius, params),
+        pts.p,
+        pts,
+        nav_frame,
+        yaw,
+    )
+    arr_1, dep_1 = float(pts.arr[1]), float(pts.dep[1])
     b.add(
         nav_frame,
         int(MavCmd.NAV_TAKEOFF),
         (0.0, 0.0, 0.0, yaw),
         (hx, hy, z_l[1]),
-        arr_l[1],
-        arr_l[1],
+        arr_1,
+        arr_1,
         "takeoff",
-        p_l[1],
+        (float(pts.p[1, 0]), float(pts.p[1, 1]), float(pts.p[1, 2])),
     )
-    if dep_l[1] - arr_l[1] >= params.min_hold:
-        hold1 = dep_l[1] - arr_l[1]
-        waypoint(1, hold1, params.accept_radius_stop, arr_l[1], dep_l[1], _label(pts.tags[1]))
-    change_cmd = int(MavCmd.DO_CHANGE_SPEED)
-    ground_speed = float(SpeedType.GROUND_SPEED)
+    if dep_1 - arr_1 >= params.min_hold:
+        hold1 = dep_1 - arr_1
+        v.waypoint(b, 1, hold1, params.accept_radius_stop, arr_1, dep_1, label(pts.tags[1]))
+    # Per leg a DO_CHANGE_SPEED and a NAV_WAYPOINT, a run of legs at a time; the leg into a
+    # NAV_DELAY point has its own items.
+    waits = sorted(
+        k
+        for k, sy in delay_at.items()
+        if 2 <= k < n - 1 and sy.release is not None and sy.utc is not None
+    )
     seq_at: dict[int, tuple[int, int | None]] = {}
-    min_hold = params.min_hold
-    # The per-leg items go straight into the builder's lists (this loop makes most items).
-    items, b_arr, b_dep, b_labels, b_enu = b.items, b.arr, b.dep, b.labels, b.enu
-    make, nan3, tags = MissionItem.of, _Builder._NAN3, pts.tags
-    for k in range(2, n - 1):
-        seq, t = len(items), dep_l[k - 1]
-        items.append(
-            make(
-                seq,
-                mission_frame,
-                change_cmd,
-                int(seq == 0),
-                1,
-                ground_speed,
-                speed_w[k],
-                -1.0,
-                0.0,
-                0,
-                0,
-                0.0,
-            )
-        )
-        b_arr.append(t)
-        b_dep.append(t)
-        b_labels.append("speed")
-        b_enu.append(nan3)
-        label = _label(tags[k]) if tags[k] else ""
-        accept = radius_l[k]
-        if stop[k]:
-            # A stop's sphere never reaches back past half its leg (a vehicle resting at the
-            # previous point would count as arrived without moving), nor more than half a
-            # second of flight: a slow vehicle counts as stopped once inside it.
-            into = float(np.linalg.norm(pts.p[k] - pts.p[k - 1]))
-            slow = max(params.accept_radius_min, _STOP_LEAD_S * speed_l[k])
-            accept = min(params.accept_radius_stop, 0.5 * into, slow)
-        sy = delay_at.get(k)
-        if sy is not None and sy.release is not None and sy.utc is not None:
-            seq = waypoint(k, 0.0, accept, arr_l[k], arr_l[k], label)
-            dseq = b.add(
-                mission_frame,
-                int(MavCmd.NAV_DELAY),
-                (-1.0, float(sy.utc.hour), float(sy.utc.minute), float(sy.utc.second)),
-                (0, 0, 0.0),
-                arr_l[k],
-                sy.release,
-                f"delay {sy.zone}",
-            )
-            if sy.residual >= params.min_hold:
-                waypoint(k, sy.residual, accept, sy.release, sy.release + sy.residual, label)
-            seq_at[k] = (seq, dseq)
-        else:
-            hold = dep_l[k] - arr_l[k]
-            hold = hold if hold >= min_hold else 0.0
-            seq, t = len(items), arr_l[k]
-            items.append(
-                make(
-                    seq,
-                    nav_frame,
-                    wp_cmd,
-                    int(seq == 0),
-                    1,
-                    wire_float(hold),
-                    wire_float(accept),
-                    0.0,
-                    yaw,
-                    x_l[k],
-                    y_l[k],
-                    z_l[k],
-                )
-            )
-            b_arr.append(t)
-            b_dep.append(t + hold)
-            b_labels.append(label)
-            b_enu.append(p_l[k])
-            seq_at[k] = (seq, None)
+    wanted = {sy.k for sy in syncs}
+    lo = 2
+    for k in [*waits, n - 1]:
+        add_legs(b, v, lo, k, params.min_hold, seq_at, wanted)
+        if k < n - 1:
+            seq_at[k] = add_delay_leg(b, v, k, delay_at[k], params)
+        lo = k + 1
     b.add(
         nav_frame,
         int(MavCmd.NAV_LAND),
         (0.0, 0.0, 0.0, yaw),
         (hx, hy, wire_float(ground_alt)),
-        arr_l[n - 1],
-        arr_l[n - 1],
+        float(pts.arr[n - 1]),
+        float(pts.arr[n - 1]),
         "land",
         (float(home[0]), float(home[1]), float(home[2])),
     )
@@ -300,7 +145,7 @@ def assemble(
         arrival=tuple(b.arr),
         departure=tuple(b.dep),
         labels=tuple(b.labels),
-        enu=np.array(b.enu, dtype=float),
+        enu=b.enu(),
         cruise_speed=s.cruise_speed,
         climb_rate=float(speed[1]),
         descent_rate=float(speed[n - 1]),

@@ -323,9 +323,10 @@ class EdgeTable:
             source[rest] = np.where(use_c, sc, sg)
         self.lengths[i, j] = best
         self.lengths[j, i] = best
-        for a, b_, m, g, src in zip(i.tolist(), j.tolist(), method.tolist(), group_of.tolist(),
-                                    source.tolist(), strict=True):
-            self._recipe[(b_, a)] = (m, g, src)  # key (low, high); ``src`` started the search
+        # key (low, high) = (j, i); ``src`` started the search (pairs built in C by zip)
+        keys = zip(j.tolist(), i.tolist(), strict=True)
+        vals = zip(method.tolist(), group_of.tolist(), source.tolist(), strict=True)
+        self._recipe.update(zip(keys, vals, strict=True))
 
     def _graph_lengths(
         self, i: IntArray, j: IntArray, active: BoolArray

@@ -226,13 +226,10 @@ def _solve_banded(ab: FloatArray, rhs: FloatArray, method: str) -> FloatArray:
     """Solve ``K x = rhs`` (all columns), ``K`` SPD in band storage, scaled to a unit diagonal."""
     d = 1.0 / np.sqrt(ab[_BW])
     size = d.size
-    cols = np.arange(size)
-    scaled = np.empty_like(ab)
+    scaled = np.zeros_like(ab)
     for off in range(_BW + 1):
-        # Row _BW - off holds K[j - off, j] in column j.
-        rows = cols - off
-        dj = np.where(rows >= 0, d[np.clip(rows, 0, None)], 0.0)
-        scaled[_BW - off] = ab[_BW - off] * dj * d
+        # Row _BW - off holds K[j - off, j] in column j >= off (the columns before are padding).
+        scaled[_BW - off, off:] = ab[_BW - off, off:] * d[: max(size - off, 0)] * d[off:]
     b = rhs * d[:, None]
     if method == "banded":
         try:

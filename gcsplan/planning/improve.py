@@ -36,7 +36,6 @@ from .routes import (
     _interleave,
     _interleave_many,
     crossing_pairs_of,
-    zone_order_acyclic,
 )
 
 __all__ = ["ImproveParams", "improve_routes", "untangle_routes"]
@@ -139,6 +138,7 @@ class _Search:
         self._prefix: list[FloatArray] = []
         # per-route pieces of the candidate arrays, kept while the route is unchanged
         self._prefix_cache: dict[tuple[int, ...], FloatArray] = {}
+        self._zones_cache: dict[tuple[int, ...], frozenset[str]] = {}
         self._opt_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
         self._star_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
 
@@ -405,17 +405,27 @@ class _Search:
         for h, route in new.items():
             if not r.roles_ok(h, route):
                 return False
-        owners: dict[str, set[int]] = {}
+        # every zone's targets in one route only
+        seen: set[str] = set()
         for h in range(r.m):
-            route = new.get(h, r.routes[h])
-            for p in route:
-                inf = r.info[p]
-                if inf.kind == "target" and inf.zone is not None:
-                    owners.setdefault(inf.zone, set()).add(h)
-        if any(len(v) > 1 for v in owners.values()):
-            return False
-        seqs = [r.zone_events(new.get(h, r.routes[h])) for h in range(r.m)]
-        return zone_order_acyclic(seqs)
+            zones = self._target_zones(new.get(h, r.routes[h]))
+            if not seen.isdisjoint(zones):
+                return False
+            seen |= zones
+        return r.order_acyclic(tuple(tuple(r.zone_events(new.get(h, r.routes[h])))
+                                     for h in range(r.m)))
+
+    def _target_zones(self, route: list[int]) -> frozenset[str]:
+        """The zones whose targets ``route`` visits (kept per route)."""
+        key = tuple(route)
+        hit = self._zones_cache.get(key)
+        if hit is None:
+            info = self.r.info
+            hit = self._zones_cache[key] = frozenset(
+                z for z in (info[p].zone for p in route if info[p].kind == "target")
+                if z is not None
+            )
+        return hit
 
     def _pair_counts(self) -> NDArray[np.intp]:
         """(m, m) crossings between every two current routes (cached until a move)."""

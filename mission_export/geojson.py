@@ -19,9 +19,11 @@ collection has an ``attribution`` member and every feature an ``attribution`` pr
 
 from __future__ import annotations
 
+import gc
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +34,7 @@ from gcsplan.geodesy import LocalFrame, e7_to_deg
 from gcsplan.planning.model import FleetPlan
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .items import POSITION_COMMANDS
 from .jsontext import dumps
 from .mission import UavMission
 
@@ -64,10 +67,82 @@ def _feature(
     return {"type": "Feature", "geometry": geometry, "properties": props}
 
 
+def _waypoints(m: UavMission) -> list[tuple[list[float], int]]:
+    """``([lon, lat], item index)`` of every positioned item (not ArduPilot's home item)."""
+    items = m.items
+    keep = np.array([it.command in POSITION_COMMANDS for it in items], dtype=bool)
+    if m.has_home_item and len(keep):
+        keep[0] = False
+    idx = np.flatnonzero(keep)
+    x = np.array([items[k].x for k in idx.tolist()], dtype=np.int64)
+    y = np.array([items[k].y for k in idx.tolist()], dtype=np.int64)
+    lat = np.round(np.asarray(e7_to_deg(x), dtype=float), _DECIMALS)
+    lon = np.round(np.asarray(e7_to_deg(y), dtype=float), _DECIMALS)
+    coords: list[list[float]] = np.column_stack([lon, lat]).tolist()
+    return list(zip(coords, idx.tolist(), strict=True))
+
+
+def _waypoint_features(
+    m: UavMission, points: list[tuple[list[float], int]], attribution: str | None
+) -> list[dict[str, Any]]:
+    """The ``waypoint`` Point features of one mission (see the module docstring)."""
+    items, labels, arrival, departure = m.items, m.labels, m.arrival, m.departure
+    uav, frame = m.uav, m.alt_frame
+    feats = []
+    for c, k in points:
+        it = items[k]
+        props = {
+            "layer": "waypoint",
+            "uav": uav,
+            "seq": it.seq,
+            "command": it.command,
+            "label": labels[k],
+            "alt_m": it.z,
+            "alt_frame": frame,
+            "hold_s": it.param1 if it.command == 16 else 0.0,
+            "t_arrival": arrival[k],
+            "t_departure": departure[k],
+        }
+        if attribution:
+            props["attribution"] = attribution
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": c},
+                "properties": props,
+            }
+        )
+    return feats
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while a large acyclic document is built.
+
+    The document holds tens of thousands of small dicts and lists (a 20-UAV export: ~13k
+    waypoint features and ~65k coordinate pairs); making them sets off a run of collections,
+    several of them over every live object of the process, which free nothing here (the
+    document has no reference cycles) and cost about as much as building it. Reference
+    counting still frees everything as usual; the collector's previous state is restored.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def routes_document(
     plan: FleetPlan, missions: Sequence[UavMission], dt: float = 0.5
 ) -> dict[str, Any]:
     """The FeatureCollection of the module docstring."""
+    with _collector_paused():
+        return _routes_document(plan, missions, dt)
+
+
+def _routes_document(plan: FleetPlan, missions: Sequence[UavMission], dt: float) -> dict[str, Any]:
     s = plan.scenario
     frame = s.frame
     attr = s.attribution
@@ -84,30 +159,11 @@ def routes_document(
             )
         )
     for m in missions:
-        line = []
-        lat = np.round(e7_to_deg(np.array([it.x for it in m.items], dtype=np.int64)), _DECIMALS)
-        lon = np.round(e7_to_deg(np.array([it.y for it in m.items], dtype=np.int64)), _DECIMALS)
-        for k, (it, la, lo) in enumerate(zip(m.items, lat.tolist(), lon.tolist(), strict=True)):
-            if not it.has_position or (m.has_home_item and k == 0):
-                continue
-            lonlat = [lo, la]
-            line.append(lonlat)
-            props = {
-                "layer": "waypoint",
-                "uav": m.uav,
-                "seq": it.seq,
-                "command": it.command,
-                "label": m.labels[k],
-                "alt_m": it.z,
-                "alt_frame": m.alt_frame,
-                "hold_s": it.param1 if it.command == 16 else 0.0,
-                "t_arrival": m.arrival[k],
-                "t_departure": m.departure[k],
-            }
-            feats.append(_feature({"type": "Point", "coordinates": lonlat}, props, attr))
+        points = _waypoints(m)
+        feats += _waypoint_features(m, points, attr)
         feats.append(
             _feature(
-                {"type": "LineString", "coordinates": line},
+                {"type": "LineString", "coordinates": [c for c, _ in points]},
                 {"layer": "mission", "uav": m.uav, "items": len(m.items)},
                 attr,
             )

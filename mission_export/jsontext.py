@@ -6,16 +6,27 @@ time. Here the outer structure is indented and each value below ``depth`` (a mis
 polygon, a manifest item entry) is written by the C encoder on a line of its own. The text is
 exactly what ``json.dumps(value, allow_nan=False, ensure_ascii=False)`` gives for each of those
 values; the encoder is made once, not once per value.
+
+A long list of values of one shape (a manifest's item entries, a GeoJSON's waypoint features,
+coordinate pairs) is written column by column by :func:`encode_rows`: the numbers of a column
+are turned to text in bulk (:mod:`mission_export.numtext`) and each row is one ``str.format``
+of a template made from its keys. The text stays exactly what the encoder writes per value.
 """
 
 from __future__ import annotations
 
 import json
 import json.encoder
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from itertools import chain
+from operator import itemgetter
 from typing import Any
 
-__all__ = ["RawJson", "dumps", "encode_value"]
+import numpy as np
+
+from .numtext import float_reprs, join_columns
+
+__all__ = ["RawJson", "dumps", "encode_rows", "encode_value"]
 
 
 def _not_serializable(o: Any) -> Any:
@@ -52,6 +63,124 @@ encode_value = _make_encoder()
 _encode_key = json.encoder.encode_basestring
 
 
+#: Below this many values a column is not worth its setup: the encoder writes them one by one.
+_MIN_ROWS = 16
+#: Lists up to this long are written with one template per length (longer: joined per list).
+_MAX_TEMPLATE = 16
+
+
+def encode_rows(values: Sequence[Any]) -> list[str]:
+    """``[encode_value(v) for v in values]``, written column by column.
+
+    Values are grouped by type; dicts of one key sequence (string keys) become one template
+    and a column per key, lists of one length a column of their elements, floats, ints and
+    strings are written per column; anything else (tuples, subclasses, numpy scalars, odd
+    keys) goes to the encoder as it is. Non-finite floats raise ``ValueError`` as the encoder
+    does.
+    """
+    n = len(values)
+    if n < _MIN_ROWS:
+        return list(map(encode_value, values))
+    types = set(map(type, values))
+    if len(types) == 1:
+        return _uniform(values, types.pop())
+    groups: dict[type, list[int]] = {t: [] for t in types}
+    for i, v in enumerate(values):
+        groups[type(v)].append(i)
+    out: list[str] = [""] * n
+    for t, idx in groups.items():
+        sub = [values[i] for i in idx]
+        for i, text in zip(idx, _uniform(sub, t), strict=True):
+            out[i] = text
+    return out
+
+
+def _uniform(values: Sequence[Any], kind: type) -> list[str]:
+    """:func:`encode_rows` of values all of exactly type ``kind``."""
+    if kind is float:
+        a = np.array(values, dtype=np.float64)
+        if not np.isfinite(a).all():
+            return list(map(encode_value, values))  # raises as the encoder does
+        return float_reprs(a)
+    if kind is int:
+        return list(map(int.__repr__, values))
+    if kind is str:
+        return list(map(_encode_key, values))
+    if kind is bool:
+        return ["true" if v else "false" for v in values]
+    if kind is type(None):
+        return ["null"] * len(values)
+    if kind is dict:
+        return _by_shape(values, tuple, _dict_rows)
+    if kind is list:
+        return _by_shape(values, _list_shape, _list_rows)
+    return list(map(encode_value, values))
+
+
+def _by_shape(
+    values: Sequence[Any],
+    shape: Callable[[Any], Any],
+    render: Callable[[Sequence[Any], Any], list[str]],
+) -> list[str]:
+    """Render values grouped by ``shape`` (dict keys, list length), in their order."""
+    shapes = list(map(shape, values))
+    kinds = set(shapes)
+    if len(kinds) == 1:
+        return render(values, kinds.pop())
+    groups: dict[Any, list[int]] = {k: [] for k in kinds}
+    for i, k in enumerate(shapes):
+        groups[k].append(i)
+    out: list[str] = [""] * len(values)
+    for k, idx in groups.items():
+        sub = [values[i] for i in idx]
+        texts = render(sub, k) if len(sub) >= _MIN_ROWS else list(map(encode_value, sub))
+        for i, text in zip(idx, texts, strict=True):
+            out[i] = text
+    return out
+
+
+def _list_shape(v: list[Any]) -> int:
+    """A list's length, or -1 for every list too long for one template."""
+    n = len(v)
+    return n if n <= _MAX_TEMPLATE else -1
+
+
+def _dict_rows(rows: Sequence[dict[Any, Any]], keys: tuple[Any, ...]) -> list[str]:
+    """Dicts with the same keys in the same order: one column per key, joined row by row.
+
+    The float columns are written together, each distinct number once (an item's arrival
+    and departure times are often the same, and the next item's).
+    """
+    if not keys:
+        return ["{}"] * len(rows)
+    if not all(type(k) is str for k in keys):  # the encoder's own key conversions
+        return list(map(encode_value, rows))
+    columns = [list(map(itemgetter(k), rows)) for k in keys]
+    texts: list[list[str] | None] = [None] * len(columns)
+    floats = [j for j, c in enumerate(columns) if set(map(type, c)) == {float}]
+    if floats:
+        a = np.array([columns[j] for j in floats], dtype=np.float64)
+        if np.isfinite(a).all():
+            flat = float_reprs(a.ravel(), dedupe=True)
+            for i, j in enumerate(floats):
+                texts[j] = flat[i * len(rows) : (i + 1) * len(rows)]
+    cols = [encode_rows(c) if t is None else t for c, t in zip(columns, texts, strict=True)]
+    heads = [("{" if j == 0 else ", ") + _encode_key(k) + ": " for j, k in enumerate(keys)]
+    return join_columns([*heads, "}"], cols)
+
+
+def _list_rows(rows: Sequence[list[Any]], length: int) -> list[str]:
+    """Lists of one ``length`` (-1: long lists of any length): their elements as one column."""
+    if length == 0:
+        return ["[]"] * len(rows)
+    flat = encode_rows(list(chain.from_iterable(rows)))
+    if length > 0:
+        pieces = ["[", *([", "] * (length - 1)), "]"]
+        return join_columns(pieces, [flat[j::length] for j in range(length)])
+    ends = np.cumsum([len(r) for r in rows]).tolist()
+    return ["[" + ", ".join(flat[a:b]) + "]" for a, b in zip([0, *ends], ends, strict=False)]
+
+
 class RawJson(str):
     """JSON text made elsewhere (e.g. a mission item rendered directly), written as it is."""
 
@@ -72,7 +201,10 @@ def dumps(obj: Any, depth: int = 3, indent: int = 4, _level: int = 0) -> str:
             f"{pad}{_encode_key(str(k))}: {dumps(v, depth, indent, deeper)}" for k, v in obj.items()
         ]
     elif deeper >= depth:  # a list of leaves: no recursion per element
-        parts = [pad + (v if isinstance(v, RawJson) else encode_value(v)) for v in obj]
+        if any(issubclass(t, RawJson) for t in set(map(type, obj))):
+            parts = [pad + (v if isinstance(v, RawJson) else encode_value(v)) for v in obj]
+        else:
+            return "[\n" + pad + (",\n" + pad).join(encode_rows(obj)) + "\n" + end + "]"
     else:
         parts = [pad + dumps(v, depth, indent, deeper) for v in obj]
     return (

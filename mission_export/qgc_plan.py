@@ -40,6 +40,7 @@ from gcsplan.errors import FormatError
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .item_text import plan_item_texts
 from .items import MavCmd, MavFrame, MissionItem, MissionType, wire_float
 from .jsontext import RawJson, dumps, encode_value
 from .mission import FIRMWARE_TYPE, UavMission, home_item, upload_list
@@ -49,6 +50,9 @@ __all__ = ["QgcPlan", "plan_document", "plan_text", "read_qgc_plan", "write_qgc_
 VEHICLE_QUADROTOR = 2
 _ALT_MODE = {int(MavFrame.GLOBAL_RELATIVE_ALT): 1, int(MavFrame.GLOBAL): 2}
 _FIRMWARE_NAME = {v: k for k, v in FIRMWARE_TYPE.items()}
+# The items list is at level 2 of the document (top, "mission", "items"), indented by 4.
+_ITEM_PAD = " " * 12
+_ITEMS_END = " " * 8
 
 
 @dataclass(frozen=True)
@@ -153,11 +157,27 @@ def _items_json(items: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
 
 
 def _items_text(items: tuple[MissionItem, ...]) -> list[RawJson]:
+    """Every item's SimpleItem text, one item at a time (the reference for the fast path)."""
     lat, lon = _degrees(items)
     return [
         _item_text(it, a, b, n)
         for n, (it, a, b) in enumerate(zip(items, lat, lon, strict=True), start=1)
     ]
+
+
+def _items_block(items: tuple[MissionItem, ...]) -> RawJson:
+    """The ``mission.items`` list as written at its place in the file (indent 4, level 2).
+
+    Exactly what :func:`dumps` makes of :func:`_items_text`; the items are rendered a column
+    at a time where their field types allow (:func:`plan_item_texts`).
+    """
+    if not items:
+        return RawJson("[]")
+    lat, lon = _degrees(items)
+    texts = plan_item_texts(items, lat, lon)
+    if texts is None:
+        texts = _items_text(items)
+    return RawJson("[\n" + _ITEM_PAD + (",\n" + _ITEM_PAD).join(texts) + "\n" + _ITEMS_END + "]")
 
 
 def _polygons(fence: tuple[MissionItem, ...]) -> list[dict[str, Any]]:
@@ -189,11 +209,11 @@ def plan_text(mission: UavMission, hover_speed: float | None = None) -> str:
     The items are rendered straight to JSON text (the same text the encoder gives for
     their objects), which is most of the work for a long mission.
     """
-    doc = _document(mission, hover_speed, _items_text(mission.mission_slice))
+    doc = _document(mission, hover_speed, _items_block(mission.mission_slice))
     return dumps(doc, depth=3) + "\n"
 
 
-def _document(mission: UavMission, hover_speed: float | None, items: list[Any]) -> dict[str, Any]:
+def _document(mission: UavMission, hover_speed: float | None, items: Any) -> dict[str, Any]:
     alt_mode = 1 if mission.alt_frame == "relative" else 2
     speed = mission.cruise_speed
     return {

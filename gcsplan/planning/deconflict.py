@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError, PlanningError
+from .clock import clock_positions
 from .lift import needed_rise
 from .model import Trajectory
 from .shift import Flight, retime, retime_trajectory
@@ -91,13 +92,7 @@ class SeparationParams:
 def _evaluate(tr: Trajectory, t: FloatArray) -> FloatArray:
     """Positions (T, 3) m at ascending times ``t`` (s): :meth:`Trajectory.evaluate` up to
     the first time after the landing, whose position (the last point) is repeated after."""
-    stop = int(np.searchsorted(t, tr.end_time, side="right")) + 1
-    if stop >= t.size:
-        return tr.evaluate(t)
-    out = np.empty((t.size, 3))
-    out[:stop] = tr.evaluate(t[:stop])
-    out[stop:] = out[stop - 1]
-    return out
+    return clock_positions(tr, t)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import pytest
 import shapely
 from shapely.geometry import LineString, Polygon, box
 
+from gcsplan.planning.clock import clock_positions
 from gcsplan.planning.deconflict import _evaluate
 from gcsplan.planning.knots import Knot, knot_arrays, knot_columns, make_knot, make_waypoint
 from gcsplan.planning.legs import RawWaypoint, _zone_crossings
@@ -343,3 +344,21 @@ def test_plan_interval_with_route_arrays_is_the_same_plan(seed: int) -> None:
         for f in ("points", "arrival", "departure"):
             assert getattr(fast, f).tobytes() == getattr(plain, f).tobytes()
         assert fast.prof.leg_times.tobytes() == plain.prof.leg_times.tobytes()
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_clock_positions_on_long_clocks_match_evaluate(seed: int) -> None:
+    """clock_positions equals Trajectory.evaluate bit for bit on clocks long enough for the
+    column sums, with times before the start, on the knots themselves and after the end."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 80))
+    tau = rng.uniform(0.05, 9.0, n)
+    pts = rng.uniform(-80, 80, (n + 1, 3))
+    coef = solve_min_snap(tau, pts, rng.random(n + 1) < 0.4).copy()
+    tr = Trajectory(start_time=float(rng.uniform(0, 5)), segment_times=tau, coefficients=coef)
+    step = float(rng.uniform(0.01, 0.1))
+    t = np.arange(0.0, tr.end_time + float(rng.uniform(-1.0, 20.0)), step)
+    if t.size < 2100:
+        t = np.linspace(0.0, float(t[-1]), 2100)
+    t = np.sort(np.concatenate([t, tr.knots[rng.random(n + 1) < 0.5]]))  # some on the knots
+    assert clock_positions(tr, t).tobytes() == tr.evaluate(t).tobytes()

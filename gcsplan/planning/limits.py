@@ -37,6 +37,7 @@ from .model import Trajectory
 from .retime import (
     Design,
     IntervalPlan,
+    RouteArrays,
     build_interval,
     plan_interval,
     route_arrays,
@@ -51,8 +52,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Retimer", "Solved", "limit_error", "solve", "solve_route"]
 
 FloatArray = NDArray[np.float64]
-RouteArrays = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
-""":func:`~gcsplan.planning.retime.route_arrays` of a route."""
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,9 @@ from .speed_profile import (
     KnotPlan,
     KnotRows,
     Profile,
-    corner_limits,
     corner_speeds,
+    corner_speeds_of,
+    leg_geometry,
     padded_total,
     place_knot_rows,
     place_knots,
@@ -47,6 +48,7 @@ __all__ = [
     "MIN_LEG_TIME",
     "Design",
     "IntervalPlan",
+    "RouteArrays",
     "build_interval",
     "plan_interval",
     "required_time",
@@ -175,7 +177,7 @@ def plan_interval(
     end_speed: float | None = None,
     fill: bool = True,
     end_caps: tuple[float | None, float | None] = (None, None),
-    arrays: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
+    arrays: RouteArrays | None = None,
 ) -> IntervalPlan:
     """The speed profile of knots ``first..last`` at ``design``, filling the interval's time.
 
@@ -198,18 +200,21 @@ def plan_interval(
     ext = [*lo, *sub, *hi]
     inner = slice(len(lo), len(lo) + len(sub))
     if arrays is not None and len(keep) == last - first + 1:  # no ramp knot dropped
-        rows = slice(first - len(lo), last + 1 + len(hi))
-        pe, arr_e, dep_e = arrays[0][rows], arrays[1][rows], arrays[2][rows]
+        r0, r1 = first - len(lo), last + 1 + len(hi)
+        pe, arr_e, dep_e = arrays[0][r0:r1], arrays[1][r0:r1], arrays[2][r0:r1]
         length = arrays[3][first:last]
+        geometry = arrays[3][r0 : r1 - 1].tolist(), arrays[4][r0 : r1 - 2].tolist()
     else:  # one pass over the knots, the interval's rows sliced out
         pe, arr_e, dep_e = knot_arrays(ext)
         length = np.linalg.norm(np.diff(pe[inner], axis=0), axis=1)
+        geometry = leg_geometry(pe)
     p, arr, dep = pe[inner], arr_e[inner], dep_e[inner]
     hold = dep - arr
     ce = np.array([k.leg_limit for k in ext[:-1]]) * design.speed
     caps = ce[len(lo) : len(lo) + len(sub) - 1]
     re = [k.rest for k in ext]
-    knot_caps, turn = corner_limits(pe, re, ce, peak_acc * design.corner)
+    u, tn = corner_speeds_of(*geometry, ce.tolist(), re, peak_acc * design.corner)
+    knot_caps, turn = np.array(u), np.array(tn)  # as corner_limits gives them
     cut = slice(len(lo), len(lo) + len(sub))
     knot_caps, turn = knot_caps[cut].copy(), turn[cut]
     for end, cap in zip((0, -1), end_caps, strict=True):
@@ -446,11 +451,18 @@ def required_time(
     return _duration(profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn))
 
 
-def route_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Positions (K, 3) m, arrival and departure (K,) s of the knots, and the lengths
-    (K-1,) m of their legs: what :func:`plan_interval` reads of a route."""
+RouteArrays = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+""":func:`route_arrays` of a route."""
+
+
+def route_arrays(knots: Sequence[Knot]) -> RouteArrays:
+    """Positions (K, 3) m, arrival and departure (K,) s of the knots, the lengths (K-1,) m
+    of their legs and the dot products (K-2,) m^2 of consecutive legs: what
+    :func:`plan_interval` reads of a route."""
     p, arr, dep = knot_arrays(knots)
-    return p, arr, dep, np.linalg.norm(np.diff(p, axis=0), axis=1)
+    legs = np.diff(p, axis=0)
+    dots = np.einsum("ij,ij->i", legs[:-1], legs[1:]) if len(knots) > 2 else np.zeros(0)
+    return p, arr, dep, np.linalg.norm(legs, axis=1), dots
 
 
 def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int, float]:

@@ -42,6 +42,8 @@ __all__ = [
     "ProfileRows",
     "corner_limits",
     "corner_speeds",
+    "corner_speeds_of",
+    "leg_geometry",
     "numpy_sum",
     "padded_total",
     "place_knot_rows",
@@ -105,29 +107,42 @@ def corner_speeds(
 ) -> tuple[list[float], list[float], list[float]]:
     """:func:`corner_limits` as plain floats, with the leg lengths: ``(length, knot_caps,
     turn)`` (m, m/s, s^2/m)."""
-    legs = np.diff(np.asarray(points, dtype=float), axis=0)
-    length = np.linalg.norm(legs, axis=1)
-    n = length.size
-    # plain floats after the two reductions: these polylines are short, and numpy's
-    # per-call cost would dominate
-    ln = length.tolist()
+    ln, dots = leg_geometry(points)
     c = np.asarray(caps, dtype=float).tolist()
     r = np.asarray(rest, dtype=bool).tolist()
+    return ln, *corner_speeds_of(ln, dots, c, r, accel)
+
+
+def leg_geometry(points: ArrayLike) -> tuple[list[float], list[float]]:
+    """Lengths (n,) m of a polyline's legs and the dot products (n - 1,) m^2 of consecutive
+    legs, as plain floats (each value depends on its own rows only, so the values of a
+    stretch of a longer polyline are slices of the longer one's)."""
+    legs = np.diff(np.asarray(points, dtype=float), axis=0)
+    length = np.linalg.norm(legs, axis=1)
+    if length.size < 2:
+        return length.tolist(), []
+    return length.tolist(), np.einsum("ij,ij->i", legs[:-1], legs[1:]).tolist()
+
+
+def corner_speeds_of(
+    ln: list[float], dots: list[float], c: list[float], r: list[bool], accel: float
+) -> tuple[list[float], list[float]]:
+    """Knot caps (m/s) and turning coefficients (s^2/m) of :func:`corner_speeds` from the
+    :func:`leg_geometry` ``ln``, ``dots``, leg caps ``c`` and rest flags ``r``."""
+    n = len(ln)
     u = [c[0], *(min(a, b) for a, b in itertools.pairwise(c)), c[-1]]
     turn = [0.0] * (n + 1)
-    if n > 1:
-        dots = np.einsum("ij,ij->i", legs[:-1], legs[1:]).tolist()
-        for k, dot in enumerate(dots, start=1):
-            cos = min(max(dot / max(ln[k - 1] * ln[k], 1e-300), -1.0), 1.0)
-            half_sin = math.sqrt(max(0.0, 0.5 * (1.0 - cos)))
-            tc = TURN_FACTOR * half_sin / accel if half_sin > 1e-9 else 0.0
-            if tc > 0:
-                turn[k] = tc
-                u[k] = min(u[k], math.sqrt(0.5 * min(ln[k - 1], ln[k]) / tc))
+    for k, dot in enumerate(dots, start=1):
+        cos = min(max(dot / max(ln[k - 1] * ln[k], 1e-300), -1.0), 1.0)
+        half_sin = math.sqrt(max(0.0, 0.5 * (1.0 - cos)))
+        tc = TURN_FACTOR * half_sin / accel if half_sin > 1e-9 else 0.0
+        if tc > 0:
+            turn[k] = tc
+            u[k] = min(u[k], math.sqrt(0.5 * min(ln[k - 1], ln[k]) / tc))
     for k in range(n + 1):
         if r[k]:
             u[k] = turn[k] = 0.0
-    return ln, u, turn
+    return u, turn
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from gcsplan.planning.speed_profile import (
     Profile,
     corner_limits,
     corner_speeds,
+    leg_geometry,
     numpy_sum,
     padded_total,
     profile,
@@ -362,3 +363,20 @@ def test_clock_positions_on_long_clocks_match_evaluate(seed: int) -> None:
         t = np.linspace(0.0, float(t[-1]), 2100)
     t = np.sort(np.concatenate([t, tr.knots[rng.random(n + 1) < 0.5]]))  # some on the knots
     assert clock_positions(tr, t).tobytes() == tr.evaluate(t).tobytes()
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_leg_geometry_of_a_stretch_is_a_slice(seed: int) -> None:
+    """The leg lengths and consecutive dot products of a stretch of a polyline are the
+    longer polyline's, bit for bit (what plan_interval relies on to slice a route's)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 120))
+    pts = rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-2, 3)
+    ln, dots = leg_geometry(pts)
+    assert ln == np.linalg.norm(np.diff(pts, axis=0), axis=1).tolist()
+    for _ in range(30):
+        a = int(rng.integers(0, n - 1))
+        b = int(rng.integers(a + 1, n))
+        sub_ln, sub_dots = leg_geometry(pts[a : b + 1])
+        assert sub_ln == ln[a:b]
+        assert sub_dots == dots[a : b - 1]

@@ -20,6 +20,8 @@ __all__ = ["keep_margin", "movable", "split_blocked"]
 
 #: Rounds of halving a blocked chord (a chord 1/2^16 as long).
 _SPLIT_ROUNDS = 16
+#: Tags of points the route only passes (added points have none).
+_PASSING = frozenset({"corner", "vertex"})
 #: Chords shorter than this (m) are not split for the tracking margin.
 _MARGIN_SPLIT_M = 1.0
 
@@ -98,7 +100,9 @@ def movable(pts: RoutePoints) -> np.ndarray:
     route only passes (added points, avoidance corners, repair vertices), not the takeoff and
     landing, targets, father points or zone boundaries."""
     n = len(pts.arr)
-    out = np.array([all(t[0] in ("corner", "vertex") for t in tg) for tg in pts.tags])
+    out = np.fromiter(
+        (not tg or all(t[0] in _PASSING for t in tg) for tg in pts.tags), bool, len(pts.tags)
+    )
     out[[0, 1, n - 2, n - 1]] = False
     return out
 

@@ -100,7 +100,9 @@ def split_legs(
         inside = np.cumsum(marks[:-1]) > 0
         active = active[inside[active]]
         keep = np.union1d(keep, worst)
-    return [t[keep[(keep >= a) & (keep < b)]] for a, b in zip(starts, ends, strict=True)]
+    # (keep is sorted: each span's kept samples are one slice of it)
+    cut = np.searchsorted(keep, np.r_[starts, ends]).reshape(2, -1).T.tolist()
+    return [t[keep[a:b]] for a, b in cut]
 
 
 def _chord_samples(

@@ -48,6 +48,8 @@ _FLOOR_M = 1.0
 _FLOOR_S = 1.0
 #: Share of the tolerance a corner cut may take (R sin(theta / 2) at most this much of it).
 _CUT_SHARE = 0.25
+#: Waypoint kinds of a zone boundary.
+_EDGES = frozenset({"entry", "exit"})
 #: Seconds of flight the radius spans at most at a zone entry or exit.
 _EDGE_S = 0.25
 #: Rounds of splitting legs next to corners that cannot be cut safely.
@@ -132,7 +134,9 @@ def _choose(
     tight = by_tol < r
     r = np.minimum(r, by_tol)
     # ... and a zone boundary is passed where it is, within a quarter second.
-    edge = np.array([any(t[0] in ("entry", "exit") for t in pts.tags[i]) for i in k], dtype=bool)
+    edge = np.zeros(n, dtype=bool)
+    edge[[i for i, tg in enumerate(pts.tags) if tg and any(t[0] in _EDGES for t in tg)]] = True
+    edge = edge[k]
     r[edge] = np.minimum(r[edge], _EDGE_S * approach[edge])
     r = np.maximum(r, np.minimum(params.accept_radius_min, cap))
     # Where the plan itself is not clear the items follow it as it is: no corner checks.

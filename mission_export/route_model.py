@@ -40,7 +40,7 @@ class RoutePoints:
             self.p[i].copy(),
             self.arr[i].copy(),
             self.dep[i].copy(),
-            [list(self.tags[k]) for k in i.tolist()],
+            list(map(list, map(self.tags.__getitem__, i.tolist()))),
             self.rest[i].copy(),
             self.poly[i].copy(),
         )
@@ -79,8 +79,10 @@ def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) 
     if not times:
         return pts
     n = len(pts.arr)
-    added = [np.asarray(times.get(k, ()), dtype=float).ravel() for k in range(n)]
-    count = np.array([len(x) for x in added], dtype=int)
+    legs = sorted(k for k in times if 0 <= k < n)
+    added = [np.asarray(times[k], dtype=float).ravel() for k in legs]
+    count = np.zeros(n, dtype=int)
+    count[legs] = [len(x) for x in added]
     # New points go before the point of their leg: point k moves to k + (points added so far).
     at = np.arange(n) + np.cumsum(count)
     total = n + int(count.sum())
@@ -96,7 +98,8 @@ def insert_points(uav: UavPlan, pts: RoutePoints, times: dict[int, np.ndarray]) 
     p[new] = tr.evaluate(t[new]).reshape(-1, 3)
     arr = np.where(new, t, pts.arr[base])
     dep = np.where(new, t, pts.dep[base])
-    tags = [[] if s < 0 else list(pts.tags[s]) for s in src.tolist()]
+    # (a new point's src is -1: the empty tuple appended as the last "tag list")
+    tags = list(map(list, map([*pts.tags, ()].__getitem__, src.tolist())))
     rest = np.where(new, False, pts.rest[base])
     poly = np.where(new, True, pts.poly[base])
     return RoutePoints(p, arr, dep, tags, rest, poly)

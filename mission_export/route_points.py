@@ -172,13 +172,14 @@ def route_points(
 
 
 def _merge_close(pts: RoutePoints) -> RoutePoints:
-    """Fold a point that is (almost) where the previous one is into it, as a hold."""
+    """Fold a point that is (almost) where the previous one is into it, as a hold (``pts``
+    itself where there is none)."""
     n = len(pts.arr)
     # Points of a merged run are all within _MERGE_M of its first, so consecutive ones are
     # within twice that: without such a pair (the usual case) there is nothing to fold.
     step = np.linalg.norm(np.diff(pts.p, axis=0), axis=1)
     if not np.any(step[1 : n - 2] < 3.0 * _MERGE_M):
-        return pts.take(np.arange(n))
+        return pts
     keep = [0]
     for k in range(1, n):
         j = keep[-1]

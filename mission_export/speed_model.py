@@ -152,15 +152,43 @@ def solve_leg(
     err = math.inf
     scale = tt if tt > 1.0 else 1.0
     enough = 1e-9 * scale
+    # capped_leg_time(d, u, v, a, e) of each candidate v, written out with what does not
+    # depend on v computed once (the same operations on the same values: the same results).
+    two_a = 2.0 * a
+    uu = u * u
+    ee = e * e
+    tad = two_a * d
+    peaks = tad + ee >= uu
     # The likely shapes first: most legs stop at the first or second candidate, so the
     # candidates are made one at a time, as they are tried.
     for v in _candidates(d, tt, u, a, e, finite):
         if not (0.0 < v < math.inf):
             continue
-        tw = capped_leg_time(d, u, v, a, e)
-        gap = abs(tw[0] - tt)
+        vv = v * v
+        d_change = abs(vv - uu) / two_a
+        d_brake = (vv - ee) / two_a if v > e else 0.0
+        if d_change + d_brake <= d:
+            t = abs(v - u) / a + (d - d_change - d_brake) / v + ((v - e) / a if v > e else 0.0)
+            w = v if v < e else e
+        else:
+            braking = True
+            if v > u:
+                reach = math.sqrt(uu + tad)  # accelerating all the way
+                if reach <= e:
+                    t, w, braking = (reach - u) / a, reach, False
+                elif peaks:
+                    # Triangular: speed up to a peak below the command, then brake to the cap.
+                    peak = math.sqrt(0.5 * (tad + uu + ee))
+                    t, w, braking = (peak - u) / a + (peak - e) / a, e, False
+            if braking:
+                # Braking all the way (from above the command, or from above the end cap).
+                low = v if v < e else e
+                floor = low if u > low else u
+                w = math.sqrt(max(uu - tad, floor * floor))
+                t = (u - w) / a
+        gap = abs(t - tt)
         if gap < err:
-            best, best_tw, err = v, tw, gap
+            best, best_tw, err = v, (t, w), gap
             if err <= enough:
                 return best, best_tw
     if err > 1e-6 * scale:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mission_export.leg_chain import LegChain, corner_speeds, sequential
-from mission_export.speed_model import capped_leg_time, corner_speed, solve_leg
+from mission_export.speed_model import _candidates, capped_leg_time, corner_speed, solve_leg
 
 
 def _reference(c: LegChain) -> tuple[list[float], list[float]]:
@@ -130,3 +130,40 @@ def test_corner_speeds_are_corner_speed(seed):
         got = corner_speeds(theta, radius, accel)
         ref = [corner_speed(float(t), float(r), accel) for t, r in zip(theta, radius, strict=True)]
         assert _same(got, ref)
+
+
+def _solve_reference(d, tt, u, a, e):
+    """solve_leg's rule with capped_leg_time: the first candidate within 1e-9 relative of the
+    time, else the first closest one within 1e-6, else the mean speed (unmodelled)."""
+    if math.isinf(a) or a <= 0.0:
+        return d / tt, None
+    scale = max(tt, 1.0)
+    tried = [
+        (v, capped_leg_time(d, u, v, a, e))
+        for v in _candidates(d, tt, u, a, e, e != math.inf)
+        if 0.0 < v < math.inf
+    ]
+    for v, tw in tried:
+        if abs(tw[0] - tt) <= 1e-9 * scale:
+            return v, tw
+    gaps = [abs(tw[0] - tt) for _, tw in tried]
+    if not gaps or min(gaps) > 1e-6 * scale:
+        return d / tt, None
+    return tried[gaps.index(min(gaps))]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_solve_leg_is_its_rule(seed):
+    """solve_leg (the leg time written out per candidate) picks what its rule picks with
+    capped_leg_time, and returns that speed's capped_leg_time, bit for bit."""
+    rng = np.random.default_rng(seed)
+    for _ in range(3000):
+        d, u, v = rng.uniform(0.01, 60.0), rng.uniform(0.0, 9.0), rng.uniform(0.3, 12.0)
+        a = float(rng.choice([rng.uniform(0.3, 6.0), 2.0, math.inf]))
+        e = float(rng.choice([0.0, math.inf, rng.uniform(0.0, 9.0), u]))
+        tt = capped_leg_time(d, u, v, a if math.isfinite(a) else 3.0, e)[0]
+        tt *= float(rng.choice([1.0, rng.uniform(0.3, 2.0)]))
+        got, ref = solve_leg(d, tt, u, a, e), _solve_reference(d, tt, u, a, e)
+        assert got == ref
+        if got[1] is not None:
+            assert got[1] == capped_leg_time(d, u, got[0], a, e)

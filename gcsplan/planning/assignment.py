@@ -318,9 +318,10 @@ def _acyclic_zone(routes: Routes, h: int, pos: int, zone: str) -> bool:
     seqs = []
     for g, r in enumerate(routes.routes):
         if g == h:
-            seqs.append((*routes.zone_events(r[:pos]), zone, *routes.zone_events(r[pos:])))
+            seqs.append((*routes.zone_event_tuple(r[:pos]), zone,
+                         *routes.zone_event_tuple(r[pos:])))
         else:
-            seqs.append(tuple(routes.zone_events(r)))
+            seqs.append(routes.zone_event_tuple(r))
     return routes.order_acyclic(tuple(seqs))
 
 

@@ -412,7 +412,7 @@ class _Search:
             if not seen.isdisjoint(zones):
                 return False
             seen |= zones
-        return r.order_acyclic(tuple(tuple(r.zone_events(new.get(h, r.routes[h])))
+        return r.order_acyclic(tuple(r.zone_event_tuple(new.get(h, r.routes[h]))
                                      for h in range(r.m)))
 
     def _target_zones(self, route: list[int]) -> frozenset[str]:

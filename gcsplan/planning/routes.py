@@ -18,6 +18,7 @@ assignment and improvement move asks:
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -236,24 +237,27 @@ def zone_order_acyclic(sequences: Iterable[Sequence[str]]) -> bool:
     return seen == len(indeg)
 
 
+_TWO_PI = 2 * math.pi
+_RAY_TOL = 1e-9
+
+
 def _interleave(a: tuple[float, float], b: tuple[float, float] | None) -> bool:
-    """Whether exactly one of b's two bearings lies strictly inside the arc a[0] -> a[1]."""
+    """Whether exactly one of b's two bearings lies strictly inside the arc a[0] -> a[1]
+    (a bearing on either ray of the arc is touching: no interleaving)."""
     if b is None:
         return False
-    two_pi = 2 * np.pi
-    span = (a[1] - a[0]) % two_pi
-    tol = 1e-9
-
-    def inside(x: float) -> int | None:
-        t = (x - a[0]) % two_pi
-        if t < tol or abs(t - span) < tol or t > two_pi - tol:
-            return None  # on a ray: touching
-        return int(t < span)
-
-    i1, i2 = inside(b[0]), inside(b[1])
-    if i1 is None or i2 is None or span < tol:
+    a0 = a[0]
+    span = (a[1] - a0) % _TWO_PI
+    if span < _RAY_TOL:
         return False
-    return i1 != i2
+    t = (b[0] - a0) % _TWO_PI
+    if t < _RAY_TOL or abs(t - span) < _RAY_TOL or t > _TWO_PI - _RAY_TOL:
+        return False
+    first = t < span
+    t = (b[1] - a0) % _TWO_PI
+    if t < _RAY_TOL or abs(t - span) < _RAY_TOL or t > _TWO_PI - _RAY_TOL:
+        return False
+    return first != (t < span)
 
 
 def _interleave_rows(a0: FloatArray, a1: FloatArray, b0: FloatArray, b1: FloatArray
@@ -665,13 +669,17 @@ class Routes:
 
     def zone_events(self, route: Sequence[int]) -> list[str]:
         """Zones visited by a route in order (a son block or a father point each)."""
+        return list(self.zone_event_tuple(route))
+
+    def zone_event_tuple(self, route: Sequence[int]) -> tuple[str, ...]:
+        """:meth:`zone_events` as the tuple kept for this plan (not to be changed)."""
         key = tuple(route)
         hit = self._events.get(key)
         if hit is None:
             if len(self._events) > 4096:
                 self._events.clear()
             hit = self._events[key] = tuple(self._zone_events(route))
-        return list(hit)
+        return hit
 
     def _zone_events(self, route: Sequence[int]) -> list[str]:
         out: list[str] = []

@@ -197,3 +197,20 @@ def test_batched_paths_equal_one_at_a_time_paths(seed, city_factory):
     # every pair, asked after the batches, still equals the one-by-one build
     for i, j in itertools.permutations(range(n), 2):
         assert np.array_equal(batched.path(i, j), single.path(i, j))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_polylines_equal_one_at_a_time_paths(seed, city_factory):
+    """polylines() of random pairs, in order and orientation, equals path() of each pair on
+    an identical table that builds its polylines one by one."""
+    sc = city_factory(seed + 10, n_targets=8, altitude=(12.0, 45.0) if seed % 2 else 20.0)
+    _, batched = _table(sc)
+    _, single = _table(sc)
+    rng = np.random.default_rng(seed)
+    n = len(batched)
+    for _ in range(3):
+        keys = [(int(a), int(b)) for a, b in rng.integers(0, n, (int(rng.integers(1, 12)), 2))]
+        got = batched.polylines(keys)
+        assert len(got) == len(keys)
+        for (a, b), poly in zip(keys, got, strict=True):
+            assert np.array_equal(poly, single.path(a, b))

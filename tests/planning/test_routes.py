@@ -294,3 +294,33 @@ def test_order_memo_is_per_plan_and_matches_the_check(city_factory):
     assert len(routes._orders) > 0
     fresh = Routes(routes.table, routes.info, routes.m, routes.vertical)
     assert len(fresh._orders) == 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_interleave_matches_the_array_forms(seed):
+    """The scalar depot-bearing interleave test agrees with the array versions on random
+    bearings, bearings on either ray of the arc, empty arcs and full turns."""
+    from gcsplan.planning.routes import _interleave, _interleave_many, _interleave_rows
+
+    rng = np.random.default_rng(seed)
+    pool = np.concatenate([rng.uniform(-4.0, 4.0, 60),
+                           [0.0, math.pi, -math.pi, 2 * math.pi, 1e-10, math.pi / 2]])
+    a = rng.choice(pool, (200, 2))
+    b = rng.choice(pool, (200, 2))
+    b[:40, 0] = a[:40, 0]  # on the arc's first ray
+    b[40:80, 1] = a[40:80, 1]  # on its second ray
+    a[80:100, 1] = a[80:100, 0]  # empty arc
+    rows = _interleave_rows(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+    for k in range(a.shape[0]):
+        want = bool(_interleave_many((a[k, 0], a[k, 1]), b[:, 0], b[:, 1])[k])
+        assert _interleave((float(a[k, 0]), float(a[k, 1])), (float(b[k, 0]), float(b[k, 1]))) \
+            is want
+        assert bool(rows[k, k]) is want
+    assert _interleave((0.0, 1.0), None) is False
+
+
+def test_zone_event_tuple_equals_zone_events(city_factory):
+    """The kept zone-visit tuple of every route equals the listed visits."""
+    routes = _assigned(city_factory, 3)
+    for r in routes.routes:
+        assert routes.zone_event_tuple(r) == tuple(routes.zone_events(r))

@@ -129,16 +129,27 @@ def corner_speeds_of(
 ) -> tuple[list[float], list[float]]:
     """Knot caps (m/s) and turning coefficients (s^2/m) of :func:`corner_speeds` from the
     :func:`leg_geometry` ``ln``, ``dots``, leg caps ``c`` and rest flags ``r``."""
+    # min / max written as comparisons (the same results: ``min(a, b)`` is
+    # ``b if b < a else a``, ``max(a, b)`` is ``b if b > a else a``)
     n = len(ln)
-    u = [c[0], *(min(a, b) for a, b in itertools.pairwise(c)), c[-1]]
+    u = [c[0], *(b if b < a else a for a, b in itertools.pairwise(c)), c[-1]]
     turn = [0.0] * (n + 1)
     for k, dot in enumerate(dots, start=1):
-        cos = min(max(dot / max(ln[k - 1] * ln[k], 1e-300), -1.0), 1.0)
-        half_sin = math.sqrt(max(0.0, 0.5 * (1.0 - cos)))
+        l0, l1 = ln[k - 1], ln[k]
+        prod = l0 * l1
+        cos = dot / (1e-300 if 1e-300 > prod else prod)
+        if cos < -1.0:
+            cos = -1.0
+        if cos > 1.0:
+            cos = 1.0
+        h = 0.5 * (1.0 - cos)
+        half_sin = math.sqrt(h if h > 0.0 else 0.0)
         tc = TURN_FACTOR * half_sin / accel if half_sin > 1e-9 else 0.0
         if tc > 0:
             turn[k] = tc
-            u[k] = min(u[k], math.sqrt(0.5 * min(ln[k - 1], ln[k]) / tc))
+            x = math.sqrt(0.5 * (l1 if l1 < l0 else l0) / tc)
+            if x < u[k]:
+                u[k] = x
     for k in range(n + 1):
         if r[k]:
             u[k] = turn[k] = 0.0
@@ -259,29 +270,43 @@ def profile_rows(
 ) -> ProfileRows:
     """The numbers of :func:`profile_of_floats` without the :class:`Profile` (for searches
     that compare many profiles by their duration, :func:`padded_total`, and keep one)."""
+    # min / max written as comparisons (the same results, NaN included: ``min(a, b)`` is
+    # ``b if b < a else a``); these loops run for every trial profile
     n = len(ln)
     uu = cap[:]
-    dd = [
-        2.0 * accel * max(0.0, ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2)
-        for i in range(n)
-    ]
+    two_a = 2.0 * accel
+    dd = []
+    for i in range(n):
+        room = ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2
+        dd.append(two_a * (room if room > 0.0 else 0.0))
     for k in range(1, n + 1):  # how fast the vehicle can be at knot k coming from k - 1
-        uu[k] = min(uu[k], math.sqrt(uu[k - 1] ** 2 + dd[k - 1]))
+        x = math.sqrt(uu[k - 1] ** 2 + dd[k - 1])
+        if x < uu[k]:
+            uu[k] = x
     for k in range(n - 1, -1, -1):  # ... and still slow down in time for knot k + 1
-        uu[k] = min(uu[k], math.sqrt(uu[k + 1] ** 2 + dd[k]))
+        x = math.sqrt(uu[k + 1] ** 2 + dd[k])
+        if x < uu[k]:
+            uu[k] = x
     zn = [t * x * x for t, x in zip(tc, uu, strict=True)]  # no larger than with the caps
     tz = [z / (x if x > 0 else 1.0) if z > 0 else 0.0 for z, x in zip(zn, uu, strict=True)]
     legs = []
     times = []
     for i in range(n):
         u0, u1 = uu[i], uu[i + 1]
-        ramp = max(0.0, ln[i] - zn[i] - zn[i + 1])
-        fastest = math.sqrt(0.5 * (2.0 * accel * ramp + u0 * u0 + u1 * u1))
-        slowest = math.sqrt(max(0.0, 0.5 * (u0 * u0 + u1 * u1) - accel * ramp))
-        c = max(slowest, min(v[i], fastest))
-        d_a = abs(c * c - u0 * u0) / (2.0 * accel)
-        d_b = abs(c * c - u1 * u1) / (2.0 * accel)
-        d_c = max(0.0, ramp - d_a - d_b)
+        ramp = ln[i] - zn[i] - zn[i + 1]
+        if not ramp > 0.0:
+            ramp = 0.0
+        fastest = math.sqrt(0.5 * (two_a * ramp + u0 * u0 + u1 * u1))
+        low = 0.5 * (u0 * u0 + u1 * u1) - accel * ramp
+        slowest = math.sqrt(low if low > 0.0 else 0.0)
+        vi = v[i]
+        c = fastest if fastest < vi else vi
+        c = c if c > slowest else slowest
+        d_a = abs(c * c - u0 * u0) / two_a
+        d_b = abs(c * c - u1 * u1) / two_a
+        d_c = ramp - d_a - d_b
+        if not d_c > 0.0:
+            d_c = 0.0
         t_a, t_c, t_b = abs(c - u0) / accel, d_c / c if c > 0 else 0.0, abs(c - u1) / accel
         legs.append((c, d_a, d_c, d_b, t_a, t_c, t_b))
         times.append(tz[i] + t_a + t_c + t_b + tz[i + 1])  # the order of Profile.leg_times

@@ -3,6 +3,8 @@ computations give (bit for bit: plans must not change when the code gets faster)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import shapely
@@ -19,6 +21,7 @@ from gcsplan.planning.repair import _straight_legs
 from gcsplan.planning.retime import Design, plan_interval, route_arrays
 from gcsplan.planning.slots import slot_positions
 from gcsplan.planning.speed_profile import (
+    TURN_FACTOR,
     Profile,
     corner_limits,
     corner_speeds,
@@ -380,3 +383,85 @@ def test_leg_geometry_of_a_stretch_is_a_slice(seed: int) -> None:
         sub_ln, sub_dots = leg_geometry(pts[a : b + 1])
         assert sub_ln == ln[a:b]
         assert sub_dots == dots[a : b - 1]
+
+
+def _corner_reference(points, rest, caps, accel):  # type: ignore[no-untyped-def]
+    """Corner caps and zones in plain numpy (np.clip, np.minimum, np.where)."""
+    legs = np.diff(points, axis=0)
+    ln = np.linalg.norm(legs, axis=1)
+    u = np.concatenate([[caps[0]], np.minimum(caps[:-1], caps[1:]), [caps[-1]]])
+    turn = np.zeros(ln.size + 1)
+    if ln.size > 1:
+        dots = np.einsum("ij,ij->i", legs[:-1], legs[1:])
+        cos = np.clip(dots / np.maximum(ln[:-1] * ln[1:], 1e-300), -1.0, 1.0)
+        half_sin = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos)))
+        tc = np.where(half_sin > 1e-9, TURN_FACTOR * half_sin / accel, 0.0)
+        on = tc > 0
+        cap = np.sqrt(0.5 * np.minimum(ln[:-1], ln[1:]) / np.where(on, tc, 1.0))
+        u[1:-1] = np.where(on, np.minimum(u[1:-1], cap), u[1:-1])
+        turn[1:-1] = tc
+    u[rest] = 0.0
+    turn[rest] = 0.0
+    return u, turn
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_corner_speeds_match_a_numpy_reference(seed: int) -> None:
+    """corner_speeds' caps and zones equal a plain numpy formulation bit for bit (straight
+    runs, reversals and zero-length legs included)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    pts = rng.normal(size=(n, 3)) * 10.0
+    if n > 4:
+        pts[2] = pts[1] + 0.3 * (pts[1] - pts[0])  # straight on
+        pts[3] = pts[2] - 0.5 * (pts[2] - pts[1])  # straight back
+        pts[4] = pts[3]  # a zero-length leg
+    rest = rng.random(n) < 0.3
+    caps = rng.uniform(1.0, 9.0, n - 1)
+    accel = float(rng.uniform(0.3, 3.0))
+    _, u, turn = corner_speeds(pts, rest, caps, accel)
+    ref_u, ref_turn = _corner_reference(pts, rest, caps, accel)
+    assert np.array(u).tobytes() == ref_u.tobytes()
+    assert np.array(turn).tobytes() == ref_turn.tobytes()
+
+
+def _profile_reference(ln, v, cap, accel, tc):  # type: ignore[no-untyped-def]
+    """The profile's speeds and leg rows with the builtin min and max, term by term."""
+    n = len(ln)
+    uu = cap[:]
+    dd = [2.0 * accel * max(0.0, ln[i] - tc[i] * cap[i] ** 2 - tc[i + 1] * cap[i + 1] ** 2)
+          for i in range(n)]
+    for k in range(1, n + 1):
+        uu[k] = min(uu[k], math.sqrt(uu[k - 1] ** 2 + dd[k - 1]))
+    for k in range(n - 1, -1, -1):
+        uu[k] = min(uu[k], math.sqrt(uu[k + 1] ** 2 + dd[k]))
+    zn = [t * x * x for t, x in zip(tc, uu, strict=True)]
+    legs = []
+    for i in range(n):
+        u0, u1 = uu[i], uu[i + 1]
+        ramp = max(0.0, ln[i] - zn[i] - zn[i + 1])
+        fastest = math.sqrt(0.5 * (2.0 * accel * ramp + u0 * u0 + u1 * u1))
+        slowest = math.sqrt(max(0.0, 0.5 * (u0 * u0 + u1 * u1) - accel * ramp))
+        c = max(slowest, min(v[i], fastest))
+        d_a = abs(c * c - u0 * u0) / (2.0 * accel)
+        d_b = abs(c * c - u1 * u1) / (2.0 * accel)
+        d_c = max(0.0, ramp - d_a - d_b)
+        legs.append((c, d_a, d_c, d_b, abs(c - u0) / accel, d_c / c if c > 0 else 0.0,
+                     abs(c - u1) / accel))
+    return uu, zn, legs
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_profile_rows_match_the_builtin_min_max_formulas(seed: int) -> None:
+    """profile_rows gives the speeds, zones and leg rows of the formulas written with the
+    builtin min and max, bit for bit (long legs, and legs shorter than their zones)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 30))
+    scale = 0.01 if seed % 2 else 1.0
+    ln = (rng.uniform(0.0, 60.0, n) * scale * (rng.random(n) < 0.95)).tolist()
+    caps = rng.uniform(0.5, 10.0, n).tolist()
+    kc = (rng.uniform(0.0, 10.0, n + 1) * (rng.random(n + 1) < 0.7)).tolist()
+    tc = (rng.uniform(0.0, 0.6, n + 1) * (rng.random(n + 1) < 0.5)).tolist()
+    acc = float(rng.uniform(0.2, 3.0))
+    uu, zn, legs, _ = profile_rows(ln, caps, kc, acc, tc)
+    assert repr((uu, zn, legs)) == repr(_profile_reference(ln, caps, kc, acc, tc))

@@ -187,6 +187,19 @@ class RawJson(str):
     __slots__ = ()
 
 
+def _flat_records(values: list[Any]) -> bool:
+    """Whether ``values`` are many dicts of plain values (no nested lists or dicts).
+
+    Such lists (a manifest's item entries) are written faster by :func:`encode_rows`; nested
+    values (GeoJSON features, polygons) are not: the C encoder walks those faster than
+    columns can be pulled out of them.
+    """
+    if len(values) < _MIN_ROWS or set(map(type, values)) != {dict}:
+        return False
+    inner = set(map(type, chain.from_iterable(map(dict.values, values))))
+    return not inner & {dict, list, tuple, RawJson}
+
+
 def dumps(obj: Any, depth: int = 3, indent: int = 4, _level: int = 0) -> str:
     """``obj`` as JSON text (no NaN allowed, non-ASCII kept), indented ``depth`` levels deep."""
     if isinstance(obj, RawJson):
@@ -201,10 +214,9 @@ def dumps(obj: Any, depth: int = 3, indent: int = 4, _level: int = 0) -> str:
             f"{pad}{_encode_key(str(k))}: {dumps(v, depth, indent, deeper)}" for k, v in obj.items()
         ]
     elif deeper >= depth:  # a list of leaves: no recursion per element
-        if any(issubclass(t, RawJson) for t in set(map(type, obj))):
-            parts = [pad + (v if isinstance(v, RawJson) else encode_value(v)) for v in obj]
-        else:
+        if _flat_records(obj):
             return "[\n" + pad + (",\n" + pad).join(encode_rows(obj)) + "\n" + end + "]"
+        parts = [pad + (v if isinstance(v, RawJson) else encode_value(v)) for v in obj]
     else:
         parts = [pad + dumps(v, depth, indent, deeper) for v in obj]
     return (

@@ -174,9 +174,8 @@ def _items_block(items: tuple[MissionItem, ...]) -> RawJson:
     if not items:
         return RawJson("[]")
     lat, lon = _degrees(items)
-    texts = plan_item_texts(items, lat, lon)
-    if texts is None:
-        texts = _items_text(items)
+    fast = plan_item_texts(items, lat, lon)
+    texts: list[str] = list(_items_text(items)) if fast is None else fast
     return RawJson("[\n" + _ITEM_PAD + (",\n" + _ITEM_PAD).join(texts) + "\n" + _ITEMS_END + "]")
 
 

@@ -202,11 +202,30 @@ def _cut(
 def _zone_crossings(wps: list[RawWaypoint], first: int, last: int, poly: Polygon, lo: float,
                     hi: float, use_z: bool) -> list[tuple[int, float, float]]:
     """(segment, t_in, t_out) spans inside the prism for segments first..last-1."""
-    if last <= first:
-        return []
-    pts = np.array([w.pos for w in wps[first : last + 1]], dtype=float)
-    spans = _segment_spans(pts[:-1], pts[1:], poly, lo, hi, use_z)
-    return [(first + k, s, e) for k, sp in enumerate(spans) for s, e in sp]
+    return _zone_crossings_of(wps, [(first, last)], poly, lo, hi, use_z)[0]
+
+
+def _zone_crossings_of(wps: list[RawWaypoint], stretches: list[tuple[int, int]], poly: Polygon,
+                       lo: float, hi: float, use_z: bool) -> list[list[tuple[int, float, float]]]:
+    """:func:`_zone_crossings` of several stretches ``(first, last)`` in one
+    :func:`_segment_spans` query (each segment's spans are its own)."""
+    p0: list[tuple[float, float, float]] = []
+    p1: list[tuple[float, float, float]] = []
+    for first, last in stretches:
+        for k in range(first, last):
+            p0.append(wps[k].pos)
+            p1.append(wps[k + 1].pos)
+    if not p0:
+        return [[] for _ in stretches]
+    spans = _segment_spans(np.array(p0, dtype=float), np.array(p1, dtype=float), poly, lo, hi,
+                           use_z)
+    out = []
+    at = 0
+    for first, last in stretches:
+        n = max(0, last - first)
+        out.append([(first + k, s, e) for k, sp in enumerate(spans[at : at + n]) for s, e in sp])
+        at += n
+    return out
 
 
 def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
@@ -216,8 +235,7 @@ def _mark_son(wps: list[RawWaypoint], zone: str, poly: Polygon, floor: float,
     a = max(i for i in range(lo_i) if wps[i].kind != "corner" or i == 0)
     b = min(i for i in range(hi_i + 1, len(wps)) if wps[i].kind != "corner" or i == len(wps) - 1)
     lo = floor if floor > 0 else -np.inf
-    before = _zone_crossings(wps, a, lo_i, poly, lo, ceiling, True)
-    after = _zone_crossings(wps, hi_i, b, poly, lo, ceiling, True)
+    before, after = _zone_crossings_of(wps, [(a, lo_i), (hi_i, b)], poly, lo, ceiling, True)
     if not before or not after:
         raise PlanningError(f"zone {zone}: cannot find where the son's path enters or leaves it")
     # exit first (later index), so the entry index stays valid
@@ -256,7 +274,10 @@ def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawW
     f = next(i for i, w in enumerate(wps) if w.kind == "father" and w.zone == zone)
     a = max(i for i in range(f) if wps[i].kind != "corner" or i == 0)
     b = min(i for i in range(f + 1, len(wps)) if wps[i].kind != "corner" or i == len(wps) - 1)
-    after = _run_end(_zone_crossings(wps, f, b, poly, -np.inf, np.inf, False), f, True)
+    # both stretches' crossings at once: what is cut after the father leaves a..f as it is
+    spans_before, spans_after = _zone_crossings_of(wps, [(a, f), (f, b)], poly, -np.inf, np.inf,
+                                                   False)
+    after = _run_end(spans_after, f, True)
     if after is not None and after[1] < 1 - 1e-9:
         wps, _ = _cut(wps, after[0], after[1],
                       RawWaypoint("exit", (0.0, 0.0, 0.0), zone, True, zone, 0.0, None, zone))
@@ -266,7 +287,7 @@ def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawW
             if wps[k].kind == "corner" else replace(wps[k], exit_of=zone, stop=True)
     else:
         wps[f] = replace(wps[f], exit_of=zone, stop=True)
-    before = _run_end(_zone_crossings(wps, a, f, poly, -np.inf, np.inf, False), f - 1, False)
+    before = _run_end(spans_before, f - 1, False)
     if before is not None and before[1] > 1e-9:
         wps, _ = _cut(wps, before[0], before[1],
                       RawWaypoint("entry", (0.0, 0.0, 0.0), zone, True, zone, 0.0, zone, None))

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from gcsplan.geodesy import deg_to_e7
+from gcsplan.geodesy import LocalFrame, deg_to_e7
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .fence import fence_polygons
@@ -43,11 +43,13 @@ def assemble(
     accel: float,
     warnings: list[str],
     radius: np.ndarray,
+    frame: LocalFrame | None = None,
 ) -> UavMission:
     """The UavMission of one UAV from its route points, leg speeds, acceptance radii (m,
-    per point; for pass-through points) and sync points."""
+    per point; for pass-through points) and sync points; ``frame`` is the plan's ENU frame
+    (``plan.scenario.frame``, made if not given)."""
     s = plan.scenario
-    frame = s.frame
+    frame = s.frame if frame is None else frame
     home = np.asarray(uav.home, dtype=float)
     n = len(pts.arr)
     lat, lon, _ = frame.to_geodetic(pts.p)

@@ -88,18 +88,18 @@ def split_legs(
     cols = (p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy())
     limit = tolerance - delta
     keep = np.unique(np.r_[starts, ends - 1])
-    size = len(p) + 1
     active = np.arange(len(p))
     while True:
-        worst = _violations(cols, keep, limit, active)
+        worst, chord, seg = _violations(cols, keep, limit, active)
         if len(worst) == 0:
             break
-        # Only the chords just split can still be too far: recheck their samples only.
-        c = np.searchsorted(keep, worst, side="right") - 1
-        marks = np.bincount(keep[c], minlength=size) - np.bincount(keep[c + 1] + 1, minlength=size)
-        inside = np.cumsum(marks[:-1]) > 0
-        active = active[inside[active]]
-        keep = np.union1d(keep, worst)
+        # Only the chords just split can still be too far: recheck their samples only (a
+        # sample on a kept point is 0 from its chords and never chosen, wherever it counts).
+        split = np.zeros(len(keep), dtype=bool)
+        split[chord] = True
+        active = active[split[seg]]
+        # One new point inside each split chord, in chord order: keep stays sorted.
+        keep = np.insert(keep, chord + 1, worst)
     # (keep is sorted: each span's kept samples are one slice of it)
     cut = np.searchsorted(keep, np.r_[starts, ends]).reshape(2, -1).T.tolist()
     return [t[keep[a:b]] for a, b in cut]
@@ -163,9 +163,10 @@ def _violations(
     keep: np.ndarray,
     limit: float,
     idx: np.ndarray,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each chord between consecutive ``keep`` indices farther than ``limit`` from one of its
-    samples ``idx``, the index of its farthest sample (vectorised over all chords).
+    samples ``idx``, the index of its farthest sample (vectorised over all chords), in chord
+    order; also those chords (their index in ``keep``) and every sample's chord.
 
     ``cols`` are the sample coordinates as three contiguous columns (x, y, z). The distance is
     the one from the sample ``q`` to its nearest chord point ``a + s (b - a)``, with the dot
@@ -192,8 +193,9 @@ def _violations(
     d = np.sqrt((dx * dx + dy * dy) + dz * dz)
     bad = np.flatnonzero(d > limit)
     if len(bad) == 0:
-        return np.empty(0, dtype=int)
+        return np.empty(0, dtype=int), np.empty(0, dtype=int), seg
     # Farthest sample per violating chord: sort by (chord, distance) and take each chord's last.
     order = bad[np.lexsort((d[bad], seg[bad]))]
     last = np.r_[seg[order][1:] != seg[order][:-1], True]
-    return idx[order[last]]
+    pick = order[last]
+    return idx[pick], seg[pick], seg

@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from gcsplan.errors import ExportError, ParameterError
-from gcsplan.geodesy import enu_to_ned
+from gcsplan.geodesy import LocalFrame, enu_to_ned
 from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .assemble import assemble
@@ -115,12 +115,17 @@ def _whole_second_holds(pts: RoutePoints, min_hold: float) -> None:
 
 
 def uav_mission(
-    plan: FleetPlan, uav: UavPlan, params: SamplingParams, fields: PlanFields | None = None
+    plan: FleetPlan,
+    uav: UavPlan,
+    params: SamplingParams,
+    fields: PlanFields | None = None,
+    frame: LocalFrame | None = None,
 ) -> UavMission:
     """The timed mission items of one UAV (see the module docstring).
 
     ``fields`` are the plan's obstacle fields for the exporter
-    (:func:`~mission_export.clearance.plan_fields`), built if not given.
+    (:func:`~mission_export.clearance.plan_fields`) and ``frame`` its ENU frame
+    (``plan.scenario.frame``), built if not given.
 
     Raises
     ------
@@ -163,7 +168,7 @@ def uav_mission(
     caps = np.full(len(pts.arr), s.cruise_speed)
     for i, j in spans:
         caps[i + 1 : j + 1] = ZONE_SPEED_SHARE * s.challenging_speed
-    base = pts.copy()
+    base = pts  # (time_route re-times copies of it)
     memo: LegMemo = {}  # the second timing below re-solves only the legs it changes
     pts, syncs, delay_at, stop, speed, pred = time_route(
         plan, uav, base, radius, lead, caps, accel, params, memo
@@ -192,7 +197,7 @@ def uav_mission(
         )
     radius = np.where(stop, 0.0, radius)
     mission = assemble(
-        plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings, radius
+        plan, uav, params, pts, stop, speed, syncs, delay_at, accel, warnings, radius, frame
     )
     mission.extra["follows_plan_from_s"] = follow[0]
     mission.extra["follows_plan_until_s"] = follow[1]
@@ -211,7 +216,8 @@ def fleet_missions(plan: FleetPlan, params: SamplingParams) -> tuple[UavMission,
     """:func:`uav_mission` for every UAV of the plan that flies (:func:`is_idle`), in plan order."""
     flying = [u for u in plan.uavs if not is_idle(u)]
     fields = plan_fields(plan, params.track_margin) if flying else None
-    return tuple(uav_mission(plan, u, params, fields) for u in flying)
+    frame = plan.scenario.frame if flying else None
+    return tuple(uav_mission(plan, u, params, fields, frame) for u in flying)
 
 
 def setpoints_for_uav(uav: UavPlan, rate: float = 20.0, min_speed: float = 0.3) -> Setpoints:

@@ -10,6 +10,8 @@ the model loses time before them.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from gcsplan.planning.model import FleetPlan, UavPlan
@@ -40,7 +42,8 @@ def time_route(
     memo = {} if memo is None else memo
     extra: dict[str, float] = {}
     for _ in range(6):
-        pts = base.copy()
+        # (only the times are re-timed: the positions and tags are shared with ``base``)
+        pts = replace(base, arr=base.arr.copy(), dep=base.dep.copy())
         syncs = sync_points(plan, uav, pts, params)
         if params.sync == "delays":
             apply_delays(uav, pts, syncs, params, extra)

@@ -52,7 +52,7 @@ def slot_positions(
     need = count + extra
     ok = np.zeros(n, dtype=bool)
     done = 0
-    for stop in (min(n, max(64, 4 * need)), n):
+    for stop in (min(n, max(16, 2 * need)), min(n, max(64, 8 * need)), n):
         if stop <= done:
             continue
         g, a = ground[done:stop], air[done:stop]

@@ -139,6 +139,7 @@ class _Search:
         # per-route pieces of the candidate arrays, kept while the route is unchanged
         self._prefix_cache: dict[tuple[int, ...], FloatArray] = {}
         self._zones_cache: dict[tuple[int, ...], frozenset[str]] = {}
+        self._moves_cache: tuple[tuple[tuple[int, ...], ...], list[Any]] | None = None
         self._opt_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
         self._star_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
 
@@ -170,24 +171,9 @@ class _Search:
 
         Everything is computed from the routes as they are at the first ``next``; the makers
         are created as the moves are drawn."""
-        r, L = self.r, self.r.lengths
+        L = self.r.lengths
         cap = limit if limit is not None else self.p.tries_per_iteration * 4
-        self._prefix = [self._route_prefix(rt) for rt in r.routes]
-        out: list = []  # (new_max, new_sum, make(k) -> maker) per move type
-        units = self._units()
-        gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
-        if units:
-            arrays = self._unit_arrays(units)
-            allowed = self._allowed_matrix(units)
-            chain = np.array([u.start != u.end and u.zone is None for u in units])
-            if gaps:
-                for sel in (np.flatnonzero(~chain), np.flatnonzero(chain)):
-                    if sel.size:
-                        out.append(self._relocate([units[k] for k in sel.tolist()],
-                                                  [x[sel] for x in arrays], allowed[sel], gaps))
-            out.append(self._swap(units, arrays, allowed))
-        out.append(self._two_opt())
-        out.append(self._two_opt_star())
+        out = self._moves()
         cur = self._key(L)
         # best first within each move type, the types taken in turn, so that one type
         # whose best moves all break a rule does not hide the others
@@ -211,6 +197,32 @@ class _Search:
                 break
         for m_, s_, g, k in merged[:cap]:
             yield m_, s_, out[g][2](k)
+
+    def _moves(self) -> list[Any]:
+        """(new longest, new total, make(k) -> maker) per move type for the current routes;
+        kept until a route changes (a fruitless round's wider look reuses them)."""
+        r = self.r
+        key = tuple(tuple(rt) for rt in r.routes)
+        if self._moves_cache is not None and self._moves_cache[0] == key:
+            return self._moves_cache[1]
+        self._prefix = [self._route_prefix(rt) for rt in r.routes]
+        out: list[Any] = []
+        units = self._units()
+        gaps = [(h, k) for h, route in enumerate(r.routes) for k in r.open_gaps(route)]
+        if units:
+            arrays = self._unit_arrays(units)
+            allowed = self._allowed_matrix(units)
+            chain = np.array([u.start != u.end and u.zone is None for u in units])
+            if gaps:
+                for sel in (np.flatnonzero(~chain), np.flatnonzero(chain)):
+                    if sel.size:
+                        out.append(self._relocate([units[k] for k in sel.tolist()],
+                                                  [x[sel] for x in arrays], allowed[sel], gaps))
+            out.append(self._swap(units, arrays, allowed))
+        out.append(self._two_opt())
+        out.append(self._two_opt_star())
+        self._moves_cache = (key, out)
+        return out
 
     def _route_prefix(self, route: list[int]) -> FloatArray:
         """Cumulative edge length (m) at each point of a route, 0 at its first point."""

@@ -40,6 +40,7 @@ from gcsplan.errors import FormatError
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .item_read import plan_items
 from .item_text import plan_item_texts
 from .items import MavCmd, MavFrame, MissionItem, MissionType, wire_float
 from .jsontext import RawJson, dumps, encode_value
@@ -415,7 +416,10 @@ def read_qgc_plan(path: str | os.PathLike[str]) -> QgcPlan:
         isinstance(v, int | float) and not isinstance(v, bool) for v in home
     ):
         raise FormatError(f"{wm}: plannedHomePosition must be [lat, lon, alt], got {home!r}")
-    items = tuple(_read_item(d, i, src) for i, d in enumerate(_get(mission, "items", wm, list)))
+    raw = _get(mission, "items", wm, list)
+    items = plan_items(raw)
+    if items is None:  # (something unusual: item by item, which says what is wrong where)
+        items = tuple(_read_item(d, i, src) for i, d in enumerate(raw))
     return QgcPlan(
         items=items,
         home_e7=(int(deg_to_e7(home[0])), int(deg_to_e7(home[1]))),

@@ -28,6 +28,7 @@ from gcsplan.errors import FormatError
 from gcsplan.geodesy import deg_to_e7, e7_to_deg
 from gcsplan.planning.plan_io import atomic_write_text
 
+from .item_read import wpl_items
 from .items import MavFrame, MissionItem, wire_float
 from .mission import UavMission, upload_list
 
@@ -113,7 +114,11 @@ def read_wpl(path: str | os.PathLike[str]) -> tuple[MissionItem, ...]:
         raise FormatError(f"{p}: not UTF-8 text") from None
     if lines[0].strip() != HEADER:
         raise FormatError(f"{p}: line 1: expected {HEADER!r}, got {lines[0][:40]!r}")
-    rows: list[MissionItem] = []
+    data = [line for line in lines[1:] if line.strip() and not line.startswith("#")]
+    fast = wpl_items(data, _GLOBAL_FRAMES)
+    if fast is not None:
+        return fast
+    rows: list[MissionItem] = []  # (something unusual: line by line, to say what and where)
     degrees: list[tuple[int, float, float]] = []
     for n, line in enumerate(lines[1:], start=2):
         if not line.strip() or line.startswith("#"):

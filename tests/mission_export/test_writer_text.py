@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mission_export import geojson
+from mission_export import geojson, qgc_plan, wpl
 from mission_export.item_text import plan_item_texts
 from mission_export.items import POSITION_COMMANDS, MavCmd, MavFrame, MissionItem, wire_float
 from mission_export.jsontext import dumps, encode_rows
@@ -337,3 +337,53 @@ def test_routes_document_restores_the_collector(hand_plan, enabled):
         assert gc.isenabled() == enabled
     finally:
         gc.enable() if was else gc.disable()
+
+
+def _json_items(rng: np.random.Generator, n: int) -> list[dict]:
+    """``.plan`` SimpleItems as a file may hold them: ints and nulls among the params."""
+    out = []
+    for it in _random_items(rng, n):
+        d = json.loads(_items_text((it,))[0])
+        p = d["params"]
+        for j in range(7):
+            r = rng.random()
+            if r < 0.1 and j not in (4, 5):
+                p[j] = None
+            elif r < 0.2 and p[j] is not None and abs(p[j]) < 1e15:
+                p[j] = round(p[j])  # a JSON int
+        out.append(d)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_plan_reader_columns_read_what_items_one_by_one_read(
+    tmp_path, monkeypatch, hand_plan, seed
+):
+    """read_qgc_plan's column path gives the items its per-item path gives."""
+    m = fleet_missions(hand_plan, SamplingParams())[0]
+    doc = plan_document(m)
+    doc["mission"]["items"] = _json_items(np.random.default_rng(seed), 400)
+    path = tmp_path / "r.plan"
+    path.write_text(json.dumps(doc))
+    fast = qgc_plan.read_qgc_plan(path)
+    monkeypatch.setattr(qgc_plan, "plan_items", lambda raw: None)
+    slow = qgc_plan.read_qgc_plan(path)
+    assert len(fast.items) == 400
+    assert repr(fast.items) == repr(slow.items)  # (repr: NaN equal to NaN, types and -0.0 seen)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_wpl_reader_columns_read_what_lines_one_by_one_read(tmp_path, monkeypatch, seed):
+    """read_wpl's column path gives the rows its per-line path gives (comments, blank lines)."""
+    rng = np.random.default_rng(seed)
+    rows = [replace(it, x=it.x // 2, y=it.y // 2) for it in _random_items(rng, 300)]
+    lines = wpl.wpl_text(rows).split("\n")
+    lines.insert(5, "# a comment")
+    lines.insert(9, "")
+    path = tmp_path / "r.waypoints"
+    path.write_text("\n".join(lines))
+    fast = wpl.read_wpl(path)
+    monkeypatch.setattr(wpl, "wpl_items", lambda data, frames: None)
+    slow = wpl.read_wpl(path)
+    assert len(fast) == 300
+    assert repr(fast) == repr(slow)  # (repr: NaN equal to NaN, types and -0.0 seen)

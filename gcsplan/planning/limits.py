@@ -403,10 +403,11 @@ class Retimer:
         """
         route = list(route)
         intervals = _intervals(route)
-        self.caps = route_speed_caps(route, self.amax)
         # positions and times stay as they are until the plans are built (stops only change
         # rest flags)
-        self._arrays = (route, route_arrays(route))
+        arrays = route_arrays(route)
+        self._arrays = (route, arrays)
+        self.caps = route_speed_caps(route, self.amax, arrays)
         violating = {q for q, (a, b, _) in enumerate(intervals) if np.any(bad[a:b])}
         for q in violating:
             if self.tries.get(q, 0) >= 1 and sol is not None:

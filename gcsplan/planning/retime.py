@@ -465,19 +465,24 @@ def route_arrays(knots: Sequence[Knot]) -> RouteArrays:
     return p, arr, dep, np.linalg.norm(legs, axis=1), dots
 
 
-def route_speed_caps(knots: Sequence[Knot], max_acceleration: float) -> dict[int, float]:
+def route_speed_caps(
+    knots: Sequence[Knot], max_acceleration: float, arrays: RouteArrays | None = None
+) -> dict[int, float]:
     """Fastest speed (m/s) at each plan or collision knot that the whole route allows.
 
     One profile over the route at the limits themselves: a knot just before a stop
-    or a sharp corner cannot be passed fast, whichever interval it ends.
+    or a sharp corner cannot be passed fast, whichever interval it ends. ``arrays``
+    are :func:`route_arrays` of ``knots`` if the caller has them.
     """
     idx = [i for i, k in enumerate(knots) if k.origin != "ramp"]
     sub = [knots[i] for i in idx]
     if len(sub) < 2:
         return {}
     caps = [float(k.leg_limit) for k in sub[:-1]]
-    length, knot_caps, turn = corner_speeds(
-        knot_arrays(sub)[0], [k.rest for k in sub], caps, max_acceleration
-    )
-    prof = profile_of_floats(length, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)
-    return dict(zip(idx, prof.speed.tolist(), strict=True))
+    if arrays is not None and len(sub) == len(knots):  # no ramp knot: the route's own legs
+        ln, dots = arrays[3].tolist(), arrays[4].tolist()
+    else:
+        ln, dots = leg_geometry(knot_arrays(sub)[0])
+    knot_caps, turn = corner_speeds_of(ln, dots, caps, [k.rest for k in sub], max_acceleration)
+    speed = profile_rows(ln, caps, knot_caps, RAMP_MEAN * max_acceleration, turn)[0]
+    return dict(zip(idx, speed, strict=True))

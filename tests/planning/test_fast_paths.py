@@ -4,6 +4,7 @@ computations give (bit for bit: plans must not change when the code gets faster)
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from gcsplan.planning.minsnap import solve_min_snap
 from gcsplan.planning.model import Trajectory, Waypoint
 from gcsplan.planning.obstacles import ObstacleField
 from gcsplan.planning.repair import _straight_legs
-from gcsplan.planning.retime import Design, plan_interval, route_arrays
+from gcsplan.planning.retime import Design, plan_interval, route_arrays, route_speed_caps
 from gcsplan.planning.slots import slot_positions
 from gcsplan.planning.speed_profile import (
     TURN_FACTOR,
@@ -465,3 +466,21 @@ def test_profile_rows_match_the_builtin_min_max_formulas(seed: int) -> None:
     acc = float(rng.uniform(0.2, 3.0))
     uu, zn, legs, _ = profile_rows(ln, caps, kc, acc, tc)
     assert repr((uu, zn, legs)) == repr(_profile_reference(ln, caps, kc, acc, tc))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_route_speed_caps_from_route_arrays_are_the_same(seed: int) -> None:
+    """route_speed_caps given the route's arrays equals reading the knots (no ramp knots),
+    and ignores the arrays when ramp knots are present."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 30))
+    pts = np.cumsum(rng.uniform(-15.0, 15.0, (n, 3)), axis=0)
+    knots = []
+    for i in range(n):
+        w = Waypoint("corner", tuple(pts[i].tolist()), float(i), float(i))
+        knots.append(Knot(w, i in (0, n - 1) or rng.random() < 0.2, False,
+                          float(rng.uniform(2.0, 8.0))))
+    assert route_speed_caps(knots, 2.0, route_arrays(knots)) == route_speed_caps(knots, 2.0)
+    ramped = [*knots[:2], replace(knots[2], origin="ramp"), *knots[2:]]
+    got = route_speed_caps(ramped, 2.0, route_arrays(ramped))
+    assert got == route_speed_caps(ramped, 2.0) and 2 not in got

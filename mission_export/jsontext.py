@@ -7,10 +7,12 @@ polygon, a manifest item entry) is written by the C encoder on a line of its own
 exactly what ``json.dumps(value, allow_nan=False, ensure_ascii=False)`` gives for each of those
 values; the encoder is made once, not once per value.
 
-A long list of values of one shape (a manifest's item entries, a GeoJSON's waypoint features,
-coordinate pairs) is written column by column by :func:`encode_rows`: the numbers of a column
-are turned to text in bulk (:mod:`mission_export.numtext`) and each row is one ``str.format``
-of a template made from its keys. The text stays exactly what the encoder writes per value.
+A long list of flat records (a manifest's item entries: dicts of numbers and strings) is
+written column by column by :func:`encode_rows`: the numbers of the columns are turned to text
+together, each distinct one once (:mod:`mission_export.numtext`), and each row is one string
+join. The text stays exactly what the encoder writes per value. Nested values (GeoJSON
+features, polygons) stay with the C encoder, which walks them faster than columns can be
+pulled out of them.
 """
 
 from __future__ import annotations

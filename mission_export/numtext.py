@@ -27,10 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "BULK",
-    "decimal_reprs",
     "decimal_text",
     "float_reprs",
-    "format_column",
     "join_columns",
 ]
 
@@ -116,23 +114,6 @@ def _decimal_fill(a: NDArray[np.float64], d: int, out: NDArray[Any]) -> NDArray[
     return exact
 
 
-def decimal_reprs(values: ArrayLike, decimals: int) -> list[str]:
-    """``[float.__repr__(v) for v in values]`` for values mostly rounded to ``decimals``.
-
-    Values that are the double nearest a decimal with ``decimals`` fraction digits (a degE7
-    integer / 1e7, ``np.round(x, 8)``; at most 15 significant digits, at least 1e-4) are
-    written from their digits in bulk, the others one by one: the text is ``repr``'s for all.
-    """
-    a = np.asarray(values, dtype=np.float64).ravel()
-    out = np.empty(len(a), dtype=object)
-    exact = _decimal_fill(a, decimals, out)
-    if not exact.all():
-        rest = np.flatnonzero(~exact)
-        out[rest] = list(map(float.__repr__, a[rest].tolist()))
-    result: list[str] = out.tolist()
-    return result
-
-
 def float_reprs(values: ArrayLike, *, dedupe: bool = False) -> list[str]:
     """``[float.__repr__(v) for v in values]`` for a float64 array, decimals done in bulk.
 
@@ -168,25 +149,6 @@ def float_reprs(values: ArrayLike, *, dedupe: bool = False) -> list[str]:
         out[rest] = list(map(float.__repr__, a[rest].tolist()))
     result: list[str] = out.tolist()
     return result
-
-
-def format_column(values: Sequence[float], spec: str) -> list[str]:
-    """``[format(v, spec) for v in values]``, each distinct float formatted once.
-
-    Values are told apart by their bits (so 0.0 and -0.0 keep their own text); a column
-    without repeats is formatted value by value.
-    """
-    fmt = ("{:" + spec + "}").format
-    n = len(values)
-    if n < 64:
-        return list(map(fmt, values))
-    a = np.asarray(values, dtype=np.float64)
-    bits, inverse = np.unique(a.view(np.int64), return_inverse=True)
-    if 2 * len(bits) > n:
-        return list(map(fmt, values))
-    texts = np.array(list(map(fmt, bits.view(np.float64).tolist())), dtype=object)
-    strs: list[str] = texts[inverse.ravel()].tolist()
-    return strs
 
 
 def join_columns(pieces: Sequence[str], columns: Sequence[Sequence[str]]) -> list[str]:

@@ -16,10 +16,8 @@ from mission_export.items import POSITION_COMMANDS, MavCmd, MavFrame, MissionIte
 from mission_export.jsontext import dumps, encode_rows
 from mission_export.numtext import (
     BULK,
-    decimal_reprs,
     decimal_text,
     float_reprs,
-    format_column,
     join_columns,
 )
 from mission_export.qgc_plan import _items_text, plan_document, plan_text
@@ -68,15 +66,6 @@ def test_float_reprs_is_repr(seed):
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_decimal_reprs_is_repr(seed):
-    """decimal_reprs(a, d) is repr for rounded values and for every other double too."""
-    rng = np.random.default_rng(seed)
-    for d in (1, 5, 7, 8, 12):
-        a = np.concatenate([np.round(rng.uniform(-400, 400, 3000), d), _floats(rng, 200)])
-        assert decimal_reprs(a, d) == list(map(float.__repr__, a.tolist()))
-
-
-@pytest.mark.parametrize("seed", SEEDS)
 def test_decimal_text_is_the_exact_decimal(seed):
     """decimal_text writes k / 10**d digit for digit, with and without trailing zeros."""
     rng = np.random.default_rng(seed)
@@ -86,14 +75,6 @@ def test_decimal_text_is_the_exact_decimal(seed):
         for trim in (True, False):
             ref = [_plain_decimal(v, d, trim) for v in k.tolist()]
             assert decimal_text(k, d, trim=trim) == ref
-
-
-def test_format_column_keeps_signed_zeros_and_nan():
-    """format_column is format(v, spec) value by value, -0.0 and NaN among many repeats."""
-    rng = np.random.default_rng(3)
-    vals = rng.choice([0.0, -0.0, math.nan, 1.5, -2.25, 1e-7, 3.4028234663852886e38], 500).tolist()
-    for spec in (".9g", ".8f", ""):
-        assert format_column(vals, spec) == [format(v, spec) for v in vals]
 
 
 def test_join_columns_is_concatenation():

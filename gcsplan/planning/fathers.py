@@ -17,6 +17,7 @@ fathers, subject to face capacity and to the zone order staying acyclic.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -70,21 +71,21 @@ class FatherChoice:
     cost: float
 
 
-def _sides(poly: Polygon) -> list[tuple[int, FloatArray, FloatArray]]:
-    """Faces of the footprint: (index, start, end), collinear edges merged, CCW order."""
-    ring = np.asarray(orient(poly, 1.0).exterior.coords, dtype=float)[:-1, :2]
-    n = ring.shape[0]
-    keep = []
+def _sides(poly: Polygon) -> list[tuple[int, tuple[float, float], tuple[float, float]]]:
+    """Faces of the footprint: (index, start, end) in plain floats (ENU m), collinear edges
+    merged, CCW order."""
+    ring = [(float(x), float(y)) for x, y in orient(poly, 1.0).exterior.coords[:-1]]
+    n = len(ring)
+    corners = []
     for k in range(n):
-        a, b, c = ring[k - 1], ring[k], ring[(k + 1) % n]
-        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        if abs(cross) > 1e-6 * np.linalg.norm(b - a) * np.linalg.norm(c - b):
-            keep.append(k)
-    corners = ring[keep]
+        (ax, ay), (bx, by), (cx, cy) = ring[k - 1], ring[k], ring[(k + 1) % n]
+        cross = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+        if abs(cross) > 1e-6 * math.hypot(bx - ax, by - ay) * math.hypot(cx - bx, cy - by):
+            corners.append(ring[k])
     out = []
-    for k in range(corners.shape[0]):
-        a, b = corners[k], corners[(k + 1) % corners.shape[0]]
-        if np.linalg.norm(b - a) >= 1.0:
+    for k, a in enumerate(corners):
+        b = corners[(k + 1) % len(corners)]
+        if math.hypot(b[0] - a[0], b[1] - a[1]) >= 1.0:
             out.append((k, a, b))
     return out
 
@@ -129,30 +130,32 @@ def all_face_candidates(
 ) -> dict[str, list[FaceCandidate]]:
     """Open faces of several zones at once: one segment query for every line of sight,
     one point query for every father point of every face and father count."""
-    faces: list[tuple[str, str, str, FloatArray, FloatArray, FloatArray | None,
-                      FloatArray | None, int]] = []
-    sight_a, sight_b = [], []
+    # per face: zone, name, mode, centre (x, y, z), direction (x, y) along which several
+    # fathers spread, the side's ends (None for the top) and r_c, all in plain floats
+    faces: list[tuple[str, str, str, tuple[float, float, float], tuple[float, float],
+                      tuple[float, float] | None, tuple[float, float] | None, int]] = []
+    sight_a: list[tuple[float, float, float]] = []
+    sight_b: list[tuple[float, float, float]] = []
     for zone in zones:
-        b = np.asarray(zone.barycentre, dtype=float)
-        z = float(np.clip(b[2], zone.floor, zone.ceiling))
+        bx, by, bz = (float(c) for c in zone.barycentre)
+        z = min(max(bz, zone.floor), zone.ceiling)
         for k, p, q in _sides(zone.footprint):
-            d = q - p
-            length = float(np.linalg.norm(d))
-            tangent = d / length
-            normal = np.array([tangent[1], -tangent[0]])  # outward for a CCW ring
-            t = float(np.clip(np.dot(b[:2] - p, tangent), 0.1 * length, 0.9 * length))
-            foot = p + t * tangent
-            centre = np.array([*(foot + offset * normal), z])
-            faces.append((zone.id, f"side-{k}", "hover", centre, tangent, p, q, zone.needed))
+            length = math.hypot(q[0] - p[0], q[1] - p[1])
+            tx, ty = (q[0] - p[0]) / length, (q[1] - p[1]) / length
+            nx, ny = ty, -tx  # outward for a CCW ring
+            t = min(max((bx - p[0]) * tx + (by - p[1]) * ty, 0.1 * length), 0.9 * length)
+            fx, fy = p[0] + t * tx, p[1] + t * ty
+            centre = (fx + offset * nx, fy + offset * ny, z)
+            faces.append((zone.id, f"side-{k}", "hover", centre, (tx, ty), p, q, zone.needed))
             sight_a.append(centre)
-            sight_b.append(np.array([*(foot - 0.05 * normal), z]))
-        if bool(shapely.contains_xy(zone.footprint, float(b[0]), float(b[1]))):  # Point.within
-            top = np.array([b[0], b[1], zone.ceiling + offset])
+            sight_b.append((fx - 0.05 * nx, fy - 0.05 * ny, z))
+        if bool(shapely.contains_xy(zone.footprint, bx, by)):  # Point.within
+            top = (bx, by, zone.ceiling + offset)
             # several flyover fathers fly parallel tracks: spread them across the zone
             along = _long_axis(zone.footprint)
-            across = np.array([-along[1], along[0]])
+            across = (-float(along[1]), float(along[0]))
             faces.append((zone.id, "top", "flyover", top, across, None, None, zone.needed))
-            sight_a.append(np.array([b[0], b[1], zone.ceiling + 1e-3]))
+            sight_a.append((bx, by, zone.ceiling + 1e-3))
             sight_b.append(top)
     out: dict[str, list[FaceCandidate]] = {zone.id: [] for zone in zones}
     if not faces:
@@ -163,37 +166,35 @@ def all_face_candidates(
     own = np.array([field.zone_ids[k] == faces[f][0] for f, k in zip(si, ki, strict=True)],
                    dtype=bool)
     clear[si[~own]] = False
-    pts, owner, count = [], [], []
+    pts: list[tuple[float, float, float]] = []
+    owner: list[int] = []
+    count: list[int] = []
     footprints = {z.id: z.footprint for z in zones}
     shrunk: dict[str, object] = {}  # the footprints a metre in, for top faces only
-    spread: dict[int, FloatArray] = {}  # father count -> offsets along the face, m
-    for f, (_, _, _, centre, direction, fa, fb, needed) in enumerate(faces):
+    for f, (_, _, _, centre, (ux, uy), fa, fb, needed) in enumerate(faces):
+        cx, cy, cz = centre
         if fa is not None and fb is not None:
-            dd = fb - fa
-            dd2 = float(dd @ dd)
+            ddx, ddy = fb[0] - fa[0], fb[1] - fa[1]
+            dd2 = ddx * ddx + ddy * ddy
         for c in range(1, max(needed, 1) + 1):
-            offs = spread.get(c)
-            if offs is None:
-                offs = spread[c] = (np.arange(c) - (c - 1) / 2.0) * spacing
-            xy = centre[None, :2] + offs[:, None] * direction[None, :]
+            offs = [(i - (c - 1) / 2.0) * spacing for i in range(c)]  # along the face, m
+            xy = [(cx + o * ux, cy + o * uy) for o in offs]
             if fa is not None and fb is not None:
-                sp = (xy - fa) @ dd / dd2
-                if not bool(np.all((sp >= 0.0) & (sp <= 1.0))):
+                if not all(0.0 <= ((x - fa[0]) * ddx + (y - fa[1]) * ddy) / dd2 <= 1.0
+                           for x, y in xy):
                     break
             else:  # over the top: every point at least a metre inside the footprint
                 zid = faces[f][0]
                 inner = shrunk.get(zid)
                 if inner is None:
                     inner = shrunk[zid] = footprints[zid].buffer(-1.0)
-                if not bool(shapely.contains_xy(inner, xy[:, 0], xy[:, 1]).all()):
+                if not bool(shapely.contains_xy(inner, [x for x, _ in xy],
+                                                [y for _, y in xy]).all()):
                     break
-            q = np.empty((c, 3))
-            q[:, :2] = xy
-            q[:, 2] = centre[2]
-            pts.append(q)
+            pts.extend((x, y, cz) for x, y in xy)
             owner += [f] * c
             count += [c] * c
-    allp = np.vstack(pts) if pts else np.zeros((0, 3))
+    allp = np.array(pts, dtype=np.float64).reshape(-1, 3)
     free = ~field.inside(allp)
     owner_a, count_a = np.array(owner), np.array(count)
     for f, (zid, name, mode, _, _, _, _, needed) in enumerate(faces):

@@ -136,6 +136,14 @@ class _Fleet:
             return np.broadcast_to(self.parked[u], (t.size, 3)).copy()
         return _evaluate(f.trajectory, t)
 
+    def exact(self, u: int, sl: slice) -> FloatArray:
+        """Positions (T, 3) m of UAV ``u`` on the clock's samples ``sl`` by
+        :meth:`Trajectory.evaluate` (which holds the last point after the landing)."""
+        f = self.flights[u]
+        if f is None:
+            return np.broadcast_to(self.parked[u], (self.t[sl].size, 3)).copy()
+        return f.trajectory.evaluate(self.t[sl])
+
     def shortfall(self, u: int, pos: FloatArray, sl: slice) -> float:
         """Summed squared shortfall (m^2 per sample) of UAV ``u`` at ``pos`` over ``sl``."""
         diff = self.pos[:, sl] - pos[None]
@@ -293,7 +301,9 @@ def _best_lift(fleet: _Fleet, u: int, v: int, c: Conflict, params: SeparationPar
     if f is None:
         return None
     sl = slice(c.first, c.last + 1)
-    need = needed_rise(fleet.pos[u, sl], fleet.pos[v, sl], fleet.need)
+    # the rise is a result: both positions evaluated as the exporter will (the clock's
+    # Horner values differ from them in the last bits)
+    need = needed_rise(fleet.exact(u, sl), fleet.exact(v, sl), fleet.need)
     if not need > 0:
         return None
     t1 = fleet.t[c.first] - params.pad

@@ -9,6 +9,7 @@ true one to well under a millimetre even between samples.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -74,8 +75,9 @@ def pair_separations(
         t = np.linspace(t0, t1, n_t)
         pos = np.stack([tr.evaluate(t) for tr in trajectories])  # (U, T, 3)
     dt = float(t[1] - t[0])
-    moved = np.linalg.norm(np.diff(pos, axis=1), axis=2)
-    slack = 2.0 * float(np.max(moved))  # two UAVs close in by at most this between samples
+    steps = np.diff(pos, axis=1)
+    # two UAVs close in by at most this between samples
+    slack = 2.0 * math.sqrt(float(np.max(np.einsum("utk,utk->ut", steps, steps))))
     ia, ib = np.triu_indices(n, k=1)
     best_d = np.empty(ia.size)
     best_k = np.empty(ia.size, dtype=np.intp)

@@ -107,7 +107,8 @@ def test_knot_arrays_fast_path_matches(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_clock_positions_match_evaluate_past_the_landing(seed: int) -> None:
-    """Positions on a clock that runs past the landing equal Trajectory.evaluate everywhere."""
+    """Positions on a clock that runs past the landing equal the polynomials everywhere (to
+    rounding), the last point after the landing."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 30))
     tau = rng.uniform(0.5, 4.0, n)
@@ -116,7 +117,22 @@ def test_clock_positions_match_evaluate_past_the_landing(seed: int) -> None:
     tr = Trajectory(start_time=float(rng.uniform(0, 5)), segment_times=tau, coefficients=coef)
     for end in (tr.end_time - 1.0, tr.end_time, tr.end_time + 0.05, tr.end_time + 30.0):
         t = np.arange(0.0, end, 0.1)
-        assert _evaluate(tr, t).tobytes() == tr.evaluate(t).tobytes()
+        _assert_rounding_close(_evaluate(tr, t), tr, t)
+
+
+def _assert_rounding_close(got: np.ndarray, tr: Trajectory, t: np.ndarray) -> None:
+    """``got`` within a few rounding errors of ``tr``'s polynomials at ``t`` (clamped to its
+    span), evaluated as sums of powers in extended precision; the bound grows with the
+    size of the terms, as any evaluation order's rounding does."""
+    knots = tr.knots
+    idx = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, tr.segment_times.size - 1)
+    tau = (np.clip(t, knots[0], knots[-1]) - knots[idx]).astype(np.longdouble)
+    c = tr.coefficients[:, idx, :].astype(np.longdouble)  # (3, T, p)
+    powers = tau[:, None] ** np.arange(c.shape[2])[None, :]
+    ref = np.einsum("atp,tp->ta", c, powers)
+    size = np.einsum("atp,tp->ta", np.abs(c), powers)
+    err = np.abs(got.astype(np.longdouble) - ref)
+    assert np.all(err <= 64 * np.finfo(float).eps * size + 1e-12)
 
 
 def _spans_one_by_one(wps, poly, lo, hi, use_z):  # type: ignore[no-untyped-def]
@@ -353,8 +369,8 @@ def test_plan_interval_with_route_arrays_is_the_same_plan(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_clock_positions_on_long_clocks_match_evaluate(seed: int) -> None:
-    """clock_positions equals Trajectory.evaluate bit for bit on clocks long enough for the
-    column sums, with times before the start, on the knots themselves and after the end."""
+    """clock_positions equals the polynomials to rounding on long clocks, with times before
+    the start, on the knots themselves and after the end."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 80))
     tau = rng.uniform(0.05, 9.0, n)
@@ -366,7 +382,7 @@ def test_clock_positions_on_long_clocks_match_evaluate(seed: int) -> None:
     if t.size < 2100:
         t = np.linspace(0.0, float(t[-1]), 2100)
     t = np.sort(np.concatenate([t, tr.knots[rng.random(n + 1) < 0.5]]))  # some on the knots
-    assert clock_positions(tr, t).tobytes() == tr.evaluate(t).tobytes()
+    _assert_rounding_close(clock_positions(tr, t), tr, t)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -574,9 +574,9 @@ class EdgeTable:
         return self._rows(i, j) if i < j else self._rows(j, i)[::-1]
 
     def _build(self, a: int, b: int) -> list[list[float]]:
-        """The polyline of pair ``a < b`` from its recipe, built in plain floats (it is short)
-        with exactly the arithmetic of the array version: a gradient path's altitude is
-        ``za + (zb - za) * s / s_total`` with ``s`` the running sum of ``np.hypot`` legs."""
+        """The polyline of pair ``a < b`` from its recipe, built in plain floats (it is short):
+        a gradient path's altitude is ``za + (zb - za) * s / s_total`` with ``s`` the running
+        plan length."""
         method, g, src = self._recipe[(a, b)]
         if not math.isfinite(float(self.lengths[a, b])):
             raise ValueError(f"no path between points {a} and {b}")
@@ -608,12 +608,9 @@ class EdgeTable:
         ps, pd = pts[src], pts[dst]
         za, zb = ps[2], pd[2]
         if method == _GRADIENT:
-            # plan legs as np.hypot gives them (the differences are the same float ops)
-            dxs = [x1 - x0 for (x0, _), (x1, _) in itertools.pairwise(xy)]
-            dys = [y1 - y0 for (_, y0), (_, y1) in itertools.pairwise(xy)]
             run = [0.0]
-            for h in np.hypot(dxs, dys).tolist():
-                run.append(run[-1] + h)
+            for (x0, y0), (x1, y1) in itertools.pairwise(xy):
+                run.append(run[-1] + math.hypot(x1 - x0, y1 - y0))
             total = run[-1]
             rise = zb - za
             frac = [r / total for r in run] if total > 0 else [0.0] * len(run)

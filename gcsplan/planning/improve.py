@@ -142,6 +142,8 @@ class _Search:
         self._moves_cache: tuple[tuple[tuple[int, ...], ...], list[Any]] | None = None
         self._opt_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
         self._star_cache: dict[tuple[int, tuple[int, ...]], tuple[NDArray[Any], ...] | None] = {}
+        # feasibility verdicts by (routes, move): see :meth:`feasible`
+        self._verdicts: dict[tuple[Any, ...], bool] = {}
 
     # -------------------------------------------------------------- objective
     def _key(self, lengths: FloatArray) -> tuple[float, float]:
@@ -410,7 +412,16 @@ class _Search:
 
     # -------------------------------------------------------------- checks
     def feasible(self, new: dict[int, list[int]]) -> bool:
-        return self._rules_ok(new) and self._crossings_ok(new)
+        """Whether a move keeps every son/father rule and adds no crossing. The verdict
+        depends only on the current routes and the move, so it is kept for this search: a
+        wider round draws again the moves a fruitless round refused."""
+        r = self.r
+        key = (len(r.table), tuple(tuple(rt) for rt in r.routes),
+               tuple((h, tuple(rt)) for h, rt in new.items()))
+        hit = self._verdicts.get(key)
+        if hit is None:
+            hit = self._verdicts[key] = self._rules_ok(new) and self._crossings_ok(new)
+        return hit
 
     def _rules_ok(self, new: dict[int, list[int]]) -> bool:
         r = self.r

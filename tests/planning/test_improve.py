@@ -72,6 +72,29 @@ def test_crossing_check_equals_full_recount(seed, city_factory):
     assert checked > 20
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_kept_verdicts_follow_route_changes(seed, city_factory):
+    """A search's kept feasibility verdicts equal a fresh search's, before and after one of
+    its routes changes (a verdict is never reused for other routes)."""
+    routes, _ = _assigned(city_factory, seed, n_targets=14)
+    search = _Search(routes, ImproveParams())
+    moves = [m for _, _, mk in search.candidates(improving=False, limit=60)
+             if (m := mk.build(routes)) is not None]
+    assert len(moves) > 10
+    fresh = [_Search(routes.copy(), ImproveParams()).feasible(new) for new in moves]
+    assert [search.feasible(new) for new in moves] == fresh
+    assert [search.feasible(new) for new in moves] == fresh  # now read from the kept ones
+    applied = next((new for new, ok in zip(moves, fresh, strict=True) if ok), None)
+    if applied is None:
+        pytest.skip("no feasible move on this instance")
+    for h, route in applied.items():
+        routes.set_route(h, route)
+    search._pairs = None
+    search._refresh_roles()
+    again = [_Search(routes.copy(), ImproveParams()).feasible(new) for new in moves]
+    assert [search.feasible(new) for new in moves] == again
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_improvement_never_worsens_and_keeps_rules(seed, city_factory):
     """After improvement: every target once, roles intact, no more crossings than after

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from .model import FleetPlan, ObstacleSummary, ScenarioSummary, ZoneSummary
@@ -18,13 +21,42 @@ Ring = tuple[tuple[float, float], ...]
 
 def _ring(coords: object) -> Ring:
     pts = [(float(x), float(y)) for x, y, *_ in coords]  # type: ignore[attr-defined,unused-ignore]
+    return _open(pts)
+
+
+def _open(pts: list[tuple[float, float]]) -> Ring:
+    """The ring without its closing point."""
     return tuple(pts[:-1]) if len(pts) > 1 and pts[0] == pts[-1] else tuple(pts)
 
 
-def _polygon(poly: Polygon) -> tuple[Ring, tuple[Ring, ...]]:
+def _largest(poly: Polygon) -> Polygon:
     if not isinstance(poly, Polygon):  # a MultiPolygon footprint: keep its largest part
         poly = max(poly.geoms, key=lambda g: g.area)  # type: ignore[attr-defined,unused-ignore]
+    return poly
+
+
+def _polygon(poly: Polygon) -> tuple[Ring, tuple[Ring, ...]]:
+    poly = _largest(poly)
     return _ring(poly.exterior.coords), tuple(_ring(h.coords) for h in poly.interiors)
+
+
+def _polygons(polys: Sequence[Polygon]) -> list[tuple[Ring, tuple[Ring, ...]]]:
+    """:func:`_polygon` of every footprint, the exterior rings' coordinates read in one call."""
+    if not polys:
+        return []
+    parts = np.empty(len(polys), dtype=object)
+    parts[:] = [_largest(p) for p in polys]
+    xy, which = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+    bounds = np.searchsorted(which, np.arange(len(polys) + 1)).tolist()
+    flat = list(zip(*xy.T.tolist(), strict=True))
+    holed = shapely.get_num_interior_rings(parts).tolist()
+    return [
+        (
+            _open(flat[bounds[i] : bounds[i + 1]]),
+            tuple(_ring(h.coords) for h in parts[i].interiors) if holed[i] else (),
+        )
+        for i in range(len(polys))
+    ]
 
 
 def summarise(scenario: Scenario) -> ScenarioSummary:
@@ -36,8 +68,9 @@ def summarise(scenario: Scenario) -> ScenarioSummary:
     same inflated field.
     """
     obstacles = []
-    for ob in scenario.obstacles:
-        ring, holes = _polygon(ob.footprint)
+    for ob, (ring, holes) in zip(
+        scenario.obstacles, _polygons([ob.footprint for ob in scenario.obstacles]), strict=True
+    ):
         obstacles.append(
             ObstacleSummary(
                 id=ob.id,
@@ -49,8 +82,8 @@ def summarise(scenario: Scenario) -> ScenarioSummary:
             )
         )
     zones = []
-    for z in scenario.zones:
-        ring, _ = _polygon(z.footprint)
+    for z, (ring, _) in zip(scenario.zones, _polygons([z.footprint for z in scenario.zones]),
+                            strict=True):
         members = tuple(z.target_ids) or tuple(t.id for t in scenario.targets if t.zone == z.id)
         zones.append(
             ZoneSummary(

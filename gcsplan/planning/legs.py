@@ -37,7 +37,7 @@ from .model import WaypointKind
 from .obstacles import ObstacleField
 from .routes import PointInfo, Routes
 
-__all__ = ["Leg", "RawWaypoint", "expand_route"]
+__all__ = ["DepotLegs", "Leg", "RawWaypoint", "expand_route", "fleet_depot_legs"]
 
 FloatArray = NDArray[np.float64]
 _MERGE = 1e-6
@@ -300,6 +300,61 @@ def _mark_flyover(wps: list[RawWaypoint], zone: str, poly: Polygon) -> list[RawW
     return wps
 
 
+DepotLegs = tuple[dict[int, FloatArray], list[list[FloatArray] | None]]
+"""A route's depot legs: the edge polylines of its first and last edge (by edge number),
+and their corners as flown from the slot (None where that is not clear)."""
+
+
+def _depot_request(
+    routes: Routes, h: int, slot_xy: Sequence[float], depot: FloatArray
+) -> tuple[dict[int, FloatArray], list[list[FloatArray]], list[FloatArray]] | None:
+    """The depot legs' polylines of UAV ``h``, their corners and the points after them
+    (ordered from the depot); None for a route that never leaves its slot."""
+    route = routes.routes[h]
+    if len(route) <= 2 and all(p == 0 for p in route):
+        return None
+    n_edges = len(route) - 1
+    ends = [0] if n_edges == 1 else [0, n_edges - 1]
+    paths = {e: routes.table.path(route[e], route[e + 1]) for e in ends}
+    inners = [[np.asarray(c) for c in paths[0][1:-1]]]
+    nxts = [np.asarray(paths[0][-1])]
+    if n_edges > 1:
+        inners.append([np.asarray(c) for c in paths[n_edges - 1][1:-1]][::-1])
+        nxts.append(np.asarray(paths[n_edges - 1][0]))
+    return paths, inners, nxts
+
+
+def fleet_depot_legs(
+    routes: Routes, slots: Sequence[Sequence[float]], depot: ArrayLike, field: ObstacleField
+) -> list[DepotLegs | None]:
+    """Every UAV's :data:`DepotLegs` (``slots[h]`` its slot), checked in one segment query."""
+    d = np.asarray(depot, dtype=float)
+    sons = {z: u + 1 for z, u in routes.sons.items()}
+    requests = [_depot_request(routes, h, slots[h], d) for h in range(routes.m)]
+    shifted = _shift_from_depot(
+        [
+            (req[1], d, _air(slots[h], d), req[2], h + 1)
+            for h, req in enumerate(requests)
+            if req is not None
+        ],
+        field,
+        sons,
+    )
+    out: list[DepotLegs | None] = []
+    k = 0
+    for req in requests:
+        if req is None:
+            out.append(None)
+            continue
+        out.append((req[0], shifted[k]))
+        k += 1
+    return out
+
+
+def _air(slot_xy: Sequence[float], depot: FloatArray) -> tuple[float, float, float]:
+    return (float(slot_xy[0]), float(slot_xy[1]), float(depot[2]))
+
+
 def expand_route(
     routes: Routes,
     h: int,
@@ -309,12 +364,16 @@ def expand_route(
     zones: Mapping[str, tuple[Polygon, float, float]],
     service: Mapping[int, float],
     modes: Mapping[int, str],
+    depot_legs: DepotLegs | None = None,
 ) -> list[RawWaypoint]:
-    """UAV ``h``'s waypoint sequence (untimed), see the module docstring."""
+    """UAV ``h``'s waypoint sequence (untimed), see the module docstring.
+
+    ``depot_legs`` are its :func:`fleet_depot_legs` if the caller has them.
+    """
     route = routes.routes[h]
     d = np.asarray(depot, dtype=float)
     ground = (float(slot_xy[0]), float(slot_xy[1]), 0.0)
-    air = (float(slot_xy[0]), float(slot_xy[1]), float(d[2]))
+    air = _air(slot_xy, d)
     if len(route) <= 2 and all(p == 0 for p in route):
         return [RawWaypoint("slot", ground, None, True)]
     sons = {z: u + 1 for z, u in routes.sons.items()}
@@ -323,15 +382,13 @@ def expand_route(
                               RawWaypoint("slot", air, None, True)]
     n_edges = len(route) - 1
     # The depot legs (first and last edge) as flown from the slot, checked in one query.
-    ends = [0] if n_edges == 1 else [0, n_edges - 1]
-    paths = {e: routes.table.path(route[e], route[e + 1]) for e in ends}
-    shifted = _shift_from_depot(
-        [[np.asarray(c) for c in paths[0][1:-1]]]
-        + ([[np.asarray(c) for c in paths[n_edges - 1][1:-1]][::-1]] if n_edges > 1 else []),
-        d, air,
-        [np.asarray(paths[0][-1])] + ([np.asarray(paths[n_edges - 1][0])] if n_edges > 1 else []),
-        field, uav, sons,
-    )
+    if depot_legs is None:
+        req = _depot_request(routes, h, slot_xy, d)
+        assert req is not None
+        paths, inners, nxts = req
+        shifted = _shift_from_depot([(inners, d, air, nxts, uav)], field, sons)[0]
+    else:
+        paths, shifted = depot_legs
     for e in range(n_edges):
         a, b = route[e], route[e + 1]
         poly = paths[e] if e in paths else routes.table.path(a, b)
@@ -379,34 +436,52 @@ def _vertical_ends(wps: list[RawWaypoint]) -> list[RawWaypoint]:
     return wps
 
 
-def _shift_from_depot(inners: list[list[FloatArray]], depot: FloatArray,
-                      air: tuple[float, float, float], nxts: list[FloatArray],
-                      field: ObstacleField, uav: int,
-                      sons: Mapping[str, int]) -> list[list[FloatArray] | None]:
+def _shift_from_depot(
+    requests: Sequence[
+        tuple[list[list[FloatArray]], FloatArray, tuple[float, float, float], list[FloatArray],
+              int]
+    ],
+    field: ObstacleField,
+    sons: Mapping[str, int],
+) -> list[list[list[FloatArray] | None]]:
     """Corners of depot legs (each ordered from the depot) as flown from the slot.
 
-    ``inners[k]`` are the corners of leg ``k``, ``nxts[k]`` the point after them. A climb
-    above the depot moves above the slot; None for a leg whose shifted segments are not
-    clear (the caller then plans the leg from the slot itself). One segment query for
-    all the legs.
+    Per request ``(inners, depot, air, nxts, uav)``: ``inners[k]`` are the corners of leg
+    ``k``, ``nxts[k]`` the point after them, ``air`` the slot at the depot's altitude. A
+    climb above the depot moves above the slot; None for a leg whose shifted segments are
+    not clear for its UAV (the caller then plans the leg from the slot itself). One segment
+    query for all the legs of all the requests.
     """
-    a = np.asarray(air, dtype=float)
-    outs, p0s, p1s, counts = [], [], [], []
-    for inner, nxt in zip(inners, nxts, strict=True):
-        out = [c.copy() for c in inner]
-        if out and _within(out[0][:2], depot[:2], 1e-9):
-            out[0] = np.array([a[0], a[1], out[0][2]])
-        chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
-        outs.append(out)
-        p0s += chain[:-1]
-        p1s += chain[1:]
-        counts.append(len(chain) - 1)
-    clear = field.segments_clear(np.array(p0s), np.array(p1s), uav, sons)
-    result: list[list[FloatArray] | None] = []
-    start = 0
-    for out, n in zip(outs, counts, strict=True):
-        result.append(out if bool(clear[start : start + n].all()) else None)
-        start += n
+    outs, p0s, p1s, counts, owner = [], [], [], [], []
+    for inners, depot, air, nxts, uav in requests:
+        a = np.asarray(air, dtype=float)
+        for inner, nxt in zip(inners, nxts, strict=True):
+            out = [c.copy() for c in inner]
+            if out and _within(out[0][:2], depot[:2], 1e-9):
+                out[0] = np.array([a[0], a[1], out[0][2]])
+            chain = [a, *out, np.asarray(nxt, dtype=float)][:3]
+            outs.append(out)
+            p0s += chain[:-1]
+            p1s += chain[1:]
+            counts.append(len(chain) - 1)
+            owner += [uav] * (len(chain) - 1)
+    clear = np.ones(len(p0s), dtype=bool)
+    if p0s:  # field.segments_clear of each UAV's segments, from one query
+        si, ki = field.segment_hits(np.array(p0s), np.array(p1s))
+        by = np.array(owner)[si]
+        for uav in dict.fromkeys(owner):
+            hit = (by == uav) & field.active(uav, sons)[ki]
+            clear[si[hit]] = False
+    result: list[list[list[FloatArray] | None]] = []
+    start = leg = 0
+    for inners, *_ in requests:
+        legs: list[list[FloatArray] | None] = []
+        for _ in inners:
+            n = counts[leg]
+            legs.append(outs[leg] if bool(clear[start : start + n].all()) else None)
+            start += n
+            leg += 1
+        result.append(legs)
     return result
 
 

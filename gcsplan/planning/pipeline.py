@@ -33,7 +33,7 @@ from .assignment import ZoneSpec, assign
 from .edges import EdgeTable
 from .fathers import ZoneGeometry, all_face_candidates
 from .improve import improve_routes
-from .legs import RawWaypoint, expand_route
+from .legs import RawWaypoint, expand_route, fleet_depot_legs
 from .model import FatherRole, FleetPlan, UavPlan, ZonePlan
 from .obstacles import ObstacleField
 from .routes import PointInfo, Routes
@@ -214,8 +214,10 @@ def stage_slots(scenario: Scenario, field_: ObstacleField, routes: Routes
     }
     service = {1 + k: t.service_time for k, t in enumerate(scenario.targets)}
     modes = {slot.point: slot.mode for v in routes.fathers.values() for _, slot in v}
+    mine = [slots[which[h]] for h in range(m)]
+    depot_legs = fleet_depot_legs(routes, mine, depot, field_)
     legs = [
-        expand_route(routes, h, slots[which[h]], depot, field_, zgeo, service, modes)
+        expand_route(routes, h, mine[h], depot, field_, zgeo, service, modes, depot_legs[h])
         for h in range(m)
     ]
     return slots[which], legs

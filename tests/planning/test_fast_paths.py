@@ -500,3 +500,31 @@ def test_route_speed_caps_from_route_arrays_are_the_same(seed: int) -> None:
     ramped = [*knots[:2], replace(knots[2], origin="ramp"), *knots[2:]]
     got = route_speed_caps(ramped, 2.0, route_arrays(ramped))
     assert got == route_speed_caps(ramped, 2.0) and 2 not in got
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_summary_rings_read_together_match_one_by_one(seed: int) -> None:
+    """The footprint rings read in one coordinate call equal each polygon's own exterior and
+    holes (closing point dropped), for plain, holed and multi-part footprints."""
+    from shapely.geometry import MultiPolygon
+
+    from gcsplan.planning.summary import _polygons
+
+    rng = np.random.default_rng(seed)
+    polys = []
+    for _ in range(int(rng.integers(1, 12))):
+        x, y = rng.uniform(-100, 100, 2)
+        w, h = rng.uniform(4, 30, 2)
+        outer = box(x, y, x + w, y + h)
+        kind = rng.integers(3)
+        if kind == 1:
+            outer = outer.difference(box(x + 1, y + 1, x + w / 2, y + h / 2))
+        elif kind == 2:
+            outer = MultiPolygon([outer, box(x + w + 5, y, x + w + 6, y + 1)])
+        polys.append(outer)
+    got = _polygons(polys)
+    for poly, (ring, holes) in zip(polys, got, strict=True):
+        part = poly if isinstance(poly, Polygon) else max(poly.geoms, key=lambda g: g.area)
+        ext = [tuple(c) for c in part.exterior.coords]
+        assert ring == tuple(ext[:-1])
+        assert holes == tuple(tuple(tuple(c) for c in h.coords)[:-1] for h in part.interiors)

@@ -106,6 +106,24 @@ def _sum_terms(terms: list[FloatArray]) -> FloatArray:
     return np.add(0.0, total, out=total)
 
 
+_BASIS_TERMS: dict[tuple[int, int], tuple[FloatArray | None, NDArray[np.int64]]] = {}
+
+
+def _basis_terms(deg: int, derivative: int) -> tuple[FloatArray | None, NDArray[np.int64]]:
+    """The falling factorials ``k_p`` (None where all are 1) and the exponents
+    ``max(p - derivative, 0)`` of :meth:`Trajectory.evaluate`'s basis, made once per pair."""
+    got = _BASIS_TERMS.get((deg, derivative))
+    if got is None:
+        powers = np.arange(deg + 1)
+        factor = np.ones(deg + 1)
+        for j in range(derivative):
+            factor = factor * (powers - j)
+        expo = np.clip(powers - derivative, 0, None)
+        factor.flags.writeable = expo.flags.writeable = False
+        got = _BASIS_TERMS[deg, derivative] = (None if derivative == 0 else factor, expo)
+    return got
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A piecewise polynomial in ENU, one polynomial per segment and axis.
@@ -165,26 +183,31 @@ class Trajectory:
         """
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
-        tt = np.atleast_1d(tt)
+        if tt.ndim != 1:
+            tt = np.atleast_1d(tt)
         knots = self.knots
-        n_seg = self.segment_times.shape[0]
-        idx = np.clip(np.searchsorted(knots, tt, side="right") - 1, 0, n_seg - 1)
-        tc = np.clip(tt, knots[0], knots[-1])
-        tau = tc - knots[idx]
-        deg = self.degree
+        lo, hi = knots[0], knots[-1]
+        # The segment of each time and its local time, as np.clip would give them (clip's
+        # ufunc wrapper costs more than the two comparisons; a -0.0 it would turn into 0.0
+        # only changes the sign of zero terms, never a sum).
+        idx = np.searchsorted(knots, tt, side="right")
+        idx -= 1
+        np.maximum(idx, 0, out=idx)
+        np.minimum(idx, self.segment_times.shape[0] - 1, out=idx)
+        tc = np.minimum(np.maximum(tt, lo), hi)
+        tau = tc - knots.take(idx)
         if tt.shape[0] < _COLUMNS_FROM:  # few times: one einsum costs less than many calls
-            powers = np.arange(deg + 1)
-            factor = np.ones(deg + 1)
-            for j in range(derivative):
-                factor = factor * (powers - j)
-            expo = np.clip(powers - derivative, 0, None)
-            basis_t = factor[None, :] * tau[:, None] ** expo[None, :]  # (T, deg+1)
+            factor, expo = _basis_terms(self.degree, derivative)
+            basis_t = tau[:, None] ** expo[None, :]  # (T, deg+1)
+            if factor is not None:
+                basis_t = factor[None, :] * basis_t
             out = np.einsum("atp,tp->ta", self.coefficients[:, idx, :], basis_t)
         else:
             out = self._columns(idx, tau, derivative)
         if derivative > 0:
-            outside = (tt < knots[0]) | (tt > knots[-1])
-            out[outside] = 0.0
+            outside = (tt < lo) | (tt > hi)
+            if outside.any():
+                out[outside] = 0.0
         return out[0] if scalar else out
 
     def _columns(self, idx: np.ndarray, tau: FloatArray, derivative: int) -> FloatArray:
@@ -325,8 +348,25 @@ class ScenarioSummary:
 
     @property
     def frame(self) -> LocalFrame:
-        """The local ENU frame of every coordinate in the plan."""
-        return LocalFrame(self.origin["lat"], self.origin["lon"], self.origin["alt"])
+        """The local ENU frame of every coordinate in the plan.
+
+        Made once per origin and kept beside the fields (building one makes a pyproj
+        transformer, a fraction of a millisecond): equality, repr, pickling and the JSON form
+        see the fields only, and an origin mapping changed in place gets a new frame.
+        """
+        o = self.origin
+        key = (o["lat"], o["lon"], o["alt"])
+        kept = self.__dict__.get("_frame")
+        if kept is None or kept[0] != key:
+            kept = (key, LocalFrame(*key))
+            object.__setattr__(self, "_frame", kept)
+        return kept[1]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields for pickling and copying, without the kept frame."""
+        state = dict(self.__dict__)
+        state.pop("_frame", None)
+        return state
 
 
 @dataclass(frozen=True)

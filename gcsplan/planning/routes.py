@@ -595,14 +595,12 @@ class Routes:
         """Bearing (rad) from the depot of the first leg of the path depot -> ``p``."""
         cache = self._bearing
         if p not in cache:
-            d = self.table.points[0, :2]
-            path = self.table.path(0, p)[:, :2]
-            off = path[np.hypot(*(path - d).T) > 1e-9]
-            if off.shape[0] == 0:
-                cache[p] = None
-            else:
-                v = off[0] - d
-                cache[p] = float(np.arctan2(v[1], v[0]))
+            dx, dy = (float(c) for c in self.table.points[0, :2])
+            cache[p] = None
+            for x, y, _ in self.table.path(0, p).tolist():  # a few points: plain floats
+                if math.hypot(x - dx, y - dy) > 1e-9:
+                    cache[p] = math.atan2(y - dy, x - dx)
+                    break
         return cache[p]
 
     def depot_angles(self, route: Sequence[int]) -> tuple[float, float] | None:

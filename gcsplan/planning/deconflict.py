@@ -160,8 +160,13 @@ class _Fleet:
         n = len(self.flights)
         ia, ib = np.triu_indices(n, k=1)
         out = []
-        for a, b in zip(ia.tolist(), ib.tolist(), strict=True):
-            d = np.linalg.norm(self.pos[a] - self.pos[b], axis=1)
+        # squared distances of every pair first, decided with a rounding margin; the pairs
+        # that come near are measured as before
+        diff = self.pos[ia] - self.pos[ib]
+        near = np.einsum("ptk,ptk->pt", diff, diff) < self.need * self.need * (1.0 + 1e-9)
+        for p in np.flatnonzero(near.any(axis=1)).tolist():
+            a, b = int(ia[p]), int(ib[p])
+            d = np.linalg.norm(diff[p], axis=1)
             bad = np.flatnonzero(d < self.need)
             if bad.size == 0:
                 continue

@@ -127,20 +127,36 @@ def _collisions(
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     local = np.arange(leg.size) - np.repeat(first, counts)
     s = local / np.repeat(counts - 1, counts)
-    pts = evaluate_at(sol.coef, sol.tau, leg, s)
-    d = depth(pts)
+    d = depth(_sample_positions(sol.coef, sol.tau, leg, s))
     hit = d > 0.5 * params.collision_tolerance
     if not np.any(hit):
         return []
     dep = knot_arrays(knots)[2] if sol.departure is None else sol.departure
     idx = np.flatnonzero(hit)
     breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(leg[idx]) != 0)) + 1
-    out = []
-    for run in np.split(idx, breaks):
-        j = run[int(np.argmax(d[run]))]
-        i = int(leg[j])
-        out.append((i, pts[j], float(dep[i] + s[j] * sol.tau[i]), float(d[j])))
-    return out
+    deepest = np.array([run[int(np.argmax(d[run]))] for run in np.split(idx, breaks)])
+    # the points a repair builds on, evaluated as the trajectory itself is
+    pts = evaluate_at(sol.coef, sol.tau, leg[deepest], s[deepest])
+    return [
+        (int(leg[j]), pts[k], float(dep[leg[j]] + s[j] * sol.tau[leg[j]]), float(d[j]))
+        for k, j in enumerate(deepest.tolist())
+    ]
+
+
+def _sample_positions(
+    coef: FloatArray, tau: FloatArray, leg: NDArray[np.intp], s: FloatArray
+) -> FloatArray:
+    """Positions (M, 3) m of legs ``leg`` at normalised times ``s`` (M,): ``evaluate_at``
+    to rounding, by Horner's rule on the normalised coefficients (one gather, no powers)."""
+    n_c = coef.shape[2]
+    b = (coef * tau[None, :, None] ** np.arange(n_c)[None, None, :]).transpose(2, 0, 1)
+    rows = b.reshape(n_c * coef.shape[0], -1).take(leg, axis=1)  # row p * D + axis
+    n_ax = coef.shape[0]
+    acc = rows[n_ax * (n_c - 1) :]
+    for p in range(n_c - 2, -1, -1):
+        acc *= s
+        acc += rows[n_ax * p : n_ax * (p + 1)]
+    return acc.T
 
 
 def _line_direction(knots: Sequence[Knot], i: int) -> FloatArray:

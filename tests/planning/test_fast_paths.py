@@ -528,3 +528,24 @@ def test_summary_rings_read_together_match_one_by_one(seed: int) -> None:
         ext = [tuple(c) for c in part.exterior.coords]
         assert ring == tuple(ext[:-1])
         assert holes == tuple(tuple(tuple(c) for c in h.coords)[:-1] for h in part.interiors)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_collision_samples_by_horner_match_the_polynomials(seed: int) -> None:
+    """The collision check's sample positions equal the legs' polynomials at the sampled
+    normalised times to rounding (extended-precision sums of powers as the reference)."""
+    from gcsplan.planning.repair import _sample_positions
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 60))
+    tau = rng.uniform(0.05, 9.0, n)
+    coef = solve_min_snap(tau, rng.uniform(-80, 80, (n + 1, 3)), rng.random(n + 1) < 0.4)
+    leg = rng.integers(0, n, 400)
+    s = rng.random(400)
+    got = _sample_positions(coef, tau, leg, s)
+    t = (s * tau[leg]).astype(np.longdouble)
+    c = coef[:, leg, :].astype(np.longdouble)
+    powers = t[:, None] ** np.arange(8)[None, :]
+    ref = np.einsum("amp,mp->ma", c, powers)
+    size = np.einsum("amp,mp->ma", np.abs(c), powers)
+    assert np.all(np.abs(got - ref) <= 64 * np.finfo(float).eps * size + 1e-12)

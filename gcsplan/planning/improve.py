@@ -155,15 +155,18 @@ class _Search:
                                             & (new_sum < cur[1] - _EPS))
 
     def _max_except(self, a: NDArray[np.intp], b: NDArray[np.intp]) -> FloatArray:
+        """Per pair, the longest route length (m) among the UAVs other than ``a`` and ``b``
+        (0 if there is none), read from an (m, m) table of every UAV pair."""
         L = self.r.lengths
-        order = np.argsort(-L, kind="stable")[:3]
-        vals = np.full(a.shape, 0.0)
-        done = np.zeros(a.shape, dtype=bool)
-        for k in order:
-            take = ~done & (a != k) & (b != k)
-            vals[take] = L[k]
+        m = L.shape[0]
+        table = np.zeros((m, m))
+        done = np.zeros((m, m), dtype=bool)
+        ids = np.arange(m)
+        for k in np.argsort(-L, kind="stable")[:3].tolist():
+            take = ~done & (ids[:, None] != k) & (ids[None, :] != k)
+            table[take] = L[k]
             done |= take
-        return vals
+        return np.asarray(table[a, b])
 
     # -------------------------------------------------------------- candidates
     def candidates(self, improving: bool = True, limit: int | None = None

@@ -125,3 +125,21 @@ def test_improvement_deterministic(seed, city_factory):
     improve_routes(b)
     assert a.routes == b.routes
     assert np.array_equal(a.lengths, b.lengths)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_max_except_matches_brute_force(seed, city_factory):
+    """_max_except equals the longest route among the UAVs outside each pair, by brute force,
+    with ties in length and fleets of 1 to 6."""
+    routes, _ = _assigned(city_factory, seed % 2)
+    search = _Search(routes, ImproveParams())
+    rng = np.random.default_rng(seed)
+    for m in range(1, 7):
+        lengths = rng.choice([100.0, 250.0, 250.0, 400.0, 975.5], size=m)
+        search.r.lengths = lengths
+        a = rng.integers(0, m, size=50)
+        b = rng.integers(0, m, size=50)
+        got = search._max_except(a, b)
+        want = [max((lengths[g] for g in range(m) if g not in (x, y)), default=0.0)
+                for x, y in zip(a.tolist(), b.tolist(), strict=True)]
+        assert got.tolist() == want

@@ -361,6 +361,14 @@ def _retimed(k: Knot, arrival: float, departure: float) -> Knot:
     )
 
 
+def _moving(k: Knot, velocity: Vec3 | None) -> Knot:
+    """``replace(k, velocity=velocity, acceleration=None)``, built directly (see
+    :func:`_retimed`)."""
+    return make_knot(
+        k.waypoint, k.rest, k.sync, k.leg_limit, k.leg_zone, velocity, k.origin, None
+    )
+
+
 def build_interval(
     plan: IntervalPlan, start_velocity: Vec3 | None = None, end_velocity: Vec3 | None = None
 ) -> list[Knot]:
@@ -383,7 +391,7 @@ def build_interval(
         h_incl.append(acc)
     t0 = float(dep[0])
     # The ends' prescribed speeds hold for this pass only: set (or clear) them anew.
-    first = sub[0] if sub[0].rest else replace(sub[0], velocity=start_velocity, acceleration=None)
+    first = sub[0] if sub[0].rest else _moving(sub[0], start_velocity)
     out = [first]
     m = len(legs)
     r = 0
@@ -402,7 +410,7 @@ def build_interval(
         if j in plan.stops:
             kj = replace(kj, rest=True, waypoint=replace(kj.waypoint, stop=True))
         if j == last and not plan.open_end:
-            out.append(kj if kj.rest else replace(kj, velocity=end_velocity, acceleration=None))
+            out.append(kj if kj.rest else _moving(kj, end_velocity))
             continue
         arrival = t0 + knot_times[j] + h_incl[j - 1]
         kj = _retimed(kj, arrival, arrival + hold_l[j])

@@ -326,9 +326,9 @@ class Routes:
 
     # ------------------------------------------------------------------ basics
     def route_length(self, route: Sequence[int]) -> float:
-        """Sum of edge lengths along a point sequence, metres."""
-        r = np.asarray(route)
-        return float(self.table.lengths[r[:-1], r[1:]].sum())
+        """Sum of edge lengths along a point sequence, metres (in order, in plain floats:
+        a route has a few dozen legs)."""
+        return float(sum(map(self.table.lengths.item, route[:-1], route[1:]), 0.0))
 
     def copy(self) -> Routes:
         """An independent copy (the edge table is shared)."""

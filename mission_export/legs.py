@@ -168,7 +168,8 @@ def _violations(
     samples ``idx``, the index of its farthest sample (vectorised over all chords), in chord
     order; also those chords (their index in ``keep``) and every sample's chord.
 
-    ``cols`` are the sample coordinates as three contiguous columns (x, y, z). The distance is
+    ``idx`` must be increasing (each chord's samples are then one run of it). ``cols`` are the
+    sample coordinates as three contiguous columns (x, y, z). The distance is
     the one from the sample ``q`` to its nearest chord point ``a + s (b - a)``, with the dot
     products summed as ``(x + z) + y`` and the squares as ``(x + y) + z``: the order numpy's
     ``einsum`` and ``norm`` use on rows of three on x86-64 (numpy 2), so that the chords
@@ -177,7 +178,10 @@ def _violations(
     sample; every chord is still checked against the same limit.)
     """
     px, py, pz = cols
-    seg = np.clip(np.searchsorted(keep, idx, side="right") - 1, 0, len(keep) - 2)
+    seg = np.searchsorted(keep, idx, side="right")
+    seg -= 1
+    np.maximum(seg, 0, out=seg)
+    np.minimum(seg, len(keep) - 2, out=seg)
     # Per chord first (far fewer than samples), then gathered per sample.
     ia, ib = keep[:-1], keep[1:]
     cax, cay, caz = px[ia], py[ia], pz[ia]
@@ -194,8 +198,13 @@ def _violations(
     bad = np.flatnonzero(d > limit)
     if len(bad) == 0:
         return np.empty(0, dtype=int), np.empty(0, dtype=int), seg
-    # Farthest sample per violating chord: sort by (chord, distance) and take each chord's last.
-    order = bad[np.lexsort((d[bad], seg[bad]))]
-    last = np.r_[seg[order][1:] != seg[order][:-1], True]
-    pick = order[last]
-    return idx[pick], seg[pick], seg
+    # Farthest sample per violating chord (the last of equals, as a stable sort by (chord,
+    # distance) would give): the samples are in time order, so each chord's are one run.
+    chord = seg.take(bad)
+    far = d.take(bad)
+    run = np.flatnonzero(np.r_[True, chord[1:] != chord[:-1]])
+    top = np.maximum.reduceat(far, run)
+    size = np.diff(np.r_[run, len(bad)])
+    at = np.where(far == np.repeat(top, size), np.arange(len(bad)), -1)
+    pick = bad.take(np.maximum.reduceat(at, run))
+    return idx.take(pick), seg.take(pick), seg

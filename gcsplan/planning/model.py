@@ -133,7 +133,8 @@ class Trajectory:
     ``tau**p`` where ``tau = t - knots[i]`` is the local time in the segment,
     powers ascending; axis 0, 1, 2 = x east, y north, z up (metres about the
     scenario origin). Outside ``[start_time, end_time]`` the UAV is at rest at
-    the first or last point.
+    the first or last point. The arrays are not to be changed in place (evaluation keeps a
+    re-arranged copy of the coefficients).
     """
 
     start_time: float
@@ -201,7 +202,7 @@ class Trajectory:
             basis_t = tau[:, None] ** expo[None, :]  # (T, deg+1)
             if factor is not None:
                 basis_t = factor[None, :] * basis_t
-            out = np.einsum("atp,tp->ta", self.coefficients[:, idx, :], basis_t)
+            out = np.einsum("tap,tp->ta", self._rows().take(idx, axis=0), basis_t)
         else:
             out = self._columns(idx, tau, derivative)
         if derivative > 0:
@@ -209,6 +210,23 @@ class Trajectory:
             if outside.any():
                 out[outside] = 0.0
         return out[0] if scalar else out
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields for pickling and copying, without the copy kept for evaluation."""
+        state = dict(self.__dict__)
+        state.pop("_segment_rows", None)
+        return state
+
+    def _rows(self) -> FloatArray:
+        """The coefficients as one contiguous ``(3, deg + 1)`` block per segment, shape
+        ``(N, 3, deg + 1)``, made on first use: gathering whole blocks costs a fraction of
+        gathering ``coefficients[:, idx, :]``, and einsum adds each row's products in the
+        same order from either layout (the products run along the last, contiguous axis)."""
+        rows = self.__dict__.get("_segment_rows")
+        if rows is None:
+            rows = np.ascontiguousarray(self.coefficients.transpose(1, 0, 2))
+            object.__setattr__(self, "_segment_rows", rows)
+        return rows
 
     def _columns(self, idx: np.ndarray, tau: FloatArray, derivative: int) -> FloatArray:
         """The sums of :meth:`evaluate` column by column (see there), shape ``(T, 3)``."""

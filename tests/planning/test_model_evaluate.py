@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
@@ -64,3 +67,16 @@ def test_evaluate_leaves_its_input_alone_and_derivatives_vanish_outside() -> Non
         out = tr.evaluate(t, d)
         assert np.all(out[[0, 1, 5]] == 0.0)
         assert np.any(out[[2, 3]] != 0.0)
+
+
+def test_pickled_and_copied_trajectories_evaluate_alike() -> None:
+    """A trajectory evaluated before pickling or copying gives the same values after, and the
+    copy kept for evaluation does not travel with it."""
+    rng = np.random.default_rng(5)
+    tr = Trajectory(0.0, rng.uniform(0.5, 3.0, 12), rng.normal(0.0, 2.0, (3, 12, 8)))
+    t = np.sort(rng.uniform(-1.0, tr.end_time + 1.0, 300))
+    before = tr.evaluate(t, 1)
+    for clone in (pickle.loads(pickle.dumps(tr)), copy.deepcopy(tr)):
+        assert "_segment_rows" not in vars(clone)
+        assert np.array_equal(clone.evaluate(t, 1), before)
+        assert np.array_equal(clone.evaluate(t), tr.evaluate(t))

@@ -9,12 +9,14 @@ closer than half of it (best effort). See :mod:`mission_export.clearance`.
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 import numpy as np
 
 from gcsplan.planning.model import UavPlan
 
 from .clearance import FlightClearance
-from .route_model import RoutePoints, fail, insert_points
+from .route_model import RoutePoints, fail, insert_points, row_norms
 
 __all__ = ["keep_margin", "movable", "split_blocked"]
 
@@ -22,6 +24,7 @@ __all__ = ["keep_margin", "movable", "split_blocked"]
 _SPLIT_ROUNDS = 16
 #: Tags of points the route only passes (added points have none).
 _PASSING = frozenset({"corner", "vertex"})
+_kind = itemgetter(0)  # a tag's waypoint kind
 #: Chords shorter than this (m) are not split for the tracking margin.
 _MARGIN_SPLIT_M = 1.0
 
@@ -101,7 +104,7 @@ def movable(pts: RoutePoints) -> np.ndarray:
     landing, targets, father points or zone boundaries."""
     n = len(pts.arr)
     out = np.fromiter(
-        (not tg or all(t[0] in _PASSING for t in tg) for tg in pts.tags), bool, len(pts.tags)
+        (not tg or _PASSING.issuperset(map(_kind, tg)) for tg in pts.tags), bool, len(pts.tags)
     )
     out[[0, 1, n - 2, n - 1]] = False
     return out
@@ -124,7 +127,7 @@ def keep_margin(
         move = _free(pts, clearance)
         pts.p[move] = clearance.nudge(pts.p[move])
         ok = clearance.clear_soft(pts.p[:-1], pts.p[1:])
-        length = np.linalg.norm(np.diff(pts.p, axis=0), axis=1)
+        length = row_norms(np.diff(pts.p, axis=0))
         bad = [
             k for k in np.flatnonzero(~ok) + 1 if pts.poly[k] and length[k - 1] >= _MARGIN_SPLIT_M
         ]

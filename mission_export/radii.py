@@ -26,13 +26,15 @@ from switch to switch, see :mod:`mission_export.sampling`).
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 import numpy as np
 
 from gcsplan.planning.model import Trajectory, UavPlan
 
 from .clear_legs import split_blocked
 from .clearance import FlightClearance
-from .route_model import RoutePoints, insert_points, stop_points
+from .route_model import RoutePoints, insert_points, row_norms, stop_points
 from .sampling_params import SamplingParams
 
 __all__ = ["CUT_MARGIN", "acceptance_radii", "switch_leads", "turn_geometry"]
@@ -50,6 +52,7 @@ _FLOOR_S = 1.0
 _CUT_SHARE = 0.25
 #: Waypoint kinds of a zone boundary.
 _EDGES = frozenset({"entry", "exit"})
+_kind = itemgetter(0)  # a tag's waypoint kind
 #: Seconds of flight the radius spans at most at a zone entry or exit.
 _EDGE_S = 0.25
 #: Rounds of splitting legs next to corners that cannot be cut safely.
@@ -71,14 +74,14 @@ def turn_geometry(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     of it (zeros where there is none), and the turn angle between them (radians, 0 at the
     ends and next to zero-length legs)."""
     d = np.diff(p, axis=0)
-    length = np.linalg.norm(d, axis=1)
+    length = row_norms(d)
     u = np.where(length[:, None] > 1e-9, d / np.maximum(length, 1e-12)[:, None], 0.0)
     zero = np.zeros((1, 3))
     u_in = np.vstack([zero, u])
     u_out = np.vstack([u, zero])
     cos = np.clip(np.einsum("ij,ij->i", u_in, u_out), -1.0, 1.0)
     theta = np.where(
-        (np.linalg.norm(u_in, axis=1) > 0) & (np.linalg.norm(u_out, axis=1) > 0),
+        (row_norms(u_in) > 0) & (row_norms(u_out) > 0),
         np.arccos(cos),
         0.0,
     )
@@ -91,9 +94,9 @@ def _proxy_speeds(uav: UavPlan, pts: RoutePoints, k: np.ndarray) -> tuple[np.nda
     out of it (m/s)."""
     tr = uav.trajectory
     assert tr is not None
-    v_plan = np.linalg.norm(tr.evaluate(pts.arr[k], 1).reshape(-1, 3), axis=1)
-    l_in = np.linalg.norm(pts.p[k] - pts.p[k - 1], axis=1)
-    l_out = np.linalg.norm(pts.p[k + 1] - pts.p[k], axis=1)
+    v_plan = row_norms(tr.evaluate(pts.arr[k], 1).reshape(-1, 3))
+    l_in = row_norms(pts.p[k] - pts.p[k - 1])
+    l_out = row_norms(pts.p[k + 1] - pts.p[k])
     t_in = np.maximum(pts.arr[k] - pts.dep[k - 1], 1e-3)
     t_out = np.maximum(pts.arr[k + 1] - pts.dep[k], 1e-3)
     approach = np.maximum(v_plan, l_in / t_in)
@@ -120,8 +123,8 @@ def _choose(
     if len(k) == 0:
         return radius, set()
     u_in, u_out, theta = turn_geometry(pts.p)
-    l_in = np.linalg.norm(pts.p[k] - pts.p[k - 1], axis=1)
-    l_out = np.linalg.norm(pts.p[k + 1] - pts.p[k], axis=1)
+    l_in = row_norms(pts.p[k] - pts.p[k - 1])
+    l_out = row_norms(pts.p[k + 1] - pts.p[k])
     cap = np.minimum.reduce([np.full(len(k), params.accept_radius_pass), 0.5 * l_in, 0.5 * l_out])
     approach, v = (1.1 * x for x in _proxy_speeds(uav, pts, k))
     a = accel if np.isfinite(accel) else 1e9
@@ -135,7 +138,8 @@ def _choose(
     r = np.minimum(r, by_tol)
     # ... and a zone boundary is passed where it is, within a quarter second.
     edge = np.zeros(n, dtype=bool)
-    edge[[i for i, tg in enumerate(pts.tags) if tg and any(t[0] in _EDGES for t in tg)]] = True
+    at_edge = [i for i, tg in enumerate(pts.tags) if tg and not _EDGES.isdisjoint(map(_kind, tg))]
+    edge[at_edge] = True
     edge = edge[k]
     r[edge] = np.minimum(r[edge], _EDGE_S * approach[edge])
     r = np.maximum(r, np.minimum(params.accept_radius_min, cap))
@@ -186,7 +190,7 @@ def acceptance_radii(
 
 
 def _distance(tr: Trajectory, t: np.ndarray, target: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(tr.evaluate(t).reshape(-1, 3) - target, axis=1)
+    return row_norms(tr.evaluate(t).reshape(-1, 3) - target)
 
 
 def switch_leads(
@@ -224,7 +228,7 @@ def switch_leads(
         t = 0.5 * (lo + hi)
     for i in range(_NEWTON_ROUNDS + 1):
         d = tr.evaluate(t).reshape(-1, 3) - target
-        dist = np.linalg.norm(d, axis=1)
+        dist = row_norms(d)
         far = dist > r
         lo = np.where(far, t, lo)
         hi = np.where(far, hi, t)

@@ -9,7 +9,7 @@ import numpy as np
 from gcsplan.errors import ExportError
 from gcsplan.planning.model import UavPlan
 
-__all__ = ["RoutePoints", "Tag", "fail", "insert_points", "is_stop", "stop_points"]
+__all__ = ["RoutePoints", "Tag", "fail", "insert_points", "is_stop", "row_norms", "stop_points"]
 
 Tag = tuple[str, str | None, str | None]
 """What a route point is in the plan: (waypoint kind, id, zone)."""
@@ -60,6 +60,12 @@ def is_stop(k: int, pts: RoutePoints, min_hold: float) -> bool:
     the landing, a point where the plan is at rest, or a hold of at least ``min_hold`` s."""
     n = len(pts.arr)
     return k in (1, n - 2, n - 1) or bool(pts.rest[k]) or pts.dep[k] - pts.arr[k] >= min_hold
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """The length of every row of ``x`` (N, 3), as ``np.linalg.norm(x, axis=1)`` computes it
+    (the square root of numpy's sum of the row's squares), without its per-call dispatch."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
 
 
 def stop_points(pts: RoutePoints, min_hold: float) -> np.ndarray:

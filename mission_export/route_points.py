@@ -20,7 +20,7 @@ from gcsplan.planning.model import UavPlan
 from .clear_legs import keep_margin, split_blocked
 from .clearance import FlightClearance
 from .legs import linspaces, split_legs
-from .route_model import RoutePoints, Tag, fail, insert_points, is_stop
+from .route_model import RoutePoints, Tag, fail, insert_points, is_stop, row_norms
 from .sampling_params import SamplingParams
 from .slot_legs import slot_legs, vertical_ends
 
@@ -74,8 +74,8 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
     arr = np.array([wps[i].arrival for i in keep])
     dep = np.array([wps[i].departure for i in keep])
     err = np.maximum(
-        np.linalg.norm(tr.evaluate(arr) - enu, axis=1),
-        np.linalg.norm(tr.evaluate(dep) - enu, axis=1),
+        row_norms(tr.evaluate(arr) - enu),
+        row_norms(tr.evaluate(dep) - enu),
     )
     bad = int(np.argmax(err))
     if err[bad] > _CONSISTENT_M:
@@ -87,7 +87,7 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
         )
     # At rest where the plan says so, or where its trajectory is still (some plans leave
     # ``stop`` unset at a point they pass at 0 m/s).
-    still = np.linalg.norm(tr.evaluate(arr, 1), axis=1) < _STILL_MPS
+    still = row_norms(tr.evaluate(arr, 1)) < _STILL_MPS
     at_rest = [bool(wps[i].stop) or bool(s) for i, s in zip(keep, still, strict=True)]
     rows: list[int] = [0]
     tags: list[list[Tag]] = [[_tag(wps[keep[0]])]]
@@ -95,7 +95,7 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
     dep_out = [float(dep[0])]
     # Until a point is merged, the one it is compared with is its predecessor: without two
     # consecutive points that close (the usual case), nothing is merged.
-    step = np.linalg.norm(np.diff(enu, axis=0), axis=1)
+    step = row_norms(np.diff(enu, axis=0))
     merging = bool(np.any(step < 3.0 * _MERGE_M))
     if not merging:
         rows = list(range(len(keep)))
@@ -125,7 +125,7 @@ def _nodes(uav: UavPlan, keep: list[int], min_hold: float, tol: float) -> RouteP
         owner = np.repeat(held, counts)
         frac = linspaces([(0.0, 1.0)] * len(counts), counts)
         t = out.arr[owner] + frac * (out.dep[owner] - out.arr[owner])
-        off = np.linalg.norm(tr.evaluate(t) - out.p[owner], axis=1)
+        off = row_norms(tr.evaluate(t) - out.p[owner])
         if np.any(off > min(tol, _CONSISTENT_M)):
             k = owner[int(np.argmax(off))]
             raise fail(uav, f"the trajectory moves during the hold at {out.arr[k]:.2f} s")
@@ -140,7 +140,7 @@ def _stationary(tr: object, t0: float, t1: float, p: np.ndarray, tol: float) -> 
     if t1 <= t0:
         return True
     t = np.linspace(t0, t1, max(2, math.ceil((t1 - t0) / 0.1) + 1))
-    return bool(np.all(np.linalg.norm(tr.evaluate(t) - p, axis=1) <= tol))  # type: ignore[attr-defined]
+    return bool(np.all(row_norms(tr.evaluate(t) - p) <= tol))  # type: ignore[attr-defined]
 
 
 def route_points(
@@ -177,7 +177,7 @@ def _merge_close(pts: RoutePoints) -> RoutePoints:
     n = len(pts.arr)
     # Points of a merged run are all within _MERGE_M of its first, so consecutive ones are
     # within twice that: without such a pair (the usual case) there is nothing to fold.
-    step = np.linalg.norm(np.diff(pts.p, axis=0), axis=1)
+    step = row_norms(np.diff(pts.p, axis=0))
     if not np.any(step[1 : n - 2] < 3.0 * _MERGE_M):
         return pts
     keep = [0]

@@ -18,7 +18,7 @@ from gcsplan.planning.model import FleetPlan, UavPlan
 
 from .leg_chain import LegChain, LegMemo, sequential
 from .radii import turn_geometry
-from .route_model import RoutePoints, fail, stop_points
+from .route_model import RoutePoints, fail, row_norms, stop_points
 from .sampling_params import SamplingParams
 from .sync_delays import Sync, apply_delays, sync_points
 
@@ -94,7 +94,7 @@ def leg_speeds(
         stop_mask[[k for k in delay_at if 0 <= k < n]] = True
     r = np.where(stop_mask, 0.0, radius)
     ld = np.where(stop_mask, 0.0, lead)
-    length = np.r_[0.0, np.linalg.norm(np.diff(pts.p, axis=0), axis=1)]
+    length = np.r_[0.0, row_norms(np.diff(pts.p, axis=0))]
     _, _, theta = turn_geometry(pts.p)
     cos = np.cos(theta)
     start = pts.dep - ld

@@ -12,7 +12,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .vehicles import add_fleet_arguments, add_signing_argument, fleet_urls
+from .vehicles import (
+    add_fleet_arguments,
+    add_heartbeat_argument,
+    add_signing_argument,
+    fleet_urls,
+)
 
 __all__ = ["register", "run"]
 
@@ -31,13 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     add_fleet_arguments(p, "udpout:127.0.0.1:14540")
     p.add_argument("--key", required=True, metavar="FILE", help="the new key file to install")
     add_signing_argument(p)
-    p.add_argument(
-        "--heartbeat-timeout",
-        type=float,
-        default=5.0,
-        metavar="S",
-        help="how long to wait for each vehicle's heartbeat (s); default 5",
-    )
+    add_heartbeat_argument(p)
     p.add_argument(
         "--verify-timeout",
         type=float,

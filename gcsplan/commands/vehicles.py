@@ -11,6 +11,7 @@ import argparse
 
 __all__ = [
     "add_fleet_arguments",
+    "add_heartbeat_argument",
     "add_protocol_arguments",
     "add_signing_argument",
     "fleet_urls",
@@ -55,6 +56,11 @@ def add_protocol_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--retries", type=int, default=5, metavar="N", help="resends per message; default 5"
     )
+    add_heartbeat_argument(p)
+
+
+def add_heartbeat_argument(p: argparse.ArgumentParser) -> None:
+    """``--heartbeat-timeout``."""
     p.add_argument(
         "--heartbeat-timeout",
         type=float,

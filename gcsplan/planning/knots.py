@@ -15,7 +15,7 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from operator import attrgetter
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -78,6 +78,14 @@ _DIRECT = all(
 """Whether :func:`make_waypoint` and :func:`make_knot` may fill an instance's fields directly."""
 
 _new = object.__new__
+_T = TypeVar("_T")
+
+
+def _filled(cls: type[_T], names: tuple[str, ...], values: tuple[object, ...]) -> _T:
+    """An instance of ``cls`` whose ``__dict__`` gets ``names`` = ``values`` (no __init__)."""
+    obj = _new(cls)
+    obj.__dict__.update(zip(names, values, strict=True))
+    return obj
 
 
 def make_waypoint(
@@ -99,16 +107,7 @@ def make_waypoint(
     """
     if not _DIRECT:
         return Waypoint(kind, enu, arrival, departure, id, stop, zone)
-    w = _new(Waypoint)
-    d = w.__dict__
-    d["kind"] = kind
-    d["enu"] = enu
-    d["arrival"] = arrival
-    d["departure"] = departure
-    d["id"] = id
-    d["stop"] = stop
-    d["zone"] = zone
-    return w
+    return _filled(Waypoint, _WAYPOINT_FIELDS, (kind, enu, arrival, departure, id, stop, zone))
 
 
 def make_knot(
@@ -124,17 +123,8 @@ def make_knot(
     """``Knot(...)`` with every field given, built like :func:`make_waypoint`."""
     if not _DIRECT:
         return Knot(waypoint, rest, sync, leg_limit, leg_zone, velocity, origin, acceleration)
-    k = _new(Knot)
-    d = k.__dict__
-    d["waypoint"] = waypoint
-    d["rest"] = rest
-    d["sync"] = sync
-    d["leg_limit"] = leg_limit
-    d["leg_zone"] = leg_zone
-    d["velocity"] = velocity
-    d["origin"] = origin
-    d["acceleration"] = acceleration
-    return k
+    values = (waypoint, rest, sync, leg_limit, leg_zone, velocity, origin, acceleration)
+    return _filled(Knot, _KNOT_FIELDS, values)
 
 
 def knot_arrays(knots: Sequence[Knot]) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -123,11 +123,11 @@ def test_a_vehicle_off_its_track_start_grounds_the_fleet() -> None:
 
 def test_ardupilot_vehicles_are_taken_off_as_their_tracks_leave_the_ground() -> None:
     """ArduPilot fleet (armed in GUIDED on the ground it follows no setpoint): each vehicle
-    gets one takeoff command, about takeoff_lead before its track (climbing from t = 2 s or
-    4 s) rises liftoff_height, and from then on follows its track; it left the ground no
-    earlier than the lead before its track did, and flew within 0.5 m of the track's height.
-    A vehicle whose takeoff is refused is reported lost with the refusal, stays on the
-    ground, and the others fly on."""
+    gets one takeoff command, about takeoff_lead (plus twice the streamer's longest pause
+    between looks) before its track (climbing from t = 1, 3 or 5 s) rises liftoff_height, and
+    from then on follows its track; it left the ground no earlier than that lead, and flew
+    within 0.5 m of the track's height. A vehicle whose takeoff is refused is reported lost
+    with the refusal, stays on the ground, and the others fly on."""
     fleet = Fleet.launch(3, VehicleParams(flavour="ardupilot", trace_interval=0.05), speedup=10.0)
     try:
         refuse = fleet.by_sysid(3)
@@ -165,7 +165,8 @@ def test_ardupilot_vehicles_are_taken_off_as_their_tracks_leave_the_ground() -> 
             up = -track.rows(np.clip(tau, track.start, track.end))[:, 2]
             lift, _ = streamer.sessions[v.sysid - 1].liftoff(params.liftoff_height)
             first_up = tau[np.argmax(trace[:, 1] > 0.05)]
-            assert first_up >= lift - params.takeoff_lead - 0.2, (v.sysid, first_up, lift)
+            lead = params.takeoff_lead + 2.0 * streamer._look_gap
+            assert first_up >= lift - lead - 0.2, (v.sysid, first_up, lift, lead)
             flying = (tau >= 0) & (tau <= track.end)
             assert np.max(np.abs(trace[flying, 1] - up[flying])) < 0.5, v.sysid
     finally:

@@ -15,7 +15,8 @@
    every vehicle; tick ``k`` then streams each vehicle its track at mission time
    ``(k - k0) / rate`` (:mod:`.offboard_schedule`: absolute deadlines, no drift). An
    ArduPilot vehicle (GUIDED follows no setpoint on the ground) gets MAV_CMD_NAV_TAKEOFF to
-   ``liftoff_height`` ``takeoff_lead`` before its track first rises that high; its setpoints
+   ``liftoff_height`` ``takeoff_lead`` (and twice the longest pause between two looks at the
+   vehicles) before its track first rises that high; its setpoints
    hold that height until the track gets there (:attr:`VehicleSession.floor`);
 5. ``end_settle`` after its last setpoint a vehicle is switched to LAND (its track ends on the
    ground) or HOLD, and streaming to it stops once it acknowledged.

@@ -50,8 +50,9 @@ class StreamParams:
         0 skips the check.
     liftoff_height, takeoff_lead : float
         ArduPilot (armed in GUIDED on the ground it follows no setpoint): ``takeoff_lead``
-        seconds before its track first rises ``liftoff_height`` metres (> 0.5) above its
-        start, a MAV_CMD_NAV_TAKEOFF to that height; its setpoints hold it there until the
+        seconds (plus twice the longest fleet-clock pause between the streamer's looks at
+        the vehicles) before its track first rises ``liftoff_height`` metres (> 0.5) above
+        its start, a MAV_CMD_NAV_TAKEOFF to that height; its setpoints hold it there until the
         track gets there, and take over from then on.
     switch_interval : float or None
         While streaming, the interpreter's thread switch interval is at most this (real

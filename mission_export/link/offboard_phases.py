@@ -39,6 +39,8 @@ class Phases:
     _scheduler: StreamScheduler
     _pool: ThreadPoolExecutor
     _pending: dict[int, Future[None]]
+    _look_gap: float = 0.0
+    """Longest fleet-clock time between two looks at the vehicles while flying."""
 
     def mission_time(self) -> float | None:  # provided by FleetStreamer
         raise NotImplementedError
@@ -151,9 +153,13 @@ class Phases:
     def _fly(self) -> None:
         last_end = max(s.track.end for s in self.sessions)
         deadline = last_end + self.p.end_settle + self.p.finish_timeout + 10.0
+        last_tau: float | None = None
         while True:
             self._look()
             tau = self.mission_time() or 0.0
+            if last_tau is not None:  # fleet seconds between two looks (the speedup, a load)
+                self._look_gap = max(self._look_gap, tau - last_tau)
+            last_tau = tau
             active = [s for s in self.sessions if s.phase in (Phase.FLYING, Phase.ENDING)]
             if not active and not self._pending:
                 return
@@ -179,7 +185,9 @@ class Phases:
         if s.liftoff_plan is None:
             s.liftoff_plan = s.liftoff(p.liftoff_height)
         at, down = s.liftoff_plan
-        if tau < at - p.takeoff_lead:
+        # Early enough that neither the next look nor the command's way adds a delay: the
+        # floor holds the vehicle at the takeoff height while it waits for its track.
+        if tau < at - p.takeoff_lead - 2.0 * self._look_gap:
             return
         s.takeoff_sent = True
         pos = s.telemetry.position

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gcsplan.errors import FormatError
+from gcsplan.errors import FormatError, ParameterError
 from gcsplan.geodesy import e7_to_deg
 from gcsplan.planning.model import FleetPlan
 from gcsplan.planning.plan_io import atomic_write_text
@@ -41,6 +41,7 @@ __all__ = [
     "Manifest",
     "ManifestUav",
     "manifest_document",
+    "read_fleet_manifest",
     "read_manifest",
     "write_manifest",
 ]
@@ -296,3 +297,27 @@ def read_manifest(path: str | os.PathLike[str]) -> Manifest:
             )
         )
     return Manifest(path=p, document=doc, uavs=tuple(uavs))
+
+
+def read_fleet_manifest(
+    path: str | os.PathLike[str], only: Sequence[int] | None = None
+) -> tuple[Manifest, list[ManifestUav]]:
+    """The manifest of an export folder (or of its ``fleet.json`` itself), and its UAVs in
+    manifest order, only those in ``only`` if given (what ``--uav`` picks).
+
+    Raises
+    ------
+    FormatError
+        No such folder, or a missing or malformed manifest (the message names it).
+    ParameterError
+        ``only`` names a UAV the manifest does not have.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise FormatError(f"{p}: no such export folder (expected a folder with fleet.json)")
+    manifest = read_manifest(p / "fleet.json" if p.is_dir() else p)
+    ids = [u.id for u in manifest.uavs]
+    for uav in only or ():
+        if uav not in ids:
+            raise ParameterError(f"--uav {uav}: {manifest.path} has UAVs {ids}")
+    return manifest, [u for u in manifest.uavs if not only or u.id in only]

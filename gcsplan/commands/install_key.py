@@ -10,7 +10,6 @@ took by hearing each vehicle on a link that accepts only messages signed with th
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from .vehicles import (
     add_fleet_arguments,
@@ -56,9 +55,9 @@ def run(args: argparse.Namespace) -> int:
 
     from mission_export.link.key_install import KeyInstallParams, install_key
     from mission_export.link.signing import key_fingerprint, read_key, resolve_key
-    from mission_export.manifest import read_manifest
+    from mission_export.manifest import read_fleet_manifest
 
-    from ..errors import FormatError, ParameterError
+    from ..errors import ParameterError
 
     new = read_key(args.key)
     old = resolve_key(args.signing_key)
@@ -67,15 +66,7 @@ def run(args: argparse.Namespace) -> int:
         verify_timeout=args.verify_timeout,
         attempts=args.attempts,
     )
-    path = Path(args.out)
-    if not path.exists():
-        raise FormatError(f"{path}: no such export folder (expected a folder with fleet.json)")
-    manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
-    ids = [u.id for u in manifest.uavs]
-    for uav in args.uav or ():
-        if uav not in ids:
-            raise ParameterError(f"--uav {uav}: {manifest.path} has UAVs {ids}")
-    uavs = [u for u in manifest.uavs if not args.uav or u.id in args.uav]
+    _, uavs = read_fleet_manifest(args.out, args.uav)
     if not uavs:
         raise ParameterError(f"{args.out}: the manifest has no UAVs")
     urls = fleet_urls(args, len(uavs))

@@ -82,23 +82,12 @@ def read_fleet(out: str | Path, only: list[int] | None = None) -> list[FleetEntr
     ParameterError
         ``only`` names a UAV the manifest does not have.
     """
-    from mission_export.manifest import read_manifest
+    from mission_export.manifest import read_fleet_manifest
     from mission_export.qgc_plan import read_qgc_plan
 
-    from ..errors import FormatError, ParameterError
-
-    path = Path(out)
-    if not path.exists():
-        raise FormatError(f"{path}: no such export folder (expected a folder with fleet.json)")
-    manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
-    ids = [u.id for u in manifest.uavs]
-    for uav in only or ():
-        if uav not in ids:
-            raise ParameterError(f"--uav {uav}: {manifest.path} has UAVs {ids}")
+    manifest, uavs = read_fleet_manifest(out, only)
     entries = []
-    for u in manifest.uavs:
-        if only and u.id not in only:
-            continue
+    for u in uavs:
         plan = read_qgc_plan(manifest.file(u.id, "plan"))
         entries.append(
             FleetEntry(u.id, u.sysid, plan.firmware, plan.upload_items(), plan.fence, plan.rally)

@@ -15,7 +15,6 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +22,7 @@ from numpy.typing import NDArray
 from gcsplan.errors import FormatError, ParameterError
 from gcsplan.planning.model import FleetPlan
 
-from ..manifest import read_manifest
+from ..manifest import read_fleet_manifest
 from ..sampling import setpoints_for_uav
 from ..setpoints import Setpoints, read_setpoints
 
@@ -117,18 +116,9 @@ def tracks_from_manifest(
     ParameterError
         ``only`` names a UAV the manifest does not have.
     """
-    p = Path(path)
-    if not p.exists():
-        raise FormatError(f"{p}: no such export folder (expected a folder with fleet.json)")
-    manifest = read_manifest(p / "fleet.json" if p.is_dir() else p)
-    ids = [u.id for u in manifest.uavs]
-    for uav in only or ():
-        if uav not in ids:
-            raise ParameterError(f"--uav {uav}: {manifest.path} has UAVs {ids}")
+    manifest, uavs = read_fleet_manifest(path, only)
     tracks = []
-    for u in manifest.uavs:
-        if only and u.id not in only:
-            continue
+    for u in uavs:
         sp = read_setpoints(manifest.file(u.id, "setpoints"), u.id)
         tracks.append(SetpointTrack(u.id, u.sysid, sp))
     if not tracks:

@@ -314,11 +314,10 @@ def setup_vehicle_signing(vehicle: Any, msg: Any) -> str | None:
     old = getattr(vehicle, "signer", None)
     link_id = old.params.link_id if old is not None else 0
     _disable_vehicle_signing(vehicle)
-    if key == bytes(KEY_BYTES):
+    if not any(key):
         vehicle.log.info("signing off (SETUP_SIGNING with an all-zero key)")
         return "signing off"
-    signer = enable_vehicle_signing(vehicle, SigningParams(key=key, link_id=link_id))
-    signer._mav.signing.timestamp = max(
-        signer._mav.signing.timestamp, int(msg.initial_timestamp)
-    )
+    enable_vehicle_signing(vehicle, SigningParams(key=key, link_id=link_id))
+    state = vehicle.mav.signing
+    state.timestamp = max(state.timestamp, int(msg.initial_timestamp))
     return f"signing key {key_fingerprint(key)} installed"

@@ -48,14 +48,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand."""
-    from pathlib import Path
-
     from mission_export.link.connection import ConnectionParams
     from mission_export.link.fleet_start import StartParams, start_fleet
     from mission_export.link.fleet_upload import VehiclePlan
     from mission_export.link.signing import SigningParams, resolve_key
     from mission_export.link.transfer import TransferParams
-    from mission_export.manifest import read_manifest
 
     from ..errors import ParameterError
     from .upload import read_fleet
@@ -63,9 +60,6 @@ def run(args: argparse.Namespace) -> int:
     entries = read_fleet(args.out, args.uav)
     if not entries:
         raise ParameterError(f"{args.out}: the manifest has no UAVs")
-    path = Path(args.out)
-    manifest = read_manifest(path / "fleet.json" if path.is_dir() else path)
-    homes = {u.id: (u.home_lat, u.home_lon, u.home_alt_amsl) for u in manifest.uavs}
     urls = fleet_urls(args, len(entries))
     key = resolve_key(args.signing_key)
     params = StartParams(
@@ -82,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     ]
     outcomes = start_fleet(
         plans,
-        [homes[e.uav] for e in entries],
+        [e.home for e in entries],
         params,
         say=lambda line: print(line, file=sys.stderr, flush=True),
     )

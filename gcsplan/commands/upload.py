@@ -68,6 +68,8 @@ class FleetEntry:
     mission: tuple[Any, ...]
     fence: tuple[Any, ...]
     rally: tuple[Any, ...]
+    home: tuple[float, float, float]
+    """(lat deg, lon deg, alt m AMSL) of the UAV's home, from the manifest."""
 
 
 def read_fleet(out: str | Path, only: list[int] | None = None) -> list[FleetEntry]:
@@ -90,7 +92,15 @@ def read_fleet(out: str | Path, only: list[int] | None = None) -> list[FleetEntr
     for u in uavs:
         plan = read_qgc_plan(manifest.file(u.id, "plan"))
         entries.append(
-            FleetEntry(u.id, u.sysid, plan.firmware, plan.upload_items(), plan.fence, plan.rally)
+            FleetEntry(
+                u.id,
+                u.sysid,
+                plan.firmware,
+                plan.upload_items(),
+                plan.fence,
+                plan.rally,
+                (u.home_lat, u.home_lon, u.home_alt_amsl),
+            )
         )
     return entries
 

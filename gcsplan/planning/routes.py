@@ -612,26 +612,6 @@ class Routes:
             return None
         return a, b
 
-    def depot_interleavings(self, h: int, route: Sequence[int], skip: Iterable[int] = ()) -> int:
-        """Routes (other than ``h`` and ``skip``) whose legs at the depot interleave with those
-        of ``route``: with launch slots around the depot such paths must cross."""
-        mine = self.depot_angles(route)
-        if mine is None:
-            return 0
-        skipped = {h, *skip}
-        return sum(
-            1
-            for g in range(self.m)
-            if g not in skipped and _interleave(mine, self.depot_angles(self.routes[g]))
-        )
-
-    def route_crossings(self, h: int, route: Sequence[int], others: Iterable[int] = ()) -> int:
-        """Crossings of a whole candidate route for UAV ``h`` with the other routes."""
-        p = self.path_of(route)
-        skip = {h, *others}
-        b0, b1 = self.others_segments(skip)
-        return int(crossing_mask(p[:-1], p[1:], b0, b1, self.vertical).any(axis=1).sum())
-
     def total_crossings(self) -> int:
         """Crossing segment pairs between all routes (each pair of UAVs once)."""
         every, owner = self.segment_set()
@@ -734,10 +714,6 @@ class Routes:
                     return False
                 fathers.add(inf.zone)
         return not (set(blocks) & fathers)
-
-    def points_of(self, h: int) -> set[int]:
-        """The points of route ``h``."""
-        return set(self.routes[h])
 
     def summary_roles(self) -> tuple[dict[str, int], dict[str, list[tuple[int, int]]]]:
         """(sons, fathers) read back from the routes: zone -> UAV, zone -> [(UAV, point)]."""
